@@ -1,0 +1,26 @@
+/*
+ * cli.h - subcommands of the `rayfarm` command line tool.
+ *
+ * cli/main.c dispatches `rayfarm NAME ARGS...` to cmd_NAME(argc, argv)
+ * with argv[0] = NAME. Each returns the process exit status: 0 success,
+ * 1 failure (message already printed to stderr), 2 usage error.
+ */
+#ifndef RF_CLI_H
+#define RF_CLI_H
+
+int cmd_render(int argc, char **argv);   /* cli/cmd_render.c */
+int cmd_bench(int argc, char **argv);    /* cli/cmd_bench.c: bench extents|accuracy */
+int cmd_submit(int argc, char **argv);   /* cli/cmd_farm.c */
+int cmd_status(int argc, char **argv);   /* cli/cmd_farm.c */
+int cmd_wait(int argc, char **argv);     /* cli/cmd_farm.c */
+int cmd_cancel(int argc, char **argv);   /* cli/cmd_farm.c */
+int cmd_workers(int argc, char **argv);  /* cli/cmd_farm.c */
+int cmd_keygen(int argc, char **argv);   /* cli/cmd_farm.c */
+
+/* Runs `render --workers N`: a local master and N worker processes through
+ * the farm code; defined in cli/cmd_farm.c. opts are the render options
+ * already parsed by cmd_render (see cli/render_opts.h). */
+struct render_opts;
+int farm_render_local(const struct render_opts *o);
+
+#endif

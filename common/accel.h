@@ -1,0 +1,51 @@
+/*
+ * accel.h - acceleration structures: none, the seed's bounding spheres, BVH.
+ *
+ * Built once by scene_commit() and read-only afterwards. Every scheme
+ * returns the same closest hit (same t, same primitive, same barycentrics)
+ * for the same ray, because all of them call geom_prim_update() with its
+ * shared tie-break; images are identical bit for bit across schemes.
+ *
+ *  ACCEL_NONE    every ray against every primitive;
+ *  ACCEL_SPHERE  one bounding sphere per mesh object (the seed's extent);
+ *  ACCEL_SPHERES a bounding sphere per group of an object (a teapot patch)
+ *                under the object's sphere (the seed's hierarchy);
+ *  ACCEL_BVH     binned SAH BVH over all bounded primitives, flattened
+ *                nodes, ordered traversal; planes are tested apart.
+ */
+#ifndef RF_ACCEL_H
+#define RF_ACCEL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "geom.h"
+#include "scene.h"
+#include "stats.h"
+
+typedef struct accel accel_t;
+
+typedef struct accel_info {
+    enum accel_kind kind;
+    double build_s;     /* build time, seconds */
+    uint64_t nodes;     /* BVH nodes (or bounding spheres) */
+    uint64_t leaves;    /* BVH leaves */
+    int depth;          /* maximum depth */
+    double sah_cost;    /* SAH cost of the tree (BVH only) */
+    size_t bytes;       /* memory of the structure */
+} accel_info_t;
+
+/* NULL with err set on failure (OOM). */
+accel_t *accel_build(const scene_t *s, enum accel_kind kind, char *err, size_t errlen);
+void accel_destroy(accel_t **a);
+const accel_info_t *accel_info(const accel_t *a);
+
+/* Closest hit in (r->tmin, r->tmax); false when none. h->prim = PRIM_NONE
+ * on a miss. c may be NULL. */
+bool accel_closest(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c);
+
+/* Any hit in (r->tmin, r->tmax), stopping at the first (shadow rays). */
+bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c);
+
+#endif
