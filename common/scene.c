@@ -301,11 +301,11 @@ int camera_commit(camera_t *c, char *err, size_t errlen)
     return 0;
 }
 
-vec3 camera_dir(const camera_t *c, double sx, double sy)
+vec3 camera_dir(const camera_t *c, int w, int h, double sx, double sy)
 {
-    double aspect = (double)c->width / (double)c->height;
-    double x = (2.0 * sx / c->width - 1.0) * c->tan_half * aspect;
-    double y = (1.0 - 2.0 * sy / c->height) * c->tan_half;
+    double aspect = (double)w / (double)h;
+    double x = (2.0 * sx / w - 1.0) * c->tan_half * aspect;
+    double y = (1.0 - 2.0 * sy / h) * c->tan_half;
     vec3 d = v3_add(c->fwd, v3_add(v3_scale(c->right, x), v3_scale(c->upv, y)));
     return v3_norm(d);
 }

@@ -226,9 +226,10 @@ int scene_commit(scene_t *s, enum accel_kind accel, char *err, size_t errlen);
 int camera_commit(camera_t *c, char *err, size_t errlen);
 
 /* Unit direction of the eye ray through image-plane position (sx, sy) in
- * pixel units: (0,0) is the top-left corner of the image, (w,h) the
- * bottom-right one. */
-vec3 camera_dir(const camera_t *c, double sx, double sy);
+ * pixel units of a w x h image: (0,0) is the top-left corner of the image,
+ * (w,h) the bottom-right one. The image size is the render's (it may
+ * override the camera's own width and height). */
+vec3 camera_dir(const camera_t *c, int w, int h, double sx, double sy);
 
 /* Name <-> kind for --accel ("none", "sphere", "spheres", "bvh"). */
 const char *accel_kind_name(enum accel_kind k);
