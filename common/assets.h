@@ -39,7 +39,17 @@ void assets_init_fs(assets_t *a, const char *dir, int record);
 void assets_init_bundle(assets_t *a);
 void assets_release(assets_t *a);
 
-/* Adds a copy of data under name (bundles and recording). 0 / -1 (OOM). */
+/* Longest asset name accepted, bytes. */
+#define ASSETS_NAME_MAX 1024
+
+/* Checks an asset name of len bytes (e.g. straight from a network frame):
+ * refuses empty names, NUL bytes, control characters and backslashes,
+ * absolute paths, ".." path components, a trailing '/', and names longer
+ * than ASSETS_NAME_MAX. 0 / -1 with the reason in err (err may be NULL). */
+int assets_check_name(const char *name, size_t len, char *err, size_t errlen);
+
+/* Adds a copy of data under name (bundles and recording). 0 / -1 (OOM, a
+ * name refused by assets_check_name, or a name already present). */
 int assets_add(assets_t *a, const char *name, const uint8_t *data, size_t len);
 
 /* Reads the asset called name. On success *data points at memory owned by
