@@ -33,3 +33,14 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i);
 extern const char render_opts_usage[];
 
 #endif
+
+#ifndef RF_RENDER_OPTS_LOAD
+#define RF_RENDER_OPTS_LOAD
+#include "assets.h"
+/* Loads the scene file at path (its assets relative to its directory,
+ * through assets: initialised here with assets_init_fs(dir, record); the
+ * caller releases it) and commits it with accel. Times go to t->load_s
+ * and t->build_s. NULL with err ("FILE:LINE: reason") on failure. */
+scene_t *render_opts_load_scene(const char *path, enum accel_kind accel, int record,
+                                assets_t *assets, render_times_t *t, char *err, size_t errlen);
+#endif

@@ -1,0 +1,186 @@
+/* render_opts.c - options shared by render, submit and bench. */
+#include "render_opts.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "scene_load.h"
+#include "texture.h"
+
+const char render_opts_usage[] =
+    "  -o, --output FILE      output PNG (required)\n"
+    "  --size WxH             image size (default: the scene's)\n"
+    "  --aa none|whitted|grid:N  anti-aliasing (default none)\n"
+    "  --aa-threshold T       whitted: subdivide where corners differ by more (0.1)\n"
+    "  --aa-depth D           whitted: maximum subdivision depth (2)\n"
+    "  --depth N              maximum trace depth, eye ray = 1 (scene's, else 5)\n"
+    "  --cutoff W             do not trace rays whose weight is below W (0 = off)\n"
+    "  --spd                  the SPD testing procedure (pixel corners, depth 5, ...)\n"
+    "  --accel none|sphere|spheres|bvh  acceleration scheme (bvh)\n"
+    "  --texture-filter bilinear|nearest  override every texture's filter\n"
+    "  --debug cost|normals   write a debug view instead of the image\n"
+    "  --threads N            render threads (default: all cores)\n"
+    "  --workers N            render with a local farm of N worker processes\n"
+    "  --band-rows N          rows per band (default automatic)\n"
+    "  --16bit                write a 16-bit PNG\n"
+    "  --stats-json FILE      write statistics as JSON\n"
+    "  -q, --quiet            no progress bar and no summary line\n";
+
+void render_opts_default(render_opts_t *o)
+{
+    memset(o, 0, sizeof *o);
+    render_settings_default(&o->rs);
+    o->accel = ACCEL_BVH;
+    o->bits = 8;
+}
+
+static int parse_int(const char *opt, const char *v, int lo, int hi, int *out)
+{
+    char *end;
+    long n = strtol(v, &end, 10);
+    if (*v == 0 || *end != 0 || n < lo || n > hi) {
+        fprintf(stderr, "rayfarm: %s: expected an integer in %d..%d, got '%s'\n", opt, lo, hi, v);
+        return -1;
+    }
+    *out = (int)n;
+    return 0;
+}
+
+static int parse_double(const char *opt, const char *v, double lo, double hi, double *out)
+{
+    char *end;
+    double d = strtod(v, &end);
+    if (*v == 0 || *end != 0 || !(d >= lo && d <= hi)) {
+        fprintf(stderr, "rayfarm: %s: expected a number in [%g, %g], got '%s'\n", opt, lo, hi, v);
+        return -1;
+    }
+    *out = d;
+    return 0;
+}
+
+int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
+{
+    const char *a = argv[*i];
+    static const char *const with_value[] = {
+        "-o", "--output", "--size", "--aa", "--aa-threshold", "--aa-depth", "--depth",
+        "--cutoff", "--accel", "--texture-filter", "--debug", "--threads", "--workers",
+        "--band-rows", "--stats-json", NULL};
+    const char *v = NULL;
+    for (int k = 0; with_value[k]; k++) {
+        if (strcmp(a, with_value[k]) == 0) {
+            if (*i + 1 >= argc) {
+                fprintf(stderr, "rayfarm: %s needs a value\n", a);
+                return -1;
+            }
+            v = argv[++*i];
+            break;
+        }
+    }
+    if (!v) {
+        if (strcmp(a, "--spd") == 0)
+            o->rs.spd = true;
+        else if (strcmp(a, "--16bit") == 0)
+            o->bits = 16;
+        else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0)
+            o->quiet = true;
+        else
+            return 0;
+        return 1;
+    }
+    if (strcmp(a, "-o") == 0 || strcmp(a, "--output") == 0) {
+        o->out = v;
+    } else if (strcmp(a, "--stats-json") == 0) {
+        o->stats_json = v;
+    } else if (strcmp(a, "--size") == 0) {
+        int w, h;
+        char tail;
+        if (sscanf(v, "%dx%d%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 65536 ||
+            h > 65536) {
+            fprintf(stderr, "rayfarm: --size: expected WxH (1..65536), got '%s'\n", v);
+            return -1;
+        }
+        o->rs.width = w;
+        o->rs.height = h;
+    } else if (strcmp(a, "--aa") == 0) {
+        if (render_parse_aa(&o->rs, v)) {
+            fprintf(stderr, "rayfarm: --aa: expected none, whitted or grid:N (N 1..16), got '%s'\n",
+                    v);
+            return -1;
+        }
+    } else if (strcmp(a, "--aa-threshold") == 0) {
+        return parse_double(a, v, 0, 1e9, &o->rs.aa_threshold) ? -1 : 1;
+    } else if (strcmp(a, "--aa-depth") == 0) {
+        return parse_int(a, v, 0, 6, &o->rs.aa_depth) ? -1 : 1;
+    } else if (strcmp(a, "--depth") == 0) {
+        return parse_int(a, v, 1, 64, &o->rs.max_depth) ? -1 : 1;
+    } else if (strcmp(a, "--cutoff") == 0) {
+        return parse_double(a, v, 0, 0.999999, &o->rs.cutoff) ? -1 : 1;
+    } else if (strcmp(a, "--accel") == 0) {
+        if (accel_kind_parse(v, &o->accel)) {
+            fprintf(stderr, "rayfarm: --accel: expected none, sphere, spheres or bvh, got '%s'\n",
+                    v);
+            return -1;
+        }
+    } else if (strcmp(a, "--texture-filter") == 0) {
+        if (strcmp(v, "bilinear") == 0)
+            o->rs.tex_filter = TEX_BILINEAR;
+        else if (strcmp(v, "nearest") == 0)
+            o->rs.tex_filter = TEX_NEAREST;
+        else {
+            fprintf(stderr, "rayfarm: --texture-filter: expected bilinear or nearest, got '%s'\n",
+                    v);
+            return -1;
+        }
+    } else if (strcmp(a, "--debug") == 0) {
+        if (strcmp(v, "cost") == 0)
+            o->rs.debug = DEBUG_COST;
+        else if (strcmp(v, "normals") == 0)
+            o->rs.debug = DEBUG_NORMALS;
+        else {
+            fprintf(stderr, "rayfarm: --debug: expected cost or normals, got '%s'\n", v);
+            return -1;
+        }
+    } else if (strcmp(a, "--threads") == 0) {
+        return parse_int(a, v, 1, 256, &o->threads) ? -1 : 1;
+    } else if (strcmp(a, "--workers") == 0) {
+        return parse_int(a, v, 1, 64, &o->workers) ? -1 : 1;
+    } else if (strcmp(a, "--band-rows") == 0) {
+        return parse_int(a, v, 1, 65536, &o->band_rows) ? -1 : 1;
+    }
+    return 1;
+}
+
+scene_t *render_opts_load_scene(const char *path, enum accel_kind accel, int record,
+                                assets_t *assets, render_times_t *t, char *err, size_t errlen)
+{
+    const char *slash = strrchr(path, '/');
+    char dir[4096];
+    const char *name = path;
+    if (slash) {
+        size_t n = (size_t)(slash - path);
+        if (n >= sizeof dir) {
+            snprintf(err, errlen, "%s: path too long", path);
+            return NULL;
+        }
+        memcpy(dir, path, n);
+        dir[n] = 0;
+        if (n == 0)
+            strcpy(dir, "/");
+        name = slash + 1;
+    }
+    assets_init_fs(assets, slash ? dir : NULL, record);
+    double t0 = stats_now();
+    scene_t *s = scene_load(name, assets, NULL, err, errlen);
+    t->load_s = stats_now() - t0;
+    if (!s)
+        return NULL;
+    char cerr[512];
+    if (scene_commit(s, accel, cerr, sizeof cerr)) {
+        snprintf(err, errlen, "%s: %s", name, cerr);
+        scene_destroy(&s);
+        return NULL;
+    }
+    t->build_s = s->build_s;
+    return s;
+}
