@@ -48,7 +48,7 @@ int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, 
         bad = "contribution cut-off must be in [0, 1)";
     else if (rs->tex_filter < -1 || rs->tex_filter > 1)
         bad = "unknown texture filter";
-    else if (rs->debug < DEBUG_NONE || rs->debug > DEBUG_NORMALS)
+    else if (rs->debug < DEBUG_NONE || rs->debug > DEBUG_SAMPLES)
         bad = "unknown debug view";
     if (bad) {
         snprintf(err, errlen, "%s", bad);

@@ -17,7 +17,11 @@
 #include "stats.h"
 
 enum aa_mode { AA_NONE = 0, AA_WHITTED = 1, AA_GRID = 2 };
-enum debug_view { DEBUG_NONE = 0, DEBUG_COST = 1, DEBUG_NORMALS = 2 };
+/* Debug views. DEBUG_COST: channel 0 = bounding + primitive tests of the
+ * pixel's centre ray tree. DEBUG_SAMPLES: the normal image, but channel 0
+ * of every pixel holds the number of radiance samples spent on it (corner
+ * samples count 1 per pixel: each is shared by four pixels). */
+enum debug_view { DEBUG_NONE = 0, DEBUG_COST = 1, DEBUG_NORMALS = 2, DEBUG_SAMPLES = 3 };
 
 typedef struct render_settings {
     int width, height;   /* image size; 0 = the scene's camera size */

@@ -104,10 +104,13 @@ static int render_corners(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
         }
         float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
         for (int x = 0; x < w; x++) {
+            uint64_t before = ctx->c->samples;
             vec3 c = rs->aa == AA_WHITTED && !rs->spd
                          ? adapt(ctx, x, y, 1.0, top[x], top[x + 1], bot[x], bot[x + 1], 0)
                          : v3_scale(v3_add(v3_add(top[x], top[x + 1]), v3_add(bot[x], bot[x + 1])),
                                     0.25);
+            if (rs->debug == DEBUG_SAMPLES)
+                c.x = (double)(ctx->c->samples - before) + 1.0;
             put(out + (size_t)x * 3, c);
         }
         vec3 *t = top;
@@ -138,7 +141,10 @@ static void render_pixels(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
             for (int j = 0; j < n; j++)
                 for (int i = 0; i < n; i++)
                     sum = v3_add(sum, sample_at(ctx, x + (i + 0.5) * inv, y + (j + 0.5) * inv));
-            put(out + (size_t)x * 3, v3_scale(sum, 1.0 / (n * n)));
+            vec3 px = v3_scale(sum, 1.0 / (n * n));
+            if (rs->debug == DEBUG_SAMPLES)
+                px.x = (double)(n * n);
+            put(out + (size_t)x * 3, px);
         }
     }
 }
@@ -149,7 +155,8 @@ int tile_render(const scene_t *s, const render_settings_t *rs, int y0, int y1, f
     if (!s->committed || y0 < 0 || y1 > rs->height || y0 >= y1 || rs->width < 1)
         return -1;
     shade_ctx_t ctx = {s, rs, c};
-    bool corners = rs->debug == DEBUG_NONE && (rs->spd || rs->aa == AA_WHITTED);
+    bool corners = (rs->debug == DEBUG_NONE || rs->debug == DEBUG_SAMPLES) &&
+                   (rs->spd || rs->aa == AA_WHITTED);
     if (corners)
         return render_corners(&ctx, y0, y1, rgb);
     render_pixels(&ctx, y0, y1, rgb);
