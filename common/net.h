@@ -1,0 +1,68 @@
+/*
+ * net.h - the thin libzmq layer: the only file that talks to libzmq.
+ *
+ * A net_t is a ZeroMQ context; a net_sock_t one socket (ROUTER for the
+ * master, DEALER for workers and clients). Messages are frames_t of plain
+ * bytes (proto.h). Every socket has linger 0 and ZMQ_MAXMSGSIZE set, and
+ * must be closed (net_sock_destroy) before its net_t is destroyed.
+ *
+ * Sockets are not thread-safe: each belongs to the thread that made it.
+ * Threads wake a polling thread through a plain pipe fd in net_poll().
+ */
+#ifndef RF_NET_H
+#define RF_NET_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "proto.h"
+
+typedef struct net net_t;
+typedef struct net_sock net_sock_t;
+
+/* NULL with err on failure. */
+net_t *net_new(char *err, size_t errlen);
+/* Terminates the context; all its sockets must be closed. Accepts NULL. */
+void net_destroy(net_t **n);
+
+/* A ROUTER bound to endpoint ("tcp://127.0.0.1:*" picks a free port;
+ * net_endpoint() tells which). maxmsg: largest frame accepted (0 =
+ * PROTO_MAX_MSG). NULL with "ENDPOINT: reason" in err. */
+net_sock_t *net_router_bind(net_t *n, const char *endpoint, size_t maxmsg, char *err,
+                            size_t errlen);
+/* A DEALER connected to endpoint (connection happens in the background). */
+net_sock_t *net_dealer_connect(net_t *n, const char *endpoint, size_t maxmsg, char *err,
+                               size_t errlen);
+void net_sock_destroy(net_sock_t **s);
+
+/* The endpoint actually bound (with the port chosen), into buf. 0 / -1. */
+int net_endpoint(net_sock_t *s, char *buf, size_t buflen);
+
+/* Sends every frame of fr as one multipart message; fr is left as is.
+ * Never blocks for long: 0 on success, -1 when the message could not be
+ * queued (peer gone, high-water mark, unroutable identity). */
+int net_send(net_sock_t *s, const frames_t *fr);
+
+/* Receives one multipart message into fr (initialised here). With
+ * wait = false returns 1 when nothing is pending. Messages of more than
+ * PROTO_MAX_FRAMES + 1 frames are read to their end and refused (-2, fr
+ * empty). 0 success, 1 nothing, -1 error (interrupted, socket closed). */
+int net_recv(net_sock_t *s, frames_t *fr, bool wait);
+
+/* One entry of net_poll(): a socket, or a file descriptor (sock NULL). */
+typedef struct net_pollitem {
+    net_sock_t *sock;
+    int fd;
+    bool readable; /* out */
+} net_pollitem_t;
+
+/* Waits up to timeout_ms (-1 forever) until one of the items is readable.
+ * Returns the number readable (0 on timeout), -1 on error; EINTR counts as
+ * a timeout so signal handlers can set flags. */
+int net_poll(net_pollitem_t *items, int n, long timeout_ms);
+
+/* libzmq version string, for --version. */
+const char *net_version(void);
+
+#endif
