@@ -1,0 +1,568 @@
+/* bvh.c - binned SAH BVH: build and traversal. See bvh.h. */
+#include "bvh.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define BVH_BINS 16
+#define BVH_LEAF_MAX 4
+#define BVH_SAH_DEPTH 32      /* below this depth, unsplittable nodes are cut at the median */
+#define BVH_PAD 0x1p-32       /* relative padding of primitive boxes */
+#define BVH_GROW (1 + 0x1p-40) /* relative margin of the slab test */
+#define BVH_COST_TRAV 1.0
+#define BVH_COST_PRIM 1.0
+
+typedef struct bvh_node {
+    float b[6];     /* box: lo x, y, z, hi x, y, z (rounded outward) */
+    uint32_t index; /* interior: right child; leaf: first slot */
+    uint32_t count; /* leaf: number of slots; 0 for interior nodes */
+} bvh_node_t;
+
+typedef struct bvh_tri {
+    vec3 p[3]; /* copy of the vertex positions */
+} bvh_tri_t;
+
+struct bvh {
+    bvh_node_t *nodes;
+    uint32_t nnodes, nleaves;
+    uint32_t *ids;    /* primitive id of each slot, in tree order */
+    bvh_tri_t *tris;  /* vertex copies of each slot (triangle slots only) */
+    uint32_t nslots;
+    int depth;
+    double sah_cost;
+};
+
+/* ---- build -------------------------------------------------------------- */
+
+typedef struct bref {
+    float lo[3], hi[3]; /* padded box */
+    float c[3];         /* centroid */
+    uint32_t id;
+} bref_t;
+
+typedef struct builder {
+    bref_t *refs;
+    bvh_node_t *nodes;
+    uint32_t nnodes, nleaves;
+    int depth;
+} builder_t;
+
+static float round_down(double x)
+{
+    float f = (float)x;
+    if ((double)f > x)
+        f = nextafterf(f, -INFINITY);
+    return f;
+}
+
+static float round_up(double x)
+{
+    float f = (float)x;
+    if ((double)f < x)
+        f = nextafterf(f, INFINITY);
+    return f;
+}
+
+static void make_ref(const scene_t *s, uint32_t id, bref_t *r)
+{
+    vec3 lo, hi;
+    geom_bounds(s, id, &lo, &hi);
+    double pad = BVH_PAD * fmax(v3_maxabs(lo), v3_maxabs(hi)) + 0x1p-1000;
+    double l[3] = {lo.x - pad, lo.y - pad, lo.z - pad};
+    double h[3] = {hi.x + pad, hi.y + pad, hi.z + pad};
+    for (int k = 0; k < 3; k++) {
+        r->lo[k] = round_down(l[k]);
+        r->hi[k] = round_up(h[k]);
+        float c = 0.5f * r->lo[k] + 0.5f * r->hi[k];
+        r->c[k] = isfinite(c) ? c : 0.0f;
+    }
+    r->id = id;
+}
+
+/* Half the surface area of a box (the SAH only needs ratios). */
+static double half_area(const float *lo, const float *hi)
+{
+    double dx = (double)hi[0] - lo[0], dy = (double)hi[1] - lo[1], dz = (double)hi[2] - lo[2];
+    if (!(dx >= 0 && dy >= 0 && dz >= 0))
+        return 0;
+    double a = dx * dy + dy * dz + dz * dx;
+    return isfinite(a) ? a : 1e300;
+}
+
+typedef struct bin {
+    float lo[3], hi[3];
+    uint32_t n;
+} bin_t;
+
+static void box_empty(float *lo, float *hi)
+{
+    for (int k = 0; k < 3; k++) {
+        lo[k] = INFINITY;
+        hi[k] = -INFINITY;
+    }
+}
+
+static void box_grow(float *lo, float *hi, const float *blo, const float *bhi)
+{
+    for (int k = 0; k < 3; k++) {
+        lo[k] = blo[k] < lo[k] ? blo[k] : lo[k];
+        hi[k] = bhi[k] > hi[k] ? bhi[k] : hi[k];
+    }
+}
+
+/* Bin of centroid coordinate c in [cmin, cmin + extent]. */
+static int bin_of(float c, double cmin, double scale)
+{
+    int k = (int)(((double)c - cmin) * scale);
+    return k < 0 ? 0 : k >= BVH_BINS ? BVH_BINS - 1 : k;
+}
+
+typedef struct median_key {
+    float c;     /* centroid on the cut axis */
+    uint32_t id; /* primitive id: second key */
+    uint32_t at; /* position in the range */
+} median_key_t;
+
+static int cmp_key(const void *a, const void *b)
+{
+    const median_key_t *x = a, *y = b;
+    if (x->c != y->c)
+        return x->c < y->c ? -1 : 1;
+    return x->id < y->id ? -1 : x->id > y->id;
+}
+
+static int cmp_ref_id(const void *a, const void *b)
+{
+    uint32_t x = ((const bref_t *)a)->id, y = ((const bref_t *)b)->id;
+    return x < y ? -1 : x > y;
+}
+
+/* Sorts refs by (centroid on axis, id): a total order of the set. */
+static void median_sort(bref_t *refs, uint32_t n, int axis)
+{
+    median_key_t *keys = malloc((size_t)n * sizeof *keys);
+    bref_t *tmp = malloc((size_t)n * sizeof *tmp);
+    if (!keys || !tmp) {
+        /* Out of memory in a fallback path: order by id alone, which is
+         * still a total order of the set. */
+        free(keys);
+        free(tmp);
+        qsort(refs, n, sizeof *refs, cmp_ref_id);
+        return;
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        keys[i].c = refs[i].c[axis];
+        keys[i].id = refs[i].id;
+        keys[i].at = i;
+        tmp[i] = refs[i];
+    }
+    qsort(keys, n, sizeof *keys, cmp_key);
+    for (uint32_t i = 0; i < n; i++)
+        refs[i] = tmp[keys[i].at];
+    free(keys);
+    free(tmp);
+}
+
+static void sort_leaf(bref_t *refs, uint32_t n)
+{
+    if (n > 16) {
+        qsort(refs, n, sizeof *refs, cmp_ref_id);
+        return;
+    }
+    for (uint32_t i = 1; i < n; i++) {
+        bref_t x = refs[i];
+        uint32_t j = i;
+        while (j > 0 && refs[j - 1].id > x.id) {
+            refs[j] = refs[j - 1];
+            j--;
+        }
+        refs[j] = x;
+    }
+}
+
+static uint32_t build_rec(builder_t *b, uint32_t begin, uint32_t end, int depth)
+{
+    uint32_t ni = b->nnodes++;
+    bvh_node_t *node = &b->nodes[ni];
+    uint32_t n = end - begin;
+    if (depth > b->depth)
+        b->depth = depth;
+
+    /* Node box and centroid bounds. */
+    float lo[3], hi[3], clo[3], chi[3];
+    box_empty(lo, hi);
+    box_empty(clo, chi);
+    for (uint32_t i = begin; i < end; i++) {
+        const bref_t *r = &b->refs[i];
+        box_grow(lo, hi, r->lo, r->hi);
+        box_grow(clo, chi, r->c, r->c);
+    }
+    memcpy(node->b, lo, sizeof lo);
+    memcpy(node->b + 3, hi, sizeof hi);
+
+    int best_axis = -1, best_split = -1;
+    double best_cost = INFINITY;
+    double cmin[3], scale[3];
+    if (n > 1) {
+        bin_t bins[3][BVH_BINS];
+        for (int k = 0; k < 3; k++) {
+            double ext = (double)chi[k] - clo[k];
+            cmin[k] = clo[k];
+            scale[k] = ext > 0 ? BVH_BINS / ext : 0;
+            for (int j = 0; j < BVH_BINS; j++) {
+                box_empty(bins[k][j].lo, bins[k][j].hi);
+                bins[k][j].n = 0;
+            }
+        }
+        for (uint32_t i = begin; i < end; i++) {
+            const bref_t *r = &b->refs[i];
+            for (int k = 0; k < 3; k++) {
+                if (scale[k] == 0)
+                    continue;
+                bin_t *bn = &bins[k][bin_of(r->c[k], cmin[k], scale[k])];
+                box_grow(bn->lo, bn->hi, r->lo, r->hi);
+                bn->n++;
+            }
+        }
+        for (int k = 0; k < 3; k++) {
+            if (scale[k] == 0)
+                continue;
+            /* Sweep from the right: area * count of bins j+1.. */
+            double right[BVH_BINS];
+            float rlo[3], rhi[3];
+            box_empty(rlo, rhi);
+            uint32_t rn = 0;
+            for (int j = BVH_BINS - 1; j > 0; j--) {
+                if (bins[k][j].n) {
+                    box_grow(rlo, rhi, bins[k][j].lo, bins[k][j].hi);
+                    rn += bins[k][j].n;
+                }
+                right[j] = rn ? half_area(rlo, rhi) * rn : 0;
+            }
+            float llo[3], lhi[3];
+            box_empty(llo, lhi);
+            uint32_t ln = 0;
+            for (int j = 0; j < BVH_BINS - 1; j++) {
+                if (bins[k][j].n) {
+                    box_grow(llo, lhi, bins[k][j].lo, bins[k][j].hi);
+                    ln += bins[k][j].n;
+                }
+                if (ln == 0 || ln == n)
+                    continue;
+                double cost = half_area(llo, lhi) * ln + right[j + 1];
+                if (cost < best_cost) {
+                    best_cost = cost;
+                    best_axis = k;
+                    best_split = j;
+                }
+            }
+        }
+    }
+
+    double area = half_area(lo, hi);
+    double split_cost = best_axis >= 0 && area > 0
+                            ? BVH_COST_TRAV + BVH_COST_PRIM * best_cost / area
+                            : INFINITY;
+    bool leaf = n <= 1 || (n <= BVH_LEAF_MAX && (double)n * BVH_COST_PRIM <= split_cost);
+    if (!leaf && best_axis < 0 && n <= BVH_LEAF_MAX)
+        leaf = true; /* all centroids coincide: nothing to gain */
+
+    uint32_t mid = begin;
+    if (!leaf) {
+        if (best_axis >= 0 && depth < BVH_SAH_DEPTH) {
+            /* Partition by bin, recomputed with the same formula. */
+            uint32_t i = begin, j = end;
+            while (i < j) {
+                if (bin_of(b->refs[i].c[best_axis], cmin[best_axis], scale[best_axis]) <=
+                    best_split) {
+                    i++;
+                } else {
+                    j--;
+                    bref_t tmp = b->refs[i];
+                    b->refs[i] = b->refs[j];
+                    b->refs[j] = tmp;
+                }
+            }
+            mid = i;
+        } else {
+            /* Median cut on the widest centroid axis: halves the count, so
+             * the depth stays bounded whatever the input. */
+            int axis = 0;
+            for (int k = 1; k < 3; k++)
+                if ((double)chi[k] - clo[k] > (double)chi[axis] - clo[axis])
+                    axis = k;
+            median_sort(b->refs + begin, n, axis);
+            mid = begin + n / 2;
+        }
+    }
+
+    if (leaf) {
+        sort_leaf(b->refs + begin, n);
+        node->index = begin;
+        node->count = n;
+        b->nleaves++;
+        return ni;
+    }
+    build_rec(b, begin, mid, depth + 1);
+    uint32_t right = build_rec(b, mid, end, depth + 1);
+    b->nodes[ni].index = right;
+    b->nodes[ni].count = 0;
+    return ni;
+}
+
+static double sah_cost(const bvh_t *t)
+{
+    if (t->nnodes == 0)
+        return 0;
+    double root = half_area(t->nodes[0].b, t->nodes[0].b + 3);
+    if (!(root > 0))
+        return 0;
+    double cost = 0;
+    for (uint32_t i = 0; i < t->nnodes; i++) {
+        const bvh_node_t *n = &t->nodes[i];
+        double a = half_area(n->b, n->b + 3) / root;
+        cost += n->count ? a * n->count * BVH_COST_PRIM : a * BVH_COST_TRAV;
+    }
+    return cost;
+}
+
+bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
+{
+    bvh_t *t = calloc(1, sizeof *t);
+    if (!t)
+        goto oom;
+    uint64_t n64 = (uint64_t)s->nspheres + s->ncones + s->ntris;
+    if (n64 > 0x7fffffffu) {
+        if (err && errlen)
+            snprintf(err, errlen, "bvh: too many primitives (%llu)", (unsigned long long)n64);
+        free(t);
+        return NULL;
+    }
+    uint32_t n = (uint32_t)n64;
+    if (n == 0)
+        return t;
+
+    builder_t b = {0};
+    b.refs = malloc((size_t)n * sizeof *b.refs);
+    b.nodes = malloc((size_t)(2 * n - 1) * sizeof *b.nodes);
+    t->ids = malloc((size_t)n * sizeof *t->ids);
+    if (!b.refs || !b.nodes || !t->ids)
+        goto oom_build;
+    uint32_t k = 0;
+    for (uint32_t i = 0; i < s->nspheres; i++)
+        make_ref(s, PRIM_ID(PRIM_SPHERE, i), &b.refs[k++]);
+    for (uint32_t i = 0; i < s->ncones; i++)
+        make_ref(s, PRIM_ID(PRIM_CONE, i), &b.refs[k++]);
+    for (uint32_t i = 0; i < s->ntris; i++)
+        make_ref(s, PRIM_ID(PRIM_TRI, i), &b.refs[k++]);
+
+    build_rec(&b, 0, n, 1);
+
+    t->nnodes = b.nnodes;
+    t->nleaves = b.nleaves;
+    t->depth = b.depth;
+    t->nslots = n;
+    bvh_node_t *shrunk = realloc(b.nodes, (size_t)b.nnodes * sizeof *b.nodes);
+    t->nodes = shrunk ? shrunk : b.nodes;
+    b.nodes = NULL;
+    if (s->ntris > 0) {
+        t->tris = calloc(n, sizeof *t->tris);
+        if (!t->tris)
+            goto oom_build;
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        uint32_t id = b.refs[i].id;
+        t->ids[i] = id;
+        if (PRIM_KIND(id) == PRIM_TRI) {
+            const tri_t *tr = &s->tris[PRIM_INDEX(id)];
+            for (int j = 0; j < 3; j++)
+                t->tris[i].p[j] = s->pos[tr->v[j]];
+        }
+    }
+    free(b.refs);
+    t->sah_cost = sah_cost(t);
+    return t;
+
+oom_build:
+    free(b.refs);
+    free(b.nodes);
+oom:
+    bvh_destroy(&t);
+    if (err && errlen)
+        snprintf(err, errlen, "bvh: out of memory");
+    return NULL;
+}
+
+void bvh_destroy(bvh_t **b)
+{
+    if (!b || !*b)
+        return;
+    free((*b)->nodes);
+    free((*b)->ids);
+    free((*b)->tris);
+    free(*b);
+    *b = NULL;
+}
+
+void bvh_info(const bvh_t *b, accel_info_t *info)
+{
+    info->nodes += b->nnodes;
+    info->leaves += b->nleaves;
+    if (b->depth > info->depth)
+        info->depth = b->depth;
+    info->sah_cost += b->sah_cost;
+    info->bytes += sizeof *b + (size_t)b->nnodes * sizeof *b->nodes +
+                   (size_t)b->nslots * sizeof *b->ids + (b->tris ? b->nslots * sizeof *b->tris : 0);
+}
+
+/* ---- traversal ---------------------------------------------------------- */
+
+typedef struct slab_ray {
+    double o[3], inv[3];
+    int near[3], far[3]; /* index into bvh_node_t.b of the near / far plane per axis */
+    double tmin;
+} slab_ray_t;
+
+static void slab_setup(const ray_t *r, slab_ray_t *sr)
+{
+    double o[3] = {r->o.x, r->o.y, r->o.z}, d[3] = {r->d.x, r->d.y, r->d.z};
+    for (int k = 0; k < 3; k++) {
+        sr->o[k] = o[k];
+        sr->inv[k] = 1.0 / d[k]; /* +-inf for +-0 */
+        int neg = signbit(d[k]) ? 1 : 0;
+        sr->near[k] = k + 3 * neg;
+        sr->far[k] = k + 3 * (1 - neg);
+    }
+    sr->tmin = r->tmin;
+}
+
+/* Conservative slab test against (tmin, tfar]; *tn = entry distance. The
+ * comparisons are written so that a NaN (0 * inf: a ray in a face plane)
+ * leaves the interval as it is. */
+static inline bool slab(const bvh_node_t *n, const slab_ray_t *sr, double tfar, double *tn)
+{
+    double t0 = sr->tmin, t1 = tfar;
+    for (int k = 0; k < 3; k++) {
+        double a = ((double)n->b[sr->near[k]] - sr->o[k]) * sr->inv[k];
+        double b = ((double)n->b[sr->far[k]] - sr->o[k]) * sr->inv[k];
+        t0 = a > t0 ? a : t0;
+        t1 = b < t1 ? b : t1;
+    }
+    *tn = t0;
+    return t0 <= t1 * BVH_GROW;
+}
+
+typedef struct stack_entry {
+    uint32_t node;
+    double tn;
+} stack_entry_t;
+
+/* Tests the slots of a leaf; for any-hit returns true at the first hit. */
+static bool leaf_test(const bvh_t *b, const bvh_node_t *n, const scene_t *s, const ray_t *r,
+                      const ray_pre_t *pre, hit_t *h, counters_t *c, bool any)
+{
+    for (uint32_t i = n->index, e = n->index + n->count; i < e; i++) {
+        uint32_t id = b->ids[i];
+        if (PRIM_KIND(id) == PRIM_TRI) {
+            const bvh_tri_t *tr = &b->tris[i];
+            double t, b1, b2;
+            if (c)
+                c->tests_tri++;
+            if (!geom_tri(tr->p[0], tr->p[1], tr->p[2], r, pre, r->tmax, &t, &b1, &b2))
+                continue;
+            if (any)
+                return true;
+            /* The tie-break of geom_prim_update(). */
+            if (t < h->t || (t == h->t && id < h->prim)) {
+                h->t = t;
+                h->prim = id;
+                h->b1 = b1;
+                h->b2 = b2;
+            }
+        } else if (any) {
+            hit_t tmp = {r->tmax, PRIM_NONE, 0, 0};
+            if (geom_prim_update(s, id, r, pre, &tmp, c))
+                return true;
+        } else {
+            geom_prim_update(s, id, r, pre, h, c);
+        }
+    }
+    return false;
+}
+
+static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
+                     hit_t *h, counters_t *c, bool any)
+{
+    if (b->nnodes == 0)
+        return false;
+    slab_ray_t sr;
+    slab_setup(r, &sr);
+    stack_entry_t stack[BVH_MAX_DEPTH + 1];
+    int sp = 0;
+    uint64_t bound_tests = 1;
+    double tn, tl, tr;
+    bool found = false;
+    uint32_t cur = 0;
+    if (!slab(&b->nodes[0], &sr, h->t, &tn))
+        goto done;
+    for (;;) {
+        const bvh_node_t *n = &b->nodes[cur];
+        if (n->count) {
+            if (leaf_test(b, n, s, r, pre, h, c, any)) {
+                found = true;
+                goto done;
+            }
+        } else {
+            uint32_t l = cur + 1, rr = n->index;
+            bool hl = slab(&b->nodes[l], &sr, h->t, &tl);
+            bool hr = slab(&b->nodes[rr], &sr, h->t, &tr);
+            bound_tests += 2;
+            if (hl && hr) {
+                if (tr < tl) {
+                    stack[sp].node = l;
+                    stack[sp].tn = tl;
+                    cur = rr;
+                } else {
+                    stack[sp].node = rr;
+                    stack[sp].tn = tr;
+                    cur = l;
+                }
+                sp++;
+                continue;
+            }
+            if (hl || hr) {
+                cur = hl ? l : rr;
+                continue;
+            }
+        }
+        /* Pop the nearest pending node still in reach. */
+        for (;;) {
+            if (sp == 0)
+                goto done;
+            sp--;
+            if (stack[sp].tn <= h->t * BVH_GROW) {
+                cur = stack[sp].node;
+                break;
+            }
+        }
+    }
+done:
+    if (c)
+        c->tests_bound += bound_tests;
+    return found;
+}
+
+void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
+                 hit_t *h, counters_t *c)
+{
+    traverse(b, s, r, pre, h, c, false);
+}
+
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
+             counters_t *c)
+{
+    hit_t h = {r->tmax, PRIM_NONE, 0, 0};
+    return traverse(b, s, r, pre, &h, c, true);
+}

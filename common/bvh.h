@@ -1,0 +1,67 @@
+/*
+ * bvh.h - binned SAH bounding volume hierarchy (the engine of ACCEL_BVH).
+ *
+ * Internal to accel.c: callers use accel.h. The tree holds every sphere,
+ * cone and triangle of a scene (planes are unbounded and tested apart by
+ * accel.c). It is built once and read-only afterwards; any number of
+ * threads may traverse it at the same time.
+ *
+ * Build: primitive boxes are padded by 2^-32 of their magnitude and rounded
+ * outward to float; nodes are split by binned SAH (16 bins, three axes).
+ * Every choice is a function of the set of primitives in a node (bin
+ * contents are unions and counts, ties go to the lower axis and bin), and
+ * leaf primitives are sorted by id, so the tree does not depend on the
+ * order the primitives were added. Below depth 32 a node that SAH cannot
+ * split is cut at its median (centroid, then id), which bounds the depth
+ * by BVH_MAX_DEPTH.
+ *
+ * Layout: 32-byte nodes, depth first (left child follows its parent, the
+ * node stores the right child's index). Leaves refer to a range of slots;
+ * each slot holds a primitive id and, for triangles, a copy of the three
+ * vertex positions (the same doubles as the scene's, so the kernel's
+ * results are bit for bit those of geom_prim_update()).
+ *
+ * Traversal: both children's boxes are tested at their parent and the
+ * nearer is visited first; the farther waits on a fixed stack with its
+ * entry distance. A node is skipped only when its entry distance is beyond
+ * the current best t (by a relative margin of 2^-40 on top of the padding,
+ * so the slab test is conservative and ties reach the shared tie-break).
+ * Zero and -0 direction components give IEEE infinities; the NaN of 0 * inf
+ * (a ray lying in a box face) is ignored by the min/max ordering, which
+ * keeps such boxes.
+ */
+#ifndef RF_BVH_H
+#define RF_BVH_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "accel.h"
+#include "geom.h"
+#include "scene.h"
+#include "stats.h"
+
+#define BVH_MAX_DEPTH 64
+
+typedef struct bvh bvh_t;
+
+/* NULL with err set on OOM. A scene without bounded primitives gives an
+ * empty tree (no nodes). */
+bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen);
+void bvh_destroy(bvh_t **b);
+
+/* Adds nodes, leaves, depth, sah_cost and bytes to *info. */
+void bvh_info(const bvh_t *b, accel_info_t *info);
+
+/* Updates *h (initialised by the caller: t = r->tmax or a nearer hit)
+ * with every primitive of the tree nearer than h->t, through the shared
+ * tie-break. */
+void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
+                 hit_t *h, counters_t *c);
+
+/* True at the first primitive hit in (r->tmin, r->tmax). */
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
+             counters_t *c);
+
+#endif
