@@ -1,0 +1,144 @@
+/*
+ * test_spd.c - the SPD testing procedure (Haines' Standard Procedural
+ * Databases) on the two sample scenes in ../shared/spd/: each is loaded,
+ * committed with the BVH and rendered in process at its full 512 x 512
+ * with render_settings.spd (513 x 513 eye rays through the pixel corners,
+ * depth 5, every reflective hit reflects), and its ray counts are compared
+ * with the published statistics (../shared/spd/README.md): within 10% of
+ * the SPD Readme's numbers, and of V. Havran's independent GOLEM
+ * measurement. The counts only match at 512 x 512, so the resolution is
+ * never reduced, not even under the sanitizers. See docs/spd.md.
+ */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "assets.h"
+#include "render.h"
+#include "scene_load.h"
+#include "stats.h"
+
+#define SPD_DIR "../shared/spd"
+
+/* Published statistics of one scene. */
+typedef struct spd_ref {
+    const char *file;
+    uint64_t eye_hits, reflected, refracted, shadow; /* SPD Readme */
+    uint64_t golem_eye_hits, golem_shadow, golem_secondary; /* GOLEM 1999 */
+} spd_ref_t;
+
+static const spd_ref_t spd_balls = {"balls.nff", 263169, 175095, 0, 954368,
+                                    263169, 959244, 179884};
+static const spd_ref_t spd_teapot = {"teapot-s12.nff", 161120, 225248, 0, 407656,
+                                     161546, 406340, 226235};
+
+/* |got - want| <= 10% of want (0 must be exactly 0). */
+static bool within10(uint64_t got, uint64_t want)
+{
+    double d = fabs((double)got - (double)want);
+    return d <= 0.10 * (double)want;
+}
+
+static void check(const char *scene, const char *what, uint64_t got, uint64_t want)
+{
+    double dev = want ? 100.0 * ((double)got - (double)want) / (double)want : 0.0;
+    print_message("  %-14s %-22s %9llu  published %9llu  (%+.2f%%)\n", scene, what,
+                  (unsigned long long)got, (unsigned long long)want, dev);
+    if (!within10(got, want))
+        fail_msg("%s: %s = %llu, not within 10%% of %llu", scene, what, (unsigned long long)got,
+                 (unsigned long long)want);
+}
+
+/* Loads, commits and renders one SPD scene; fills *c. */
+static void render_spd(const char *file, counters_t *c)
+{
+    char err[512] = "";
+    assets_t assets;
+    assets_init_fs(&assets, SPD_DIR, 0);
+    double t0 = stats_now();
+    scene_t *s = scene_load(file, &assets, NULL, err, sizeof err);
+    if (!s) {
+        assets_release(&assets);
+        fail_msg("%s", err);
+    }
+    double t1 = stats_now();
+    assert_true(s->spd_lights_default); /* both files give lights without colour */
+    if (scene_commit(s, ACCEL_BVH, err, sizeof err)) {
+        scene_destroy(&s);
+        assets_release(&assets);
+        fail_msg("%s: %s", file, err);
+    }
+    double t2 = stats_now();
+
+    render_settings_t rs;
+    render_settings_default(&rs);
+    rs.spd = true;
+    assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+    assert_int_equal(rs.width, 512);
+    assert_int_equal(rs.height, 512);
+    assert_int_equal(rs.max_depth, 5);
+    float *rgb = calloc((size_t)rs.width * (size_t)rs.height * 3, sizeof *rgb);
+    assert_non_null(rgb);
+    memset(c, 0, sizeof *c);
+    int rc = render_image(s, &rs, render_ncpus(), 0, rgb, c, NULL, NULL);
+    double t3 = stats_now();
+    print_message("%s: read %.3f s, build %.3f s, trace %.3f s\n", file, t1 - t0, t2 - t1,
+                  t3 - t2);
+    /* the image is not black: something was lit */
+    double sum = 0;
+    for (size_t i = 0; i < (size_t)rs.width * (size_t)rs.height * 3; i++)
+        sum += rgb[i];
+    free(rgb);
+    scene_destroy(&s);
+    assets_release(&assets);
+    assert_int_equal(rc, 0);
+    assert_true(sum > 0);
+}
+
+static void check_all(const spd_ref_t *ref, const counters_t *c)
+{
+    /* 513 x 513 eye rays through the pixel corners, exactly */
+    assert_int_equal(c->primary, 513u * 513u);
+    check(ref->file, "eye rays hitting", c->eye_hits, ref->eye_hits);
+    check(ref->file, "reflection rays", c->reflected, ref->reflected);
+    check(ref->file, "refraction rays", c->refracted, ref->refracted);
+    check(ref->file, "shadow rays", c->shadow, ref->shadow);
+    check(ref->file, "GOLEM eye hits", c->eye_hits, ref->golem_eye_hits);
+    check(ref->file, "GOLEM shadow rays", c->shadow, ref->golem_shadow);
+    check(ref->file, "GOLEM secondary rays", c->reflected + c->refracted, ref->golem_secondary);
+}
+
+static void test_spd_balls(void **state)
+{
+    (void)state;
+    counters_t c;
+    render_spd(spd_balls.file, &c);
+    check_all(&spd_balls, &c);
+    /* every eye ray hits (the ground polygon fills the view) */
+    assert_int_equal(c.eye_hits, c.primary);
+}
+
+static void test_spd_teapot(void **state)
+{
+    (void)state;
+    counters_t c;
+    render_spd(spd_teapot.file, &c);
+    check_all(&spd_teapot, &c);
+    assert_true(c.eye_hits < c.primary); /* the background shows */
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_spd_balls),
+        cmocka_unit_test(test_spd_teapot),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
