@@ -8,6 +8,14 @@
  * the SPD Readme's numbers, and of V. Havran's independent GOLEM
  * measurement. The counts only match at 512 x 512, so the resolution is
  * never reduced, not even under the sanitizers. See docs/spd.md.
+ *
+ * The SPD's 10% window is wide: a maximum depth of 6 instead of 5 moves
+ * the balls' reflection count by +7.1% (and +4.2% against GOLEM) and
+ * passes every 10% check; depth 4 gives -9.6% against the SPD Readme and
+ * is caught only by GOLEM's -12%. So rayfarm's counts (within 0.5% of the
+ * published ones, docs/spd.md) are also held to a 3% regression guard
+ * around the SPD Readme numbers. Dropping the light-facing rule (+23% /
+ * +12% shadow rays) fails both.
  */
 #include <math.h>
 #include <setjmp.h>
@@ -39,21 +47,31 @@ static const spd_ref_t spd_balls = {"balls.nff", 263169, 175095, 0, 954368,
 static const spd_ref_t spd_teapot = {"teapot-s12.nff", 161120, 225248, 0, 407656,
                                      161546, 406340, 226235};
 
-/* |got - want| <= 10% of want (0 must be exactly 0). */
-static bool within10(uint64_t got, uint64_t want)
+/* |got - want| <= frac * want (0 must be exactly 0). */
+static bool within(uint64_t got, uint64_t want, double frac)
 {
     double d = fabs((double)got - (double)want);
-    return d <= 0.10 * (double)want;
+    return d <= frac * (double)want;
 }
 
+/* The SPD criterion: within 10% of the published number. */
 static void check(const char *scene, const char *what, uint64_t got, uint64_t want)
 {
     double dev = want ? 100.0 * ((double)got - (double)want) / (double)want : 0.0;
     print_message("  %-14s %-22s %9llu  published %9llu  (%+.2f%%)\n", scene, what,
                   (unsigned long long)got, (unsigned long long)want, dev);
-    if (!within10(got, want))
+    if (!within(got, want, 0.10))
         fail_msg("%s: %s = %llu, not within 10%% of %llu", scene, what, (unsigned long long)got,
                  (unsigned long long)want);
+}
+
+/* The regression guard: within 3% of the SPD Readme number. */
+static void guard(const char *scene, const char *what, uint64_t got, uint64_t want)
+{
+    if (!within(got, want, 0.03))
+        fail_msg("%s: %s = %llu, within the SPD's 10%% but not the 3%% guard around %llu "
+                 "(trace depth? see docs/spd.md)",
+                 scene, what, (unsigned long long)got, (unsigned long long)want);
 }
 
 /* Loads, commits and renders one SPD scene; fills *c. */
@@ -113,6 +131,9 @@ static void check_all(const spd_ref_t *ref, const counters_t *c)
     check(ref->file, "GOLEM eye hits", c->eye_hits, ref->golem_eye_hits);
     check(ref->file, "GOLEM shadow rays", c->shadow, ref->golem_shadow);
     check(ref->file, "GOLEM secondary rays", c->reflected + c->refracted, ref->golem_secondary);
+    guard(ref->file, "eye rays hitting", c->eye_hits, ref->eye_hits);
+    guard(ref->file, "reflection rays", c->reflected, ref->reflected);
+    guard(ref->file, "shadow rays", c->shadow, ref->shadow);
 }
 
 static void test_spd_balls(void **state)
