@@ -1,0 +1,1158 @@
+/*
+ * master.c - rayfarm-master: job queue, band scheduler, worker registry,
+ * assembly of the final image.
+ *
+ *   rayfarm-master --bind ENDPOINT [--heartbeat MS] [--liveness N]
+ *                  [--state DIR] [--endpoint-file FILE] [--max-msg BYTES] [-q]
+ *
+ * One ROUTER socket serves workers and clients (proto.h). The loop is
+ * single-threaded: poll, handle every pending message, send heartbeats,
+ * drop workers past their deadline, hand out bands while workers have
+ * credit. Jobs are served by priority, then first come first served.
+ * Bands are cut lazily, so their height can shrink towards the end of a
+ * job; near the end idle workers get copies of outstanding bands and the
+ * first result wins. docs/protocol.md describes the whole protocol.
+ */
+#include <errno.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "bundle.h"
+#include "image.h"
+#include "net.h"
+#include "proto.h"
+#include "report.h"
+#include "stats.h"
+
+#define MAX_COPIES 2          /* workers rendering the same band at once */
+#define MAX_JOBS_KEPT 256     /* finished jobs kept for clients; oldest forgotten */
+#define MAX_WORKERS 4096
+#define MAX_IDENT 255
+
+/* ---- state ---------------------------------------------------------------- */
+
+enum band_state { BAND_TODO = 0, BAND_OUT, BAND_DONE };
+
+typedef struct band {
+    uint32_t y0, y1;     /* rows [y0, y1) */
+    uint8_t state;       /* enum band_state */
+    uint8_t copies;      /* workers holding it now */
+} band_t;
+
+typedef struct job {
+    uint64_t id;
+    int state;                   /* enum job_state */
+    proto_job_t spec;
+    uint8_t hash[PROTO_HASH_LEN];
+    uint8_t *bundle;             /* the scene bundle (freed when the job ends) */
+    size_t bundle_len;
+    image_t *img;                /* assembled float pixels (freed when the job ends) */
+    band_t *bands;               /* bands cut so far */
+    uint32_t nbands, cap_bands;
+    uint32_t *todo;              /* FIFO of band indices waiting for a worker */
+    uint32_t todo_head, todo_tail, cap_todo;
+    uint32_t next_row;           /* rows >= next_row are not cut yet */
+    uint32_t bands_done, rows_done;
+    counters_t counters;         /* sum over finished bands */
+    double render_s;             /* sum of the bands' render times */
+    double t_submit, t_end;
+    uint8_t *png;                /* DONE: the encoded image */
+    size_t png_len;
+    char error[PROTO_MAX_TEXT + 1];
+} job_t;
+
+typedef struct assign {
+    uint64_t job;
+    uint32_t band;
+} assign_t;
+
+typedef struct worker {
+    uint8_t ident[MAX_IDENT];
+    size_t ident_len;
+    uint64_t id;
+    char name[PROTO_MAX_TEXT + 1];
+    int threads, credit;
+    assign_t *out;               /* bands it holds, at most credit */
+    int nout;
+    uint64_t bands_done;
+    double last_seen, expiry;
+} worker_t;
+
+typedef struct master {
+    net_t *net;
+    net_sock_t *sock;
+    int heartbeat_ms, liveness;
+    const char *state_dir;
+    bool quiet;
+    job_t **jobs;
+    size_t njobs, cap_jobs;
+    uint64_t next_job_id;
+    worker_t **workers;
+    size_t nworkers, cap_workers;
+    uint64_t next_worker_id;
+    size_t rr;                   /* round-robin start for dispatch */
+    uint64_t garbage, duplicates, stale;
+} master_t;
+
+static volatile sig_atomic_t stop_flag;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_flag = 1;
+}
+
+static void logf_(master_t *m, const char *fmt, ...)
+{
+    if (m->quiet)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "rayfarm-master: ");
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
+}
+
+/* ---- sending -------------------------------------------------------------- */
+
+static int send_to(master_t *m, const uint8_t *ident, size_t ident_len, const proto_msg_t *msg)
+{
+    frames_t fr;
+    if (proto_encode(msg, &fr) < 0)
+        return -1;
+    int rc = -1;
+    if (frames_push_front(&fr, ident, ident_len) == 0)
+        rc = net_send(m->sock, &fr);
+    frames_release(&fr);
+    return rc;
+}
+
+static void send_error(master_t *m, const uint8_t *ident, size_t ident_len, const char *fmt, ...)
+{
+    proto_msg_t e;
+    proto_msg_init(&e, PROTO_ERROR);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(e.text, sizeof e.text, fmt, ap);
+    va_end(ap);
+    send_to(m, ident, ident_len, &e);
+}
+
+static void send_reply(master_t *m, const uint8_t *ident, size_t ident_len, proto_reply_t *r,
+                       const uint8_t *blob, size_t blob_len)
+{
+    proto_msg_t msg;
+    proto_msg_init(&msg, PROTO_REPLY);
+    msg.reply = *r;
+    msg.blob = blob;
+    msg.blob_len = blob_len;
+    if (send_to(m, ident, ident_len, &msg) < 0)
+        logf_(m, "could not send a reply (client gone?)");
+}
+
+static void reply_error(master_t *m, const uint8_t *ident, size_t ident_len, const char *fmt,
+                        ...)
+{
+    proto_reply_t r;
+    memset(&r, 0, sizeof r);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(r.error, sizeof r.error, fmt, ap);
+    va_end(ap);
+    send_reply(m, ident, ident_len, &r, NULL, 0);
+}
+
+/* ---- jobs ----------------------------------------------------------------- */
+
+static job_t *job_find(master_t *m, uint64_t id)
+{
+    for (size_t i = 0; i < m->njobs; i++)
+        if (m->jobs[i]->id == id)
+            return m->jobs[i];
+    return NULL;
+}
+
+static bool job_active(const job_t *j)
+{
+    return j->state == JOB_QUEUED || j->state == JOB_RUNNING;
+}
+
+static void job_free(job_t **jp)
+{
+    job_t *j = *jp;
+    if (!j)
+        return;
+    free(j->bundle);
+    image_destroy(&j->img);
+    free(j->bands);
+    free(j->todo);
+    free(j->png);
+    free(j);
+    *jp = NULL;
+}
+
+/* Releases what only a running job needs. */
+static void job_end(job_t *j, int state, double now)
+{
+    j->state = state;
+    j->t_end = now;
+    free(j->bundle);
+    j->bundle = NULL;
+    j->bundle_len = 0;
+    image_destroy(&j->img);
+    free(j->todo);
+    j->todo = NULL;
+    j->todo_head = j->todo_tail = j->cap_todo = 0;
+}
+
+static int todo_push(job_t *j, uint32_t band)
+{
+    if (j->todo_tail == j->cap_todo) {
+        if (j->todo_head > 0) {
+            memmove(j->todo, j->todo + j->todo_head,
+                    (j->todo_tail - j->todo_head) * sizeof *j->todo);
+            j->todo_tail -= j->todo_head;
+            j->todo_head = 0;
+        } else {
+            uint32_t cap = j->cap_todo ? 2 * j->cap_todo : 16;
+            uint32_t *t = realloc(j->todo, cap * sizeof *t);
+            if (!t)
+                return -1;
+            j->todo = t;
+            j->cap_todo = cap;
+        }
+    }
+    j->todo[j->todo_tail++] = band;
+    return 0;
+}
+
+static int total_threads(const master_t *m)
+{
+    int n = 0;
+    for (size_t i = 0; i < m->nworkers; i++)
+        n += m->workers[i]->threads;
+    return n > 0 ? n : 1;
+}
+
+/* Largest band of a job: --band-rows, or about four bands per thread. */
+static uint32_t band_max_rows(const master_t *m, const job_t *j)
+{
+    if (j->spec.band_rows > 0)
+        return (uint32_t)j->spec.band_rows;
+    uint32_t h = (uint32_t)j->spec.rs.height;
+    uint32_t t = (uint32_t)total_threads(m);
+    uint32_t r = (h + 4 * t - 1) / (4 * t);
+    if (r > 32)
+        r = 32;
+    return r ? r : 1;
+}
+
+/* Cuts the next band (guided: remaining / (2 * threads), at most the
+ * maximum, at least one row). Returns its index or -1. */
+static int64_t job_cut_band(master_t *m, job_t *j)
+{
+    uint32_t h = (uint32_t)j->spec.rs.height;
+    if (j->next_row >= h)
+        return -1;
+    uint32_t rows = band_max_rows(m, j);
+    if (j->spec.band_rows == 0) {
+        uint32_t rem = h - j->next_row, t2 = 2 * (uint32_t)total_threads(m);
+        uint32_t guided = (rem + t2 - 1) / t2;
+        if (guided < rows)
+            rows = guided ? guided : 1;
+    }
+    if (rows > h - j->next_row)
+        rows = h - j->next_row;
+    if (j->nbands == j->cap_bands) {
+        uint32_t cap = j->cap_bands ? 2 * j->cap_bands : 64;
+        band_t *b = realloc(j->bands, cap * sizeof *b);
+        if (!b)
+            return -1;
+        j->bands = b;
+        j->cap_bands = cap;
+    }
+    band_t *b = &j->bands[j->nbands];
+    b->y0 = j->next_row;
+    b->y1 = j->next_row + rows;
+    b->state = BAND_TODO;
+    b->copies = 0;
+    j->next_row += rows;
+    return j->nbands++;
+}
+
+static int job_rank_cmp(const job_t *a, const job_t *b)
+{
+    if (a->spec.priority != b->spec.priority)
+        return a->spec.priority > b->spec.priority ? -1 : 1;
+    return a->id < b->id ? -1 : 1;
+}
+
+/* Estimated number of bands of a job (cut ones plus the rest at the
+ * current maximum). */
+static uint32_t job_bands_estimate(const master_t *m, const job_t *j)
+{
+    uint32_t h = (uint32_t)j->spec.rs.height;
+    if (j->next_row >= h)
+        return j->nbands;
+    uint32_t r = band_max_rows(m, j);
+    return j->nbands + (h - j->next_row + r - 1) / r;
+}
+
+static void job_status(const master_t *m, const job_t *j, double now, proto_job_status_t *s)
+{
+    memset(s, 0, sizeof *s);
+    s->id = j->id;
+    s->state = j->state;
+    s->width = j->spec.rs.width;
+    s->height = j->spec.rs.height;
+    s->priority = j->spec.priority;
+    s->bands_done = j->bands_done;
+    s->bands_total = job_bands_estimate(m, j);
+    s->rows_done = j->rows_done;
+    s->counters = j->counters;
+    s->elapsed_s = (job_active(j) ? now : j->t_end) - j->t_submit;
+    if (s->elapsed_s < 0)
+        s->elapsed_s = 0;
+    s->render_s = j->render_s;
+    snprintf(s->scene, sizeof s->scene, "%s", j->spec.scene);
+    snprintf(s->error, sizeof s->error, "%s", j->error);
+}
+
+/* Encodes the image the way `rayfarm render` writes it (the cost view as
+ * a heat map). malloc'd PNG in *out. 0 / -1 with err. */
+static int encode_image(const job_t *j, uint8_t **out, size_t *len, char *err, size_t errlen)
+{
+    const image_t *img = j->img;
+    image_t *heat = NULL;
+    if (j->spec.rs.debug == DEBUG_COST) {
+        size_t n = (size_t)img->w * (size_t)img->h;
+        double *v = malloc(n * sizeof *v);
+        if (!v) {
+            snprintf(err, errlen, "out of memory");
+            return -1;
+        }
+        for (size_t i = 0; i < n; i++)
+            v[i] = img->rgb[i * 3];
+        heat = image_heatmap(v, img->w, img->h);
+        free(v);
+        if (!heat) {
+            snprintf(err, errlen, "out of memory");
+            return -1;
+        }
+        img = heat;
+    }
+    int rc = image_encode_png(img, j->spec.bits, out, len, err, errlen);
+    image_destroy(&heat);
+    return rc;
+}
+
+/* Writes the finished image and a status line under --state DIR. */
+static void job_save(master_t *m, const job_t *j)
+{
+    if (!m->state_dir || !j->png)
+        return;
+    char path[4096], err[512];
+    snprintf(path, sizeof path, "%s/job-%llu.png", m->state_dir, (unsigned long long)j->id);
+    if (report_write_file(path, (const char *)j->png, j->png_len, err, sizeof err) < 0)
+        logf_(m, "state: %s", err);
+}
+
+/* ---- workers -------------------------------------------------------------- */
+
+static worker_t *worker_find(master_t *m, const uint8_t *ident, size_t len, size_t *index)
+{
+    for (size_t i = 0; i < m->nworkers; i++) {
+        worker_t *w = m->workers[i];
+        if (w->ident_len == len && memcmp(w->ident, ident, len) == 0) {
+            if (index)
+                *index = i;
+            return w;
+        }
+    }
+    return NULL;
+}
+
+static void worker_unassign(worker_t *w, int k)
+{
+    w->out[k] = w->out[--w->nout];
+}
+
+/* Gives a band back: another copy may still be out; else it is re-queued. */
+static void band_return(master_t *m, const assign_t *a)
+{
+    job_t *j = job_find(m, a->job);
+    if (!j || a->band >= j->nbands)
+        return;
+    band_t *b = &j->bands[a->band];
+    if (b->copies > 0)
+        b->copies--;
+    if (job_active(j) && b->state == BAND_OUT && b->copies == 0) {
+        b->state = BAND_TODO;
+        if (todo_push(j, a->band) < 0)
+            logf_(m, "out of memory re-queueing a band");
+    }
+}
+
+static void worker_remove(master_t *m, size_t index, const char *why)
+{
+    worker_t *w = m->workers[index];
+    logf_(m, "worker %llu (%s) %s; %d bands re-queued", (unsigned long long)w->id, w->name, why,
+          w->nout);
+    for (int k = 0; k < w->nout; k++)
+        band_return(m, &w->out[k]);
+    free(w->out);
+    free(w);
+    m->workers[index] = m->workers[--m->nworkers];
+}
+
+/* Drops every assignment of job id (cancelled or finished) and tells the
+ * workers holding them to forget the job. */
+static void job_recall(master_t *m, job_t *j)
+{
+    for (size_t i = 0; i < m->nworkers; i++) {
+        worker_t *w = m->workers[i];
+        bool had = false;
+        for (int k = 0; k < w->nout;) {
+            if (w->out[k].job == j->id) {
+                worker_unassign(w, k);
+                had = true;
+            } else {
+                k++;
+            }
+        }
+        if (had) {
+            proto_msg_t c;
+            proto_msg_init(&c, PROTO_W_CANCEL);
+            c.job = j->id;
+            send_to(m, w->ident, w->ident_len, &c);
+        }
+    }
+    for (uint32_t b = 0; b < j->nbands; b++)
+        j->bands[b].copies = 0;
+}
+
+/* ---- scheduling ----------------------------------------------------------- */
+
+static bool worker_holds(const worker_t *w, uint64_t job, uint32_t band)
+{
+    for (int k = 0; k < w->nout; k++)
+        if (w->out[k].job == job && w->out[k].band == band)
+            return true;
+    return false;
+}
+
+/* Picks a band for w: queued ones first (by job rank), then new cuts, then
+ * - when nothing else is left - a copy of an outstanding band. */
+static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
+{
+    job_t *best = NULL;
+    for (size_t i = 0; i < m->njobs; i++) {
+        job_t *j = m->jobs[i];
+        if (!job_active(j))
+            continue;
+        bool has = j->todo_head < j->todo_tail || j->next_row < (uint32_t)j->spec.rs.height;
+        if (has && (!best || job_rank_cmp(j, best) < 0))
+            best = j;
+    }
+    if (best) {
+        if (best->todo_head < best->todo_tail) {
+            *bo = best->todo[best->todo_head++];
+        } else {
+            int64_t b = job_cut_band(m, best);
+            if (b < 0)
+                return false;
+            *bo = (uint32_t)b;
+        }
+        *jo = best;
+        return true;
+    }
+    /* End game: in the best-ranked job that has one, the outstanding band
+     * with the fewest copies that w does not hold already. */
+    job_t *cj = NULL;
+    uint32_t cb = 0;
+    for (size_t i = 0; i < m->njobs; i++) {
+        job_t *j = m->jobs[i];
+        if (!job_active(j) || (cj && job_rank_cmp(j, cj) > 0))
+            continue;
+        int fewest = MAX_COPIES;
+        uint32_t fb = 0;
+        for (uint32_t b = 0; b < j->nbands; b++) {
+            band_t *bd = &j->bands[b];
+            if (bd->state == BAND_OUT && bd->copies < fewest && !worker_holds(w, j->id, b)) {
+                fewest = bd->copies;
+                fb = b;
+            }
+        }
+        if (fewest < MAX_COPIES) {
+            cj = j;
+            cb = fb;
+        }
+    }
+    if (!cj)
+        return false;
+    *jo = cj;
+    *bo = cb;
+    return true;
+}
+
+static int send_task(master_t *m, worker_t *w, job_t *j, uint32_t band)
+{
+    proto_msg_t t;
+    proto_msg_init(&t, PROTO_TASK);
+    t.job = j->id;
+    t.band = band;
+    t.y0 = j->bands[band].y0;
+    t.y1 = j->bands[band].y1;
+    memcpy(t.hash, j->hash, PROTO_HASH_LEN);
+    t.jobspec = j->spec;
+    return send_to(m, w->ident, w->ident_len, &t);
+}
+
+static void dispatch(master_t *m)
+{
+    if (m->nworkers == 0)
+        return;
+    /* Round-robin over workers, one band each per pass, so bands spread. */
+    bool progress = true;
+    while (progress) {
+        progress = false;
+        for (size_t n = 0; n < m->nworkers; n++) {
+            worker_t *w = m->workers[(m->rr + n) % m->nworkers];
+            if (w->nout >= w->credit)
+                continue;
+            job_t *j;
+            uint32_t b;
+            if (!pick_band(m, w, &j, &b))
+                continue; /* nothing this worker may take */
+            if (send_task(m, w, j, b) < 0) {
+                /* unroutable: put it back; the worker will time out */
+                if (j->bands[b].state == BAND_TODO && todo_push(j, b) < 0)
+                    logf_(m, "out of memory");
+                continue;
+            }
+            band_t *bd = &j->bands[b];
+            bd->state = BAND_OUT;
+            bd->copies++;
+            w->out[w->nout].job = j->id;
+            w->out[w->nout].band = b;
+            w->nout++;
+            if (j->state == JOB_QUEUED)
+                j->state = JOB_RUNNING;
+            progress = true;
+        }
+        m->rr++;
+    }
+}
+
+/* ---- worker messages ------------------------------------------------------ */
+
+static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
+                     double now)
+{
+    size_t idx;
+    if (worker_find(m, ident, ilen, &idx))
+        worker_remove(m, idx, "said hello again");
+    if (m->nworkers >= MAX_WORKERS || ilen > MAX_IDENT) {
+        send_error(m, ident, ilen, "master: too many workers");
+        return;
+    }
+    if (m->nworkers == m->cap_workers) {
+        size_t cap = m->cap_workers ? 2 * m->cap_workers : 16;
+        worker_t **ws = realloc(m->workers, cap * sizeof *ws);
+        if (!ws)
+            return;
+        m->workers = ws;
+        m->cap_workers = cap;
+    }
+    worker_t *w = calloc(1, sizeof *w);
+    int credit = msg->hello.credit;
+    if (w)
+        w->out = calloc((size_t)credit, sizeof *w->out);
+    if (!w || !w->out) {
+        free(w);
+        return;
+    }
+    memcpy(w->ident, ident, ilen);
+    w->ident_len = ilen;
+    w->id = ++m->next_worker_id;
+    snprintf(w->name, sizeof w->name, "%s", msg->hello.name[0] ? msg->hello.name : "?");
+    w->threads = msg->hello.threads;
+    w->credit = credit;
+    w->last_seen = now;
+    w->expiry = now + m->liveness * m->heartbeat_ms / 1000.0;
+    m->workers[m->nworkers++] = w;
+    logf_(m, "worker %llu (%s) joined: %d threads, credit %d", (unsigned long long)w->id, w->name,
+          w->threads, w->credit);
+    proto_msg_t r;
+    proto_msg_init(&r, PROTO_WELCOME);
+    r.welcome.heartbeat_ms = m->heartbeat_ms;
+    r.welcome.liveness = m->liveness;
+    r.welcome.credit = credit;
+    send_to(m, ident, ilen, &r);
+}
+
+static void on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
+{
+    /* The worker gives the band back in any case (credit returns). */
+    int k;
+    for (k = 0; k < w->nout; k++)
+        if (w->out[k].job == msg->job && w->out[k].band == msg->band)
+            break;
+    job_t *j = job_find(m, msg->job);
+    if (k < w->nout) {
+        worker_unassign(w, k);
+        if (j && msg->band < j->nbands && j->bands[msg->band].copies > 0)
+            j->bands[msg->band].copies--;
+    }
+    if (!j || !job_active(j) || msg->band >= j->nbands) {
+        m->stale++;
+        return;
+    }
+    band_t *b = &j->bands[msg->band];
+    if (b->y0 != msg->y0 || b->y1 != msg->y1 || msg->width != (uint32_t)j->spec.rs.width) {
+        logf_(m, "worker %llu: result for job %llu band %u does not match it; ignored",
+              (unsigned long long)w->id, (unsigned long long)j->id, msg->band);
+        m->garbage++;
+        if (b->state == BAND_OUT && b->copies == 0) {
+            b->state = BAND_TODO;
+            todo_push(j, msg->band);
+        }
+        return;
+    }
+    if (b->state == BAND_DONE) {
+        m->duplicates++;
+        return;
+    }
+    size_t n = (size_t)(b->y1 - b->y0) * (size_t)j->spec.rs.width * 3;
+    proto_get_floats(j->img->rgb + (size_t)b->y0 * (size_t)j->spec.rs.width * 3, msg->blob, n);
+    b->state = BAND_DONE;
+    j->bands_done++;
+    j->rows_done += b->y1 - b->y0;
+    counters_add(&j->counters, &msg->counters);
+    j->render_s += msg->render_s;
+    w->bands_done++;
+    if (j->rows_done == (uint32_t)j->spec.rs.height) {
+        char err[512];
+        if (encode_image(j, &j->png, &j->png_len, err, sizeof err) < 0) {
+            snprintf(j->error, sizeof j->error, "encoding the PNG: %.200s", err);
+            job_recall(m, j);
+            job_end(j, JOB_FAILED, now);
+            logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
+            return;
+        }
+        job_recall(m, j);
+        job_end(j, JOB_DONE, now);
+        logf_(m, "job %llu done: %u bands, %.3f s", (unsigned long long)j->id, j->bands_done,
+              j->t_end - j->t_submit);
+        job_save(m, j);
+    }
+}
+
+static void on_fail(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
+{
+    job_t *j = job_find(m, msg->job);
+    if (!j || !job_active(j))
+        return;
+    snprintf(j->error, sizeof j->error, "worker %llu: %.200s", (unsigned long long)w->id, msg->text);
+    logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
+    job_recall(m, j);
+    job_end(j, JOB_FAILED, now);
+}
+
+static void on_get_bundle(master_t *m, worker_t *w, const proto_msg_t *msg)
+{
+    proto_msg_t r;
+    proto_msg_init(&r, PROTO_BUNDLE);
+    memcpy(r.hash, msg->hash, PROTO_HASH_LEN);
+    for (size_t i = 0; i < m->njobs; i++) {
+        job_t *j = m->jobs[i];
+        if (j->bundle && memcmp(j->hash, msg->hash, PROTO_HASH_LEN) == 0) {
+            r.blob = j->bundle;
+            r.blob_len = j->bundle_len;
+            break;
+        }
+    }
+    send_to(m, w->ident, w->ident_len, &r);
+}
+
+/* ---- client messages ------------------------------------------------------ */
+
+static void forget_old_jobs(master_t *m)
+{
+    size_t finished = 0;
+    for (size_t i = 0; i < m->njobs; i++)
+        finished += !job_active(m->jobs[i]);
+    while (finished > MAX_JOBS_KEPT) {
+        size_t oldest = m->njobs;
+        for (size_t i = 0; i < m->njobs; i++)
+            if (!job_active(m->jobs[i]) && (oldest == m->njobs || m->jobs[i]->id < m->jobs[oldest]->id))
+                oldest = i;
+        if (oldest == m->njobs)
+            break;
+        job_free(&m->jobs[oldest]);
+        memmove(&m->jobs[oldest], &m->jobs[oldest + 1], (m->njobs - oldest - 1) * sizeof *m->jobs);
+        m->njobs--;
+        finished--;
+    }
+}
+
+static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
+                      double now)
+{
+    uint8_t h[PROTO_HASH_LEN];
+    char main_name[BUNDLE_MAX_NAME + 1];
+    bundle_hash(msg->blob, msg->blob_len, h);
+    if (memcmp(h, msg->hash, PROTO_HASH_LEN) != 0) {
+        reply_error(m, ident, ilen, "bundle does not match its hash");
+        return;
+    }
+    if (bundle_main_name(msg->blob, msg->blob_len, main_name, sizeof main_name) < 0) {
+        reply_error(m, ident, ilen, "bundle is malformed");
+        return;
+    }
+    if (strcmp(main_name, msg->jobspec.scene) != 0) {
+        reply_error(m, ident, ilen, "bundle's main file is %s, job names %s", main_name,
+                    msg->jobspec.scene);
+        return;
+    }
+    forget_old_jobs(m);
+    if (m->njobs == m->cap_jobs) {
+        size_t cap = m->cap_jobs ? 2 * m->cap_jobs : 16;
+        job_t **js = realloc(m->jobs, cap * sizeof *js);
+        if (!js) {
+            reply_error(m, ident, ilen, "master: out of memory");
+            return;
+        }
+        m->jobs = js;
+        m->cap_jobs = cap;
+    }
+    job_t *j = calloc(1, sizeof *j);
+    if (j) {
+        j->bundle = malloc(msg->blob_len ? msg->blob_len : 1);
+        j->img = image_new(msg->jobspec.rs.width, msg->jobspec.rs.height);
+    }
+    if (!j || !j->bundle || !j->img) {
+        job_free(&j);
+        reply_error(m, ident, ilen, "master: out of memory for a %dx%d job",
+                    msg->jobspec.rs.width, msg->jobspec.rs.height);
+        return;
+    }
+    memcpy(j->bundle, msg->blob, msg->blob_len);
+    j->bundle_len = msg->blob_len;
+    memcpy(j->hash, msg->hash, PROTO_HASH_LEN);
+    j->spec = msg->jobspec;
+    j->id = ++m->next_job_id;
+    j->state = JOB_QUEUED;
+    j->t_submit = now;
+    m->jobs[m->njobs++] = j;
+    char hex[2 * BUNDLE_HASH_LEN + 1];
+    bundle_hash_hex(j->hash, hex);
+    logf_(m, "job %llu queued: %s %dx%d, bundle %.12s (%zu bytes), priority %d",
+          (unsigned long long)j->id, j->spec.scene, j->spec.rs.width, j->spec.rs.height, hex,
+          j->bundle_len, j->spec.priority);
+    proto_reply_t r;
+    memset(&r, 0, sizeof r);
+    r.ok = true;
+    r.job = j->id;
+    send_reply(m, ident, ilen, &r, NULL, 0);
+}
+
+static void on_status(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
+                      double now)
+{
+    proto_reply_t r;
+    memset(&r, 0, sizeof r);
+    size_t n = 0, first = m->njobs > PROTO_MAX_JOBS_LISTED ? m->njobs - PROTO_MAX_JOBS_LISTED : 0;
+    r.jobs = calloc(m->njobs + 1, sizeof *r.jobs);
+    if (!r.jobs) {
+        reply_error(m, ident, ilen, "master: out of memory");
+        return;
+    }
+    for (size_t i = first; i < m->njobs; i++)
+        if (!msg->has_job || m->jobs[i]->id == msg->job)
+            job_status(m, m->jobs[i], now, &r.jobs[n++]);
+    r.njobs = n;
+    if (msg->has_job && n == 0)
+        snprintf(r.error, sizeof r.error, "no job %llu", (unsigned long long)msg->job);
+    else
+        r.ok = true;
+    r.job = msg->job;
+    send_reply(m, ident, ilen, &r, NULL, 0);
+    free(r.jobs);
+}
+
+static void on_fetch(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
+                     double now)
+{
+    job_t *j = job_find(m, msg->job);
+    if (!j) {
+        reply_error(m, ident, ilen, "no job %llu", (unsigned long long)msg->job);
+        return;
+    }
+    proto_reply_t r;
+    proto_job_status_t st;
+    memset(&r, 0, sizeof r);
+    job_status(m, j, now, &st);
+    r.jobs = &st;
+    r.njobs = 1;
+    r.job = j->id;
+    if (j->state == JOB_DONE) {
+        r.ok = true;
+        send_reply(m, ident, ilen, &r, j->png, j->png_len);
+        return;
+    }
+    if (job_active(j) && (msg->flags & PROTO_FETCH_PARTIAL) && j->img) {
+        uint8_t *png = NULL;
+        size_t len = 0;
+        char err[256];
+        if (encode_image(j, &png, &len, err, sizeof err) == 0) {
+            r.ok = true;
+            send_reply(m, ident, ilen, &r, png, len);
+            free(png);
+            return;
+        }
+        snprintf(r.error, sizeof r.error, "%s", err);
+    } else {
+        snprintf(r.error, sizeof r.error, "job %llu is %s", (unsigned long long)j->id,
+                 proto_job_state_name(j->state));
+    }
+    send_reply(m, ident, ilen, &r, NULL, 0);
+}
+
+static void on_cancel(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
+                      double now)
+{
+    job_t *j = job_find(m, msg->job);
+    if (!j) {
+        reply_error(m, ident, ilen, "no job %llu", (unsigned long long)msg->job);
+        return;
+    }
+    proto_reply_t r;
+    proto_job_status_t st;
+    memset(&r, 0, sizeof r);
+    if (job_active(j)) {
+        job_recall(m, j);
+        snprintf(j->error, sizeof j->error, "cancelled");
+        job_end(j, JOB_CANCELLED, now);
+        logf_(m, "job %llu cancelled", (unsigned long long)j->id);
+        r.ok = true;
+    } else {
+        snprintf(r.error, sizeof r.error, "job %llu is already %s", (unsigned long long)j->id,
+                 proto_job_state_name(j->state));
+    }
+    job_status(m, j, now, &st);
+    r.jobs = &st;
+    r.njobs = 1;
+    r.job = j->id;
+    send_reply(m, ident, ilen, &r, NULL, 0);
+}
+
+static void on_workers(master_t *m, const uint8_t *ident, size_t ilen, double now)
+{
+    proto_reply_t r;
+    memset(&r, 0, sizeof r);
+    r.workers = calloc(m->nworkers + 1, sizeof *r.workers);
+    if (!r.workers) {
+        reply_error(m, ident, ilen, "master: out of memory");
+        return;
+    }
+    for (size_t i = 0; i < m->nworkers && i < PROTO_MAX_JOBS_LISTED; i++) {
+        const worker_t *w = m->workers[i];
+        proto_worker_info_t *x = &r.workers[r.nworkers++];
+        x->id = w->id;
+        snprintf(x->name, sizeof x->name, "%s", w->name);
+        x->threads = w->threads;
+        x->credit = w->credit;
+        x->inflight = w->nout;
+        x->bands_done = w->bands_done;
+        x->last_seen_s = now - w->last_seen;
+    }
+    r.ok = true;
+    send_reply(m, ident, ilen, &r, NULL, 0);
+    free(r.workers);
+}
+
+/* ---- the loop ------------------------------------------------------------- */
+
+static void handle(master_t *m, frames_t *fr, double now)
+{
+    frame_t id;
+    if (frames_pop_front(fr, &id) < 0)
+        return;
+    if (id.len == 0 || id.len > MAX_IDENT) {
+        frame_release(&id);
+        m->garbage++;
+        return;
+    }
+    proto_msg_t msg;
+    char err[256];
+    int rc = proto_decode(fr, &msg, err, sizeof err);
+    if (rc == PROTO_EVERSION) {
+        logf_(m, "refused a peer: %s", err);
+        if (msg.cmd != PROTO_ERROR) /* never answer an error with an error */
+            send_error(m, id.data, id.len, "%s", err);
+        goto out;
+    }
+    if (rc != PROTO_OK) {
+        m->garbage++;
+        if (m->garbage <= 20 || m->garbage % 1000 == 0)
+            logf_(m, "dropped a malformed message (%llu so far): %s",
+                  (unsigned long long)m->garbage, err);
+        goto out;
+    }
+    size_t widx;
+    worker_t *w = worker_find(m, id.data, id.len, &widx);
+    if (w) {
+        w->last_seen = now;
+        w->expiry = now + m->liveness * m->heartbeat_ms / 1000.0;
+    }
+    switch (msg.cmd) {
+    case PROTO_HELLO:
+        on_hello(m, id.data, id.len, &msg, now);
+        break;
+    case PROTO_W_HEARTBEAT:
+        break; /* an unknown worker gets no heartbeats and will say hello again */
+    case PROTO_RESULT:
+        if (w)
+            on_result(m, w, &msg, now);
+        else
+            m->stale++;
+        break;
+    case PROTO_FAIL:
+        if (w)
+            on_fail(m, w, &msg, now);
+        break;
+    case PROTO_GET_BUNDLE:
+        if (w)
+            on_get_bundle(m, w, &msg);
+        break;
+    case PROTO_BYE:
+        if (w)
+            worker_remove(m, widx, "left");
+        break;
+    case PROTO_SUBMIT:
+        on_submit(m, id.data, id.len, &msg, now);
+        break;
+    case PROTO_STATUS:
+        on_status(m, id.data, id.len, &msg, now);
+        break;
+    case PROTO_FETCH:
+        on_fetch(m, id.data, id.len, &msg, now);
+        break;
+    case PROTO_CANCEL:
+        on_cancel(m, id.data, id.len, &msg, now);
+        break;
+    case PROTO_WORKERS:
+        on_workers(m, id.data, id.len, now);
+        break;
+    case PROTO_ERROR:
+        logf_(m, "a peer reported: %s", msg.text);
+        break;
+    default:
+        m->garbage++; /* a master's own command sent to it */
+        break;
+    }
+out:
+    proto_msg_release(&msg);
+    frame_release(&id);
+}
+
+static void heartbeat_all(master_t *m)
+{
+    proto_msg_t hb;
+    proto_msg_init(&hb, PROTO_M_HEARTBEAT);
+    for (size_t i = 0; i < m->nworkers; i++)
+        send_to(m, m->workers[i]->ident, m->workers[i]->ident_len, &hb);
+}
+
+static void purge(master_t *m, double now)
+{
+    for (size_t i = 0; i < m->nworkers;) {
+        if (now > m->workers[i]->expiry)
+            worker_remove(m, i, "missed its heartbeats");
+        else
+            i++;
+    }
+}
+
+static int run(master_t *m)
+{
+    double interval = m->heartbeat_ms / 1000.0;
+    double next_hb = stats_now() + interval;
+    while (!stop_flag) {
+        double now = stats_now();
+        long timeout = (long)((next_hb - now) * 1000.0) + 1;
+        if (timeout < 0)
+            timeout = 0;
+        net_pollitem_t it = {m->sock, -1, false};
+        if (net_poll(&it, 1, timeout) < 0) {
+            fprintf(stderr, "rayfarm-master: poll failed\n");
+            return -1;
+        }
+        /* Every pending message, but bounded so heartbeats keep flowing. */
+        for (int k = 0; it.readable && k < 10000 && !stop_flag; k++) {
+            frames_t fr;
+            int rc = net_recv(m->sock, &fr, false);
+            if (rc == 1)
+                break;
+            if (rc == -2) {
+                m->garbage++;
+                continue;
+            }
+            if (rc < 0)
+                break;
+            handle(m, &fr, stats_now());
+            frames_release(&fr);
+        }
+        now = stats_now();
+        if (now >= next_hb) {
+            heartbeat_all(m);
+            next_hb = now + interval;
+        }
+        purge(m, now);
+        dispatch(m);
+    }
+    return 0;
+}
+
+/* ---- main ----------------------------------------------------------------- */
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: rayfarm-master --bind ENDPOINT [options]\n"
+               "  --bind ENDPOINT        e.g. tcp://*:5555, tcp://127.0.0.1:* (free port), ipc://PATH\n"
+               "  --heartbeat MS         heartbeat interval (1000)\n"
+               "  --liveness N           missed heartbeats before a worker is dropped (3)\n"
+               "  --state DIR            keep finished images under DIR\n"
+               "  --endpoint-file FILE   write the bound endpoint to FILE\n"
+               "  --max-msg BYTES        largest message accepted (%u)\n"
+               "  -q, --quiet            no log lines\n",
+            PROTO_MAX_MSG);
+}
+
+static int write_endpoint_file(const char *path, const char *endpoint)
+{
+    char err[512];
+    char line[1100];
+    int n = snprintf(line, sizeof line, "%s\n", endpoint);
+    if (report_write_file(path, line, (size_t)n, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm-master: %s\n", err);
+        return -1;
+    }
+    return 0;
+}
+
+static int parse_long(const char *opt, const char *v, long lo, long hi, long *out)
+{
+    char *end;
+    long n = strtol(v, &end, 10);
+    if (!*v || *end || n < lo || n > hi) {
+        fprintf(stderr, "rayfarm-master: %s: expected an integer in %ld..%ld\n", opt, lo, hi);
+        return -1;
+    }
+    *out = n;
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    master_t m;
+    memset(&m, 0, sizeof m);
+    m.heartbeat_ms = 1000;
+    m.liveness = 3;
+    const char *bind = NULL, *epfile = NULL;
+    long maxmsg = PROTO_MAX_MSG, v;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        bool has = i + 1 < argc;
+        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+            usage(stdout);
+            return 0;
+        } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
+            m.quiet = true;
+        } else if (strcmp(a, "--bind") == 0 && has) {
+            bind = argv[++i];
+        } else if (strcmp(a, "--state") == 0 && has) {
+            m.state_dir = argv[++i];
+        } else if (strcmp(a, "--endpoint-file") == 0 && has) {
+            epfile = argv[++i];
+        } else if (strcmp(a, "--heartbeat") == 0 && has) {
+            if (parse_long(a, argv[++i], 10, 3600000, &v) < 0)
+                return 2;
+            m.heartbeat_ms = (int)v;
+        } else if (strcmp(a, "--liveness") == 0 && has) {
+            if (parse_long(a, argv[++i], 1, 1000, &v) < 0)
+                return 2;
+            m.liveness = (int)v;
+        } else if (strcmp(a, "--max-msg") == 0 && has) {
+            if (parse_long(a, argv[++i], 4096, 1L << 31, &maxmsg) < 0)
+                return 2;
+        } else {
+            fprintf(stderr, "rayfarm-master: unexpected argument '%s'\n", a);
+            usage(stderr);
+            return 2;
+        }
+    }
+    if (!bind)
+        bind = getenv("RAYFARM_BIND");
+    if (!bind) {
+        fprintf(stderr, "rayfarm-master: --bind ENDPOINT is required\n");
+        usage(stderr);
+        return 2;
+    }
+    if (m.state_dir && mkdir(m.state_dir, 0777) < 0 && errno != EEXIST) {
+        fprintf(stderr, "rayfarm-master: %s: %s\n", m.state_dir, strerror(errno));
+        return 1;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    char err[512];
+    int status = 1;
+    m.net = net_new(err, sizeof err);
+    if (!m.net) {
+        fprintf(stderr, "rayfarm-master: %s\n", err);
+        return 1;
+    }
+    m.sock = net_router_bind(m.net, bind, (size_t)maxmsg, err, sizeof err);
+    if (!m.sock) {
+        fprintf(stderr, "rayfarm-master: bind %s\n", err);
+        goto out_net;
+    }
+    char ep[1024];
+    if (net_endpoint(m.sock, ep, sizeof ep) < 0)
+        snprintf(ep, sizeof ep, "%s", bind);
+    logf_(&m, "%s listening on %s (heartbeat %d ms, liveness %d)", PROTO_HEADER, ep,
+          m.heartbeat_ms, m.liveness);
+    if (epfile && write_endpoint_file(epfile, ep) < 0)
+        goto out_sock;
+    status = run(&m) == 0 ? 0 : 1;
+    logf_(&m, "shutting down (%llu malformed, %llu duplicate, %llu stale messages)",
+          (unsigned long long)m.garbage, (unsigned long long)m.duplicates,
+          (unsigned long long)m.stale);
+out_sock:
+    net_sock_destroy(&m.sock);
+out_net:
+    net_destroy(&m.net);
+    while (m.nworkers > 0) {
+        worker_t *w = m.workers[--m.nworkers];
+        free(w->out);
+        free(w);
+    }
+    free(m.workers);
+    for (size_t i = 0; i < m.njobs; i++)
+        job_free(&m.jobs[i]);
+    free(m.jobs);
+    return status;
+}
