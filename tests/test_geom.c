@@ -1,0 +1,645 @@
+/* test_geom.c - intersection kernels, tie-break, surfaces and bounds. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <string.h>
+
+#include "geom.h"
+#include "scene.h"
+#include "stats.h"
+
+/* ---- helpers ------------------------------------------------------------ */
+
+static uint64_t rng_next(uint64_t *s)
+{
+    uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+/* Uniform in [0, 1). */
+static double rng_unit(uint64_t *s) { return (double)(rng_next(s) >> 11) * 0x1p-53; }
+
+static vec3 rng_dir(uint64_t *s)
+{
+    for (;;) {
+        vec3 v = v3(2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1);
+        double l = v3_len(v);
+        if (l > 0.1 && l <= 1)
+            return v3_scale(v, 1 / l);
+    }
+}
+
+static ray_t mkray(vec3 o, vec3 d)
+{
+    ray_t r = {o, d, 0, INFINITY};
+    return r;
+}
+
+static bool tri_hit(vec3 a, vec3 b, vec3 c, const ray_t *r, double *t, double *b1, double *b2)
+{
+    ray_pre_t pre;
+    geom_ray_pre(r, &pre);
+    return geom_tri(a, b, c, r, &pre, r->tmax, t, b1, b2);
+}
+
+static uint32_t add_default_material(scene_t *s)
+{
+    material_t m = material_default();
+    int i = scene_add_material(s, &m, NULL, 0);
+    assert_true(i >= 0);
+    return (uint32_t)i;
+}
+
+/* ---- triangles ---------------------------------------------------------- */
+
+static void test_tri_hit_barycentrics(void **state)
+{
+    (void)state;
+    vec3 a = v3(0, 0, 0), b = v3(1, 0, 0), c = v3(0, 1, 0);
+    ray_t r = mkray(v3(0.25, 0.5, 2), v3(0, 0, -1));
+    double t = 0, b1 = 0, b2 = 0;
+    assert_true(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    assert_true(fabs(t - 2) < 1e-15);
+    assert_true(fabs(b1 - 0.25) < 1e-15);
+    assert_true(fabs(b2 - 0.5) < 1e-15);
+    /* Two-sided: from below as well. */
+    r = mkray(v3(0.25, 0.5, -3), v3(0, 0, 1));
+    assert_true(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    assert_true(fabs(t - 3) < 1e-15);
+    assert_true(fabs(b1 - 0.25) < 1e-15 && fabs(b2 - 0.5) < 1e-15);
+    /* Oblique ray, non-unit direction. */
+    r = mkray(v3(0, 0, 1), v3(0.2, 0.2, -0.5));
+    assert_true(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    assert_true(fabs(t - 2) < 1e-14);
+    assert_true(fabs(b1 - 0.4) < 1e-14 && fabs(b2 - 0.4) < 1e-14);
+}
+
+static void test_tri_miss(void **state)
+{
+    (void)state;
+    vec3 a = v3(0, 0, 0), b = v3(1, 0, 0), c = v3(0, 1, 0);
+    double t, b1, b2;
+    ray_t r = mkray(v3(0.6, 0.6, 1), v3(0, 0, -1)); /* beyond the hypotenuse */
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    r = mkray(v3(-0.1, 0.5, 1), v3(0, 0, -1));
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    r = mkray(v3(0.2, 0.2, 1), v3(0, 0, 1)); /* pointing away */
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    r = mkray(v3(0.2, 0.2, 1), v3(1, 0, 0)); /* parallel, above */
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    r = mkray(v3(-1, 0.2, 0), v3(1, 0, 0)); /* parallel, in the plane: zero det */
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    /* Interval: tmax before, tmin after the hit at t = 1. */
+    r = mkray(v3(0.2, 0.2, 1), v3(0, 0, -1));
+    r.tmax = 1;
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    r.tmax = INFINITY;
+    r.tmin = 1;
+    assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+    r.tmin = 0.999;
+    assert_true(tri_hit(a, b, c, &r, &t, &b1, &b2));
+}
+
+/* Grazing: rays nearly in the triangle's plane hit or miss but never give
+ * NaN, and a hit lies inside the triangle. */
+static void test_tri_grazing(void **state)
+{
+    (void)state;
+    vec3 a = v3(0, 0, 0), b = v3(1, 0, 0), c = v3(0, 1, 0);
+    uint64_t seed = 7;
+    int hits = 0;
+    for (int i = 0; i < 10000; i++) {
+        double e = ldexp(1, -(int)(rng_next(&seed) % 60)) * (rng_unit(&seed) < 0.5 ? -1 : 1);
+        /* crosses z = 0 at t = 1.3, x = 0.3 */
+        ray_t r = mkray(v3(-1, 0.5 * rng_unit(&seed), e), v3(1, 0.1 * rng_unit(&seed), -e / 1.3));
+        double t = NAN, b1 = NAN, b2 = NAN;
+        if (tri_hit(a, b, c, &r, &t, &b1, &b2)) {
+            hits++;
+            assert_false(isnan(t) || isnan(b1) || isnan(b2));
+            assert_true(b1 >= 0 && b2 >= 0 && b1 + b2 <= 1 + 1e-12);
+        }
+    }
+    assert_true(hits > 0);
+}
+
+/* Two triangles sharing a diagonal: rays aimed at points of the diagonal,
+ * from random origins on both sides, hit at least one of them. A test
+ * with a per-triangle epsilon, or edge functions computed per triangle in
+ * a different order, lets some of these rays through the crack. */
+static long diagonal_misses(vec3 p0, vec3 p1, vec3 p2, vec3 p3, vec3 n, uint64_t seed, int nrays)
+{
+    long misses = 0;
+    for (int i = 0; i < nrays; i++) {
+        double s = 0.001 + 0.998 * rng_unit(&seed);
+        vec3 target = v3_add(p0, v3_scale(v3_sub(p2, p0), s));
+        vec3 o = v3_add(target, v3_scale(rng_dir(&seed), 1 + 10 * rng_unit(&seed)));
+        ray_t r = mkray(o, v3_norm(v3_sub(target, o)));
+        if (fabs(v3_dot(r.d, n)) < 1e-6)
+            continue; /* in the plane: nothing to hit */
+        ray_pre_t pre;
+        geom_ray_pre(&r, &pre);
+        double t, b1, b2;
+        bool h1 = geom_tri(p0, p1, p2, &r, &pre, INFINITY, &t, &b1, &b2);
+        /* Odd rays: consistent winding; even: the second triangle is
+         * wound the other way (meshes are not always consistent). */
+        bool h2 = (i & 1) ? geom_tri(p0, p2, p3, &r, &pre, INFINITY, &t, &b1, &b2)
+                          : geom_tri(p2, p0, p3, &r, &pre, INFINITY, &t, &b1, &b2);
+        misses += !h1 && !h2;
+    }
+    return misses;
+}
+
+static void test_tri_watertight_diagonal(void **state)
+{
+    (void)state;
+    /* Planar quads: in an axis plane with general edges, and a
+     * parallelogram in general position (planar up to rounding). */
+    vec3 p0 = v3(0.1, 0.2, 0.3), p1 = v3(1.7, 0.4, 0.3), p2 = v3(1.9, 1.8, 0.3),
+         p3 = v3(0.3, 1.5, 0.3);
+    assert_int_equal(diagonal_misses(p0, p1, p2, p3, v3(0, 0, 1), 42, 500000), 0);
+    vec3 q0 = v3(0.1, 0.2, 0.3), q1 = v3(1.7, 0.4, -0.2), q2 = v3(1.9, 1.8, 0.6);
+    vec3 q3 = v3_add(q0, v3_sub(q2, q1));
+    vec3 n = v3_norm(v3_cross(v3_sub(q1, q0), v3_sub(q2, q0)));
+    assert_int_equal(diagonal_misses(q0, q1, q2, q3, n, 43, 500000), 0);
+}
+
+/* A closed fan of triangles around a vertex: rays aimed at the shared
+ * vertex hit at least one triangle of the fan. */
+static void test_tri_watertight_fan(void **state)
+{
+    (void)state;
+    enum { N = 7 };
+    vec3 centre = v3(0.3, -0.7, 1.9);
+    vec3 ex = v3_norm(v3(1, 0.3, 0.2)), ez = v3_norm(v3_cross(ex, v3(0.1, 1, 0.4)));
+    vec3 ey = v3_cross(ez, ex);
+    vec3 rim[N];
+    for (int k = 0; k < N; k++) {
+        double ang = 2 * 3.14159265358979 * k / N + 0.1 * k * k / N;
+        rim[k] = v3_add(centre, v3_add(v3_scale(ex, cos(ang) * (1 + 0.1 * k)),
+                                       v3_scale(ey, sin(ang) * (1 + 0.1 * k))));
+    }
+    uint64_t seed = 5;
+    long misses = 0;
+    for (int i = 0; i < 200000; i++) {
+        vec3 o = v3_add(centre, v3_scale(rng_dir(&seed), 0.5 + 5 * rng_unit(&seed)));
+        ray_t r = mkray(o, v3_norm(v3_sub(centre, o)));
+        if (fabs(v3_dot(r.d, ez)) < 1e-3)
+            continue; /* nearly in the plane of the fan */
+        ray_pre_t pre;
+        geom_ray_pre(&r, &pre);
+        bool any = false;
+        for (int k = 0; k < N && !any; k++) {
+            double t, b1, b2;
+            any = geom_tri(centre, rim[k], rim[(k + 1) % N], &r, &pre, INFINITY, &t, &b1, &b2);
+        }
+        misses += !any;
+    }
+    assert_int_equal(misses, 0);
+}
+
+/* Zero-area triangles never hit (repeated or collinear vertices); needle
+ * triangles may hit but never give NaN. */
+static void test_tri_degenerate(void **state)
+{
+    (void)state;
+    uint64_t seed = 9;
+    vec3 a = v3(0, 0, 0), b = v3(1, 2, 3), c = v3(2, 4, 6); /* collinear */
+    vec3 d = v3(0.5, 0.25, 0.125);
+    for (int i = 0; i < 100000; i++) {
+        vec3 target = v3_scale(b, 2 * rng_unit(&seed));
+        vec3 o = v3_add(target, v3_scale(rng_dir(&seed), 3));
+        ray_t r = mkray(o, v3_norm(v3_sub(target, o)));
+        double t, b1, b2;
+        assert_false(tri_hit(a, b, c, &r, &t, &b1, &b2));
+        assert_false(tri_hit(a, a, c, &r, &t, &b1, &b2));
+        assert_false(tri_hit(b, b, b, &r, &t, &b1, &b2));
+        assert_false(tri_hit(d, d, b, &r, &t, &b1, &b2));
+    }
+    /* Needle: width 1e-12 over length 1. */
+    vec3 n0 = v3(0, 0, 0), n1 = v3(1, 0, 0), n2 = v3(0.5, 1e-12, 0);
+    int hits = 0;
+    for (int i = 0; i < 100000; i++) {
+        vec3 target = v3(rng_unit(&seed), 1e-12 * rng_unit(&seed), 0);
+        vec3 o = v3_add(target, v3_scale(rng_dir(&seed), 2));
+        ray_t r = mkray(o, v3_norm(v3_sub(target, o)));
+        double t = NAN, b1 = NAN, b2 = NAN;
+        if (tri_hit(n0, n1, n2, &r, &t, &b1, &b2)) {
+            hits++;
+            assert_true(isfinite(t) && isfinite(b1) && isfinite(b2));
+            assert_true(t > 0);
+        }
+    }
+    assert_true(hits > 0);
+}
+
+/* ---- spheres ------------------------------------------------------------ */
+
+static void test_sphere_basic(void **state)
+{
+    (void)state;
+    sphere_t s = {v3(1, 2, 3), 2, 0};
+    double t = 0;
+    ray_t r = mkray(v3(1, 2, -7), v3(0, 0, 1));
+    assert_true(geom_sphere(&s, &r, INFINITY, &t));
+    assert_true(t == 8);
+    /* Inside: the far root. */
+    r = mkray(v3(1, 2, 3), v3(0, 0, 1));
+    assert_true(geom_sphere(&s, &r, INFINITY, &t));
+    assert_true(t == 2);
+    /* tmax before the near root: no hit; between roots: none either. */
+    r = mkray(v3(1, 2, -7), v3(0, 0, 1));
+    assert_false(geom_sphere(&s, &r, 8, &t));
+    r.tmin = 8;
+    assert_true(geom_sphere(&s, &r, INFINITY, &t));
+    assert_true(t == 12);
+    /* Behind and beside: misses. */
+    r = mkray(v3(1, 2, -7), v3(0, 0, -1));
+    assert_false(geom_sphere(&s, &r, INFINITY, &t));
+    r = mkray(v3(3.5, 2, -7), v3(0, 0, 1));
+    assert_false(geom_sphere(&s, &r, INFINITY, &t));
+    /* Non-unit direction. */
+    r = mkray(v3(1, 2, -7), v3(0, 0, 4));
+    assert_true(geom_sphere(&s, &r, INFINITY, &t));
+    assert_true(t == 2);
+}
+
+/* Tangent and near-tangent rays, and origins on the surface. */
+static void test_sphere_grazing(void **state)
+{
+    (void)state;
+    sphere_t s = {v3(0, 0, 0), 1, 0};
+    double t = NAN;
+    /* Exactly tangent: hit or miss, no NaN, t at the tangent point. */
+    ray_t r = mkray(v3(1, 0, -5), v3(0, 0, 1));
+    if (geom_sphere(&s, &r, INFINITY, &t))
+        assert_true(fabs(t - 5) < 1e-6);
+    r = mkray(v3(1 + 1e-15, 0, -5), v3(0, 0, 1));
+    assert_false(geom_sphere(&s, &r, INFINITY, &t) && isnan(t));
+    r = mkray(v3(1 - 1e-9, 0, -5), v3(0, 0, 1));
+    assert_true(geom_sphere(&s, &r, INFINITY, &t));
+    assert_true(fabs(t - 5) < 1e-3);
+    /* Origin on the surface heading out: no hit (tmin = 0). Heading in: the
+     * other side. */
+    r = mkray(v3(0, 0, -1), v3(0, 0, -1));
+    assert_false(geom_sphere(&s, &r, INFINITY, &t));
+    r = mkray(v3(0, 0, -1), v3(0, 0, 1));
+    assert_true(geom_sphere(&s, &r, INFINITY, &t));
+    assert_true(t == 2);
+    /* Zero direction: a miss, not NaN. */
+    r = mkray(v3(0, 0, -5), v3(0, 0, 0));
+    assert_false(geom_sphere(&s, &r, INFINITY, &t));
+}
+
+/* ---- planes ------------------------------------------------------------- */
+
+static void test_plane(void **state)
+{
+    (void)state;
+    plane_t p;
+    memset(&p, 0, sizeof p);
+    p.n = v3(0, 1, 0);
+    p.origin = v3(5, -1, 7);
+    p.d = -1;
+    double t = 0;
+    ray_t r = mkray(v3(0, 3, 0), v3(0, -1, 0));
+    assert_true(geom_plane(&p, &r, INFINITY, &t));
+    assert_true(t == 4);
+    r = mkray(v3(0, 3, 0), v3(0, 1, 0));
+    assert_false(geom_plane(&p, &r, INFINITY, &t));
+    r = mkray(v3(0, 3, 0), v3(1, 0, 0)); /* parallel */
+    assert_false(geom_plane(&p, &r, INFINITY, &t));
+    r = mkray(v3(0, -1, 0), v3(1, 0, 0)); /* in the plane */
+    assert_false(geom_plane(&p, &r, INFINITY, &t));
+    r = mkray(v3(0, -3, 0), v3(0, 0.5, 0)); /* from below, non-unit */
+    assert_true(geom_plane(&p, &r, INFINITY, &t));
+    assert_true(t == 4);
+    assert_false(geom_plane(&p, &r, 4, &t));
+}
+
+/* ---- cones -------------------------------------------------------------- */
+
+static void test_cone_cylinder(void **state)
+{
+    (void)state;
+    cone_t c = {v3(0, 0, 0), 1, v3(0, 0, 2), 1, 0};
+    double t = 0;
+    ray_t r = mkray(v3(-5, 0, 1), v3(1, 0, 0));
+    assert_true(geom_cone(&c, &r, INFINITY, &t));
+    assert_true(fabs(t - 4) < 1e-14);
+    /* Above and below the height: misses (open, no caps). */
+    r = mkray(v3(-5, 0, 2.5), v3(1, 0, 0));
+    assert_false(geom_cone(&c, &r, INFINITY, &t));
+    r = mkray(v3(-5, 0, -0.1), v3(1, 0, 0));
+    assert_false(geom_cone(&c, &r, INFINITY, &t));
+    /* Along the axis inside: parallel to the wall, no caps: miss. */
+    r = mkray(v3(0.5, 0, -1), v3(0, 0, 1));
+    assert_false(geom_cone(&c, &r, INFINITY, &t));
+    /* From inside: the far wall. */
+    r = mkray(v3(0, 0, 1), v3(1, 0, 0));
+    assert_true(geom_cone(&c, &r, INFINITY, &t));
+    assert_true(fabs(t - 1) < 1e-15);
+    /* Entering through the open end, hitting the inner wall. */
+    r = mkray(v3(0, 0, 3), v3(0.5, 0, -0.5));
+    assert_true(geom_cone(&c, &r, INFINITY, &t));
+    assert_true(fabs(t - 2) < 1e-14);
+}
+
+static void test_cone_pointed(void **state)
+{
+    (void)state;
+    /* Cone: radius 1 at z = 0 to a point at z = 1 (tilted axis variant below). */
+    cone_t c = {v3(0, 0, 0), 1, v3(0, 0, 1), 0, 0};
+    double t = 0;
+    ray_t r = mkray(v3(-5, 0, 0.5), v3(1, 0, 0));
+    assert_true(geom_cone(&c, &r, INFINITY, &t));
+    assert_true(fabs(t - 4.5) < 1e-14);
+    /* The mirrored nappe above the apex is not part of the cone. */
+    r = mkray(v3(-5, 0, 1.5), v3(1, 0, 0));
+    assert_false(geom_cone(&c, &r, INFINITY, &t));
+    /* Parallel to a generator line (the linear case a = 0). */
+    r = mkray(v3(-1, 0, 1.5), v3(1, 0, -1));
+    double tt = NAN;
+    bool hit = geom_cone(&c, &r, INFINITY, &tt);
+    assert_true(hit);
+    vec3 p = v3_madd(r.o, r.d, tt);
+    assert_true(fabs(hypot(p.x, p.y) - (1 - p.z)) < 1e-12);
+    /* Through the apex along the axis: no NaN. */
+    r = mkray(v3(0, 0, 5), v3(0, 0, -1));
+    tt = 0;
+    if (geom_cone(&c, &r, INFINITY, &tt))
+        assert_false(isnan(tt));
+    /* A tilted, offset truncated cone: hits lie on its surface. */
+    cone_t k = {v3(1, 2, 3), 0.5, v3(2, 4, 3.5), 1.5, 0};
+    vec3 ax = v3_sub(k.apex, k.base);
+    double hh = v3_len(ax);
+    vec3 w = v3_scale(ax, 1 / hh);
+    uint64_t seed = 3;
+    int hits = 0;
+    for (int i = 0; i < 10000; i++) {
+        vec3 target = v3_add(k.base, v3_scale(ax, rng_unit(&seed)));
+        vec3 o = v3_add(target, v3_scale(rng_dir(&seed), 6));
+        ray_t q = mkray(o, v3_norm(v3_sub(target, o)));
+        if (geom_cone(&k, &q, INFINITY, &tt)) {
+            hits++;
+            vec3 f = v3_sub(v3_madd(q.o, q.d, tt), k.base);
+            double h = v3_dot(f, w);
+            double rad = v3_len(v3_madd(f, w, -h));
+            assert_true(h >= -1e-12 && h <= hh + 1e-12);
+            assert_true(fabs(rad - (k.rb + (k.ra - k.rb) * h / hh)) < 1e-9);
+        }
+    }
+    assert_true(hits > 1000);
+}
+
+/* ---- tie-break and counters --------------------------------------------- */
+
+static void test_prim_update_tiebreak(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_default_material(s);
+    /* Two identical spheres: the lower id wins whatever the order. */
+    assert_int_equal(scene_add_sphere(s, v3(0, 0, 0), 1, m, NULL, 0), 0);
+    assert_int_equal(scene_add_sphere(s, v3(0, 0, 0), 1, m, NULL, 0), 1);
+    assert_int_equal(scene_add_sphere(s, v3(0, 0, -10), 1, m, NULL, 0), 2);
+    ray_t r = mkray(v3(0, 0, 5), v3(0, 0, -1));
+    ray_pre_t pre;
+    geom_ray_pre(&r, &pre);
+    counters_t c;
+    memset(&c, 0, sizeof c);
+    hit_t h = {r.tmax, PRIM_NONE, 0, 0};
+    assert_true(geom_prim_update(s, PRIM_ID(PRIM_SPHERE, 1), &r, &pre, &h, &c));
+    assert_true(geom_prim_update(s, PRIM_ID(PRIM_SPHERE, 0), &r, &pre, &h, &c));
+    assert_false(geom_prim_update(s, PRIM_ID(PRIM_SPHERE, 1), &r, &pre, &h, &c));
+    assert_false(geom_prim_update(s, PRIM_ID(PRIM_SPHERE, 2), &r, &pre, &h, &c));
+    assert_int_equal(h.prim, PRIM_ID(PRIM_SPHERE, 0));
+    assert_true(h.t == 4);
+    assert_int_equal(c.tests_sphere, 4);
+    assert_int_equal(c.tests_tri + c.tests_cone + c.tests_plane, 0);
+    /* NULL counters are allowed. */
+    hit_t h2 = {r.tmax, PRIM_NONE, 0, 0};
+    assert_true(geom_prim_update(s, PRIM_ID(PRIM_SPHERE, 2), &r, &pre, &h2, NULL));
+    assert_true(h2.t == 14);
+    scene_destroy(&s);
+    assert_null(s);
+}
+
+/* ---- surfaces ----------------------------------------------------------- */
+
+static void test_surface_tri(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    add_default_material(s);
+    uint32_t m = add_default_material(s);
+    vec3 n0 = v3(0, 0, 1), n1 = v3(1, 0, 1), n2 = v3(0, 0, -1); /* n0 + n2 cancel */
+    vec2 t0 = {0, 0}, t1 = {2, 0}, t2 = {0, 4};
+    /* tri 0: flat, no uv; tri 1: smooth with uv; tri 2: normals opposite ng */
+    scene_add_vertex(s, v3(0, 0, 0), NULL, NULL, NULL, 0);
+    scene_add_vertex(s, v3(1, 0, 0), NULL, NULL, NULL, 0);
+    scene_add_vertex(s, v3(0, 1, 0), NULL, NULL, NULL, 0);
+    scene_add_vertex(s, v3(0, 0, 0), &n0, &t0, NULL, 0);
+    scene_add_vertex(s, v3(1, 0, 0), &n1, &t1, NULL, 0);
+    scene_add_vertex(s, v3(0, 1, 0), &n2, &t2, NULL, 0);
+    vec3 nd = v3(0, 0, -1);
+    scene_add_vertex(s, v3(0, 0, 0), &nd, NULL, NULL, 0);
+    scene_add_vertex(s, v3(1, 0, 0), &nd, NULL, NULL, 0);
+    scene_add_vertex(s, v3(0, 1, 0), &nd, NULL, NULL, 0);
+    assert_int_equal(scene_add_tri(s, 0, 1, 2, m, NULL, 0), 0);
+    assert_int_equal(scene_add_tri(s, 3, 4, 5, m, NULL, 0), 1);
+    assert_int_equal(scene_add_tri(s, 6, 7, 8, m, NULL, 0), 2);
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+
+    ray_t r = mkray(v3(0.25, 0.5, 2), v3(0, 0, -1));
+    hit_t h = {2, PRIM_ID(PRIM_TRI, 0), 0.25, 0.5};
+    surface_t sf;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(fabs(sf.p.x - 0.25) < 1e-15 && fabs(sf.p.y - 0.5) < 1e-15 && sf.p.z == 0);
+    assert_true(sf.ng.x == 0 && sf.ng.y == 0 && sf.ng.z == 1); /* counter-clockwise front */
+    assert_true(sf.ns.z == 1);
+    assert_true(sf.u == 0.25 && sf.v == 0.5); /* barycentrics */
+    assert_int_equal(sf.material, m);
+
+    h.prim = PRIM_ID(PRIM_TRI, 1);
+    geom_surface(s, &r, &h, &sf);
+    /* n = 0.25 n0 + 0.25 n1 + 0.5 n2 = (0.25, 0, 0) */
+    assert_true(fabs(sf.ns.x - 1) < 1e-15 && fabs(sf.ns.z) < 1e-15);
+    assert_true(fabs(sf.u - 0.5) < 1e-15 && fabs(sf.v - 2) < 1e-15);
+    assert_int_equal(sf.material, m); /* flags masked off */
+    /* Where the interpolated normal vanishes: falls back to ng. */
+    hit_t h0 = {2, PRIM_ID(PRIM_TRI, 1), 0, 0.5};
+    geom_surface(s, &r, &h0, &sf);
+    assert_false(isnan(sf.ns.x) || isnan(sf.ns.y) || isnan(sf.ns.z));
+    assert_true(sf.ns.z == 1);
+    /* Vertex normals all against the winding: flipped into ng's side. */
+    h.prim = PRIM_ID(PRIM_TRI, 2);
+    geom_surface(s, &r, &h, &sf);
+    assert_true(sf.ns.z == 1 && sf.ng.z == 1);
+    scene_destroy(&s);
+}
+
+static void test_surface_sphere_plane_cone(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_default_material(s);
+    scene_add_sphere(s, v3(1, 1, 1), 2, m, NULL, 0);
+    scene_add_plane(s, v3(0, 0, -3), v3(0, 0, 2), m, NULL, 0);
+    scene_add_cone(s, v3(0, 0, 0), 1, v3(0, 0, 2), 1, m, NULL, 0);
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+
+    /* Sphere poles: no NaN, v = 0 / 1, u in [0, 1). */
+    ray_t r = mkray(v3(1, 1, 10), v3(0, 0, -1));
+    hit_t h = {7, PRIM_ID(PRIM_SPHERE, 0), 0, 0};
+    surface_t sf;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(sf.v == 0 && sf.u >= 0 && sf.u < 1);
+    assert_true(sf.ng.z == 1 && sf.p.z == 3);
+    r = mkray(v3(1, 1, -10), v3(0, 0, 1));
+    h.t = 9;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(sf.v == 1 && sf.u >= 0 && sf.u < 1 && sf.ng.z == -1);
+    /* Equator along -x: u = 0.5, v = 0.5; along -y: u = 0.75. */
+    r = mkray(v3(-10, 1, 1), v3(1, 0, 0));
+    h.t = 9;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(fabs(sf.u - 0.5) < 1e-15 && fabs(sf.v - 0.5) < 1e-15);
+    r = mkray(v3(1, -10, 1), v3(0, 1, 0));
+    geom_surface(s, &r, &h, &sf);
+    assert_true(fabs(sf.u - 0.75) < 1e-15);
+    /* Re-projected onto the sphere even from a slightly wrong t. */
+    h.t = 9 + 1e-9;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(fabs(v3_len(v3_sub(sf.p, v3(1, 1, 1))) - 2) < 1e-15);
+    assert_int_equal(sf.material, m);
+
+    /* Plane: normal, point in the plane, uv along the texture axes. */
+    const plane_t *pl = &s->planes[0];
+    r = mkray(v3(2, 3, 5), v3(0, 0, -1));
+    h.prim = PRIM_ID(PRIM_PLANE, 0);
+    h.t = 8;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(sf.ng.z == 1 && sf.p.z == -3);
+    assert_true(fabs(sf.u - v3_dot(v3(2, 3, 0), pl->tu)) < 1e-15);
+    assert_true(fabs(sf.v - v3_dot(v3(2, 3, 0), pl->tv)) < 1e-15);
+
+    /* Cylinder: outward normal perpendicular to the axis, v along it. */
+    r = mkray(v3(-5, 0, 0.5), v3(1, 0, 0));
+    h.prim = PRIM_ID(PRIM_CONE, 0);
+    h.t = 4;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(fabs(sf.ng.x + 1) < 1e-15 && fabs(sf.ng.z) < 1e-15);
+    assert_true(fabs(sf.v - 0.25) < 1e-15);
+    assert_true(sf.u >= 0 && sf.u < 1);
+    /* From inside, the normal still points out. */
+    r = mkray(v3(0, 0, 1), v3(1, 0, 0));
+    h.t = 1;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(fabs(sf.ng.x - 1) < 1e-15);
+    scene_destroy(&s);
+}
+
+static void test_surface_cone_slope(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_default_material(s);
+    scene_add_cone(s, v3(0, 0, 0), 1, v3(0, 0, 1), 0, m, NULL, 0);
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    ray_t r = mkray(v3(5, 0, 0.5), v3(-1, 0, 0));
+    hit_t h = {4.5, PRIM_ID(PRIM_CONE, 0), 0, 0};
+    surface_t sf;
+    geom_surface(s, &r, &h, &sf);
+    /* 45 degree cone: normal (1, 0, 1) / sqrt 2. */
+    assert_true(fabs(sf.ng.x - sqrt(0.5)) < 1e-15 && fabs(sf.ng.z - sqrt(0.5)) < 1e-15);
+    assert_true(fabs(sf.v - 0.5) < 1e-15 && fabs(sf.p.x - 0.5) < 1e-15);
+    /* At the apex: no NaN. */
+    r = mkray(v3(0, 0, 5), v3(0, 0, -1));
+    h.t = 4;
+    geom_surface(s, &r, &h, &sf);
+    assert_true(v3_finite(sf.ng) && v3_finite(sf.p) && isfinite(sf.u) && isfinite(sf.v));
+    scene_destroy(&s);
+}
+
+/* ---- bounds ------------------------------------------------------------- */
+
+static bool inside(vec3 p, vec3 lo, vec3 hi)
+{
+    return p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y &&
+           p.z <= hi.z;
+}
+
+static void test_bounds(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_default_material(s);
+    scene_add_sphere(s, v3(1, 2, 3), 0.5, m, NULL, 0);
+    scene_add_cone(s, v3(1, 2, 3), 0.5, v3(2, 4, 3.5), 1.5, m, NULL, 0);
+    scene_add_vertex(s, v3(0, 0, 0), NULL, NULL, NULL, 0);
+    scene_add_vertex(s, v3(1, -2, 0), NULL, NULL, NULL, 0);
+    scene_add_vertex(s, v3(0.5, 1, 4), NULL, NULL, NULL, 0);
+    scene_add_tri(s, 0, 1, 2, m, NULL, 0);
+    vec3 lo, hi;
+    geom_bounds(s, PRIM_ID(PRIM_SPHERE, 0), &lo, &hi);
+    assert_true(lo.x == 0.5 && lo.y == 1.5 && lo.z == 2.5 && hi.x == 1.5 && hi.z == 3.5);
+    geom_bounds(s, PRIM_ID(PRIM_TRI, 0), &lo, &hi);
+    assert_true(lo.x == 0 && lo.y == -2 && lo.z == 0 && hi.x == 1 && hi.y == 1 && hi.z == 4);
+    /* Cone: every point of its surface is inside, and the box is tight
+     * (each face touched within 1e-9). */
+    const cone_t *c = &s->cones[0];
+    geom_bounds(s, PRIM_ID(PRIM_CONE, 0), &lo, &hi);
+    vec3 ax = v3_sub(c->apex, c->base), tu, tv;
+    v3_frame(v3_norm(ax), &tu, &tv);
+    vec3 plo = v3(INFINITY, INFINITY, INFINITY), phi = v3_neg(plo);
+    for (int i = 0; i <= 100; i++)
+        for (int j = 0; j < 360; j++) {
+            double f = i / 100.0, a = j * 3.14159265358979323846 / 180;
+            double rad = c->rb + (c->ra - c->rb) * f;
+            vec3 p = v3_add(v3_add(c->base, v3_scale(ax, f)),
+                            v3_add(v3_scale(tu, rad * cos(a)), v3_scale(tv, rad * sin(a))));
+            assert_true(inside(p, v3_sub(lo, v3(1e-12, 1e-12, 1e-12)),
+                               v3_add(hi, v3(1e-12, 1e-12, 1e-12))));
+            plo = v3_min(plo, p);
+            phi = v3_max(phi, p);
+        }
+    assert_true(v3_maxabs(v3_sub(plo, lo)) < 1e-3 && v3_maxabs(v3_sub(phi, hi)) < 1e-3);
+    scene_destroy(&s);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_tri_hit_barycentrics),
+        cmocka_unit_test(test_tri_miss),
+        cmocka_unit_test(test_tri_grazing),
+        cmocka_unit_test(test_tri_watertight_diagonal),
+        cmocka_unit_test(test_tri_watertight_fan),
+        cmocka_unit_test(test_tri_degenerate),
+        cmocka_unit_test(test_sphere_basic),
+        cmocka_unit_test(test_sphere_grazing),
+        cmocka_unit_test(test_plane),
+        cmocka_unit_test(test_cone_cylinder),
+        cmocka_unit_test(test_cone_pointed),
+        cmocka_unit_test(test_prim_update_tiebreak),
+        cmocka_unit_test(test_surface_tri),
+        cmocka_unit_test(test_surface_sphere_plane_cone),
+        cmocka_unit_test(test_surface_cone_slope),
+        cmocka_unit_test(test_bounds),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
