@@ -102,8 +102,34 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp)
     return v3(0, 0, 0);
 }
 
-/* Local Phong terms at a surface seen from outside. */
-static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, const material_t *m,
+/* What: the origin of shadow rays on a smooth-shaded triangle, lifted off
+ * the flat facet towards the surface its vertex normals describe (Hanika,
+ * "Hacking the shadow terminator", Ray Tracing Gems II ch. 4). Without it,
+ * points where the shading normal faces a light but the facet does not
+ * shadow themselves: a dark faceted band along the terminator. Each vertex
+ * contributes the part of p below its tangent plane, weighted by the
+ * barycentrics. side is +1 when the front face was hit, -1 otherwise. */
+static vec3 shadow_origin(const scene_t *s, const hit_t *h, vec3 p, double side)
+{
+    if (PRIM_KIND(h->prim) != PRIM_TRI)
+        return p;
+    const tri_t *t = &s->tris[PRIM_INDEX(h->prim)];
+    if (!(t->material & TRI_SMOOTH))
+        return p;
+    double b[3] = {1.0 - h->b1 - h->b2, h->b1, h->b2};
+    vec3 lift = v3(0, 0, 0);
+    for (int k = 0; k < 3; k++) {
+        vec3 n = v3_scale(v3_norm(s->nrm[t->v[k]]), side);
+        double below = v3_dot(v3_sub(p, s->pos[t->v[k]]), n);
+        if (below < 0)
+            lift = v3_madd(lift, n, -below * b[k]);
+    }
+    return v3_add(p, lift);
+}
+
+/* Local Phong terms at a surface seen from outside; shadow rays leave
+ * from ps (p, or p lifted by shadow_origin). */
+static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, const material_t *m,
                         vec3 color, vec3 n, vec3 ng_face, vec3 wo)
 {
     const scene_t *s = ctx->s;
@@ -120,7 +146,7 @@ static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, const mater
         double cos_l = v3_dot(n, wi);
         if (cos_l <= 0) /* the surface faces away from the light: no shadow ray */
             continue;
-        vec3 tr = shade_shadow(ctx, sf->p, ng_face, l->pos);
+        vec3 tr = shade_shadow(ctx, ps, ng_face, l->pos);
         if (v3_is_zero(tr))
             continue;
         vec3 li = v3_mul(l->color, tr);
@@ -170,8 +196,12 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
     /* What: local shading, except on the inside surface of a transparent
      * object (light does not reach it directly). */
     vec3 out = v3(0, 0, 0);
-    if (front || !transmits)
-        out = shade_local(ctx, &sf, m, color, n, ng, wo);
+    if (front || !transmits) {
+        vec3 ps = s->effects.smooth && s->effects.shadows
+                      ? shadow_origin(s, &h, sf.p, front ? 1.0 : -1.0)
+                      : sf.p;
+        out = shade_local(ctx, &sf, ps, m, color, n, ng, wo);
+    }
 
     /* What: reflection and refraction weights. Fresnel glass splits kt by
      * the exact reflectance; total internal reflection sends all of kt

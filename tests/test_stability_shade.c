@@ -14,6 +14,10 @@
 #include "render.h"
 #include "scene.h"
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 static int add_mat(scene_t *s, material_t m)
 {
     char err[128];
@@ -283,6 +287,70 @@ static void test_primitive_order(void **state)
     scene_destroy(&b);
 }
 
+
+/* A smooth-shaded low-polygon sphere (8 to 24 segments) lit from the side.
+ * Naive code starts shadow rays on the flat facet: where the interpolated
+ * normal faces the light but the facet does not, the ray runs into the
+ * mesh and the pixel is black, a faceted band along the terminator (here
+ * up to cos 0.32 with 8 segments). Pass: no pixel whose shading normal
+ * faces the light by cos > 0.01 is darker than half its unshadowed
+ * diffuse value. */
+static void test_terminator(void **state)
+{
+    (void)state;
+    char err[256];
+    enum { R = 160 };
+    for (int seg = 8; seg <= 24; seg += 8) {
+        scene_t *s = scene_new();
+        camera(s, v3(0, -6, 0), v3(0, 0, 0), R, R, 25);
+        s->ambient = v3(0, 0, 0);
+        material_t m = material_default();
+        m.ka = 0;
+        m.kd = 1;
+        int mi = add_mat(s, m);
+        int rings = seg / 2;
+        for (int j = 0; j <= rings; j++)
+            for (int i = 0; i <= seg; i++) {
+                double th = M_PI * j / rings, ph = 2 * M_PI * i / seg;
+                vec3 p = v3(sin(th) * cos(ph), sin(th) * sin(ph), cos(th));
+                assert_true(scene_add_vertex(s, p, &p, NULL, err, sizeof err) >= 0);
+            }
+        for (int j = 0; j < rings; j++)
+            for (int i = 0; i < seg; i++) {
+                uint32_t a = (uint32_t)(j * (seg + 1) + i), b = a + 1, c = a + (uint32_t)seg + 1,
+                         d = c + 1;
+                scene_add_tri(s, a, c, b, (uint32_t)mi, err, sizeof err);
+                scene_add_tri(s, b, c, d, (uint32_t)mi, err, sizeof err);
+            }
+        vec3 L = v3_norm(v3(1, -0.35, 0.2));
+        scene_add_light(s, v3_scale(L, 1e4), v3(1, 1, 1), err, sizeof err);
+        assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+        render_settings_t rs;
+        render_settings_default(&rs);
+        counters_t c;
+        float *img = render(s, &rs, &c);
+        rs.debug = DEBUG_NORMALS;
+        float *nrm = render(s, &rs, &c);
+        int lit = 0, dark = 0;
+        for (int i = 0; i < R * R; i++) {
+            vec3 n = v3(nrm[i * 3] * 2 - 1, nrm[i * 3 + 1] * 2 - 1, nrm[i * 3 + 2] * 2 - 1);
+            if (img[i * 3] == 0 && v3_len(n) < 0.5)
+                continue; /* background */
+            double e = v3_dot(v3_norm(n), L);
+            if (e > 0.01) {
+                lit++;
+                if (img[i * 3] < 0.5 * e)
+                    dark++;
+            }
+        }
+        assert_true(lit > 5000);
+        assert_int_equal(dark, 0);
+        free(img);
+        free(nrm);
+        scene_destroy(&s);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -291,6 +359,7 @@ int main(void)
         cmocka_unit_test(test_facing_mirrors),
         cmocka_unit_test(test_degenerate_scene_finite),
         cmocka_unit_test(test_primitive_order),
+        cmocka_unit_test(test_terminator),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
