@@ -1,0 +1,822 @@
+/*
+ * worker.c - rayfarm-worker: scene cache, render threads, results.
+ *
+ *   rayfarm-worker --master ENDPOINT [--threads N] [-q]
+ *   (or RAYFARM_MASTER / RAYFARM_THREADS in the environment)
+ *
+ * The main thread owns the DEALER socket: it says HELLO, receives TASKs,
+ * fetches bundles it does not have, sends heartbeats and results. N render
+ * threads take bands from a queue, render them with tile_render() on a
+ * scene shared read-only by all of them, and hand the pixels back through
+ * a result queue, waking the main thread through a pipe.
+ *
+ * Bundles are cached in memory by hash (LRU of CACHE_BUNDLES); each holds
+ * one committed scene per acceleration kind, loaded once, from the bundle
+ * only (ASSETS_BUNDLE: no path from the network is ever opened).
+ *
+ * Liveness (Paranoid Pirate): the master is dead when nothing came from it
+ * for liveness x heartbeat; the worker then drops its queue, closes the
+ * socket and reconnects after a back-off that doubles up to 32 intervals.
+ * Results of bands from an earlier connection are discarded.
+ */
+#include <errno.h>
+#include <fcntl.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "assets.h"
+#include "bundle.h"
+#include "net.h"
+#include "proto.h"
+#include "render.h"
+#include "scene_load.h"
+#include "stats.h"
+
+#define CACHE_BUNDLES 4      /* bundles (scenes) kept in memory */
+#define NACCEL 4             /* enum accel_kind values */
+#define BACKOFF_MAX_FACTOR 32
+
+/* ---- queues --------------------------------------------------------------- */
+
+typedef struct task {
+    uint64_t gen;                 /* connection generation it arrived on */
+    uint64_t job;
+    uint32_t band, y0, y1;
+    uint8_t hash[PROTO_HASH_LEN];
+    proto_job_t spec;
+    struct task *next;
+} task_t;
+
+typedef struct result {
+    task_t t;
+    uint8_t *pixels;              /* wire float32 pixels, NULL on failure */
+    size_t len;
+    counters_t c;
+    double secs;
+    char err[PROTO_MAX_TEXT + 1]; /* failure reason */
+    struct result *next;
+} result_t;
+
+enum slot_state { SLOT_EMPTY = 0, SLOT_LOADING, SLOT_READY, SLOT_FAILED };
+
+typedef struct entry {
+    uint8_t hash[PROTO_HASH_LEN];
+    uint8_t *blob;
+    size_t len;
+    int refs;                     /* queued or running tasks using it */
+    uint64_t last_used;
+    scene_t *scene[NACCEL];
+    int state[NACCEL];            /* enum slot_state */
+    char err[NACCEL][PROTO_MAX_TEXT + 1];
+} entry_t;
+
+typedef struct worker {
+    pthread_mutex_t mu;
+    pthread_cond_t cv_task;       /* tasks queued or stop */
+    pthread_cond_t cv_cache;      /* a scene finished loading */
+    task_t *q_head, *q_tail;      /* bands to render */
+    result_t *r_head, *r_tail;    /* rendered bands */
+    entry_t cache[CACHE_BUNDLES];
+    uint64_t clock;               /* LRU clock */
+    bool stop;
+    int wake[2];                  /* pipe: render threads -> main thread */
+    int nthreads;
+    bool quiet;
+} worker_t;
+
+static volatile sig_atomic_t stop_flag;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_flag = 1;
+}
+
+static void logf_(const worker_t *w, const char *fmt, ...)
+{
+    if (w->quiet)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "rayfarm-worker[%ld]: ", (long)getpid());
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
+}
+
+/* ---- cache (callers hold mu) ---------------------------------------------- */
+
+static entry_t *cache_find(worker_t *w, const uint8_t *hash)
+{
+    for (int i = 0; i < CACHE_BUNDLES; i++)
+        if (w->cache[i].blob && memcmp(w->cache[i].hash, hash, PROTO_HASH_LEN) == 0)
+            return &w->cache[i];
+    return NULL;
+}
+
+static bool entry_busy(const entry_t *e)
+{
+    if (e->refs > 0)
+        return true;
+    for (int k = 0; k < NACCEL; k++)
+        if (e->state[k] == SLOT_LOADING)
+            return true;
+    return false;
+}
+
+static void entry_clear(entry_t *e)
+{
+    for (int k = 0; k < NACCEL; k++)
+        scene_destroy(&e->scene[k]);
+    free(e->blob);
+    memset(e, 0, sizeof *e);
+}
+
+/* Stores a verified blob (taking it). -1 when every slot is busy. */
+static int cache_insert(worker_t *w, const uint8_t *hash, uint8_t *blob, size_t len)
+{
+    entry_t *victim = NULL;
+    for (int i = 0; i < CACHE_BUNDLES; i++) {
+        entry_t *e = &w->cache[i];
+        if (!e->blob) {
+            victim = e;
+            break;
+        }
+        if (!entry_busy(e) && (!victim || e->last_used < victim->last_used))
+            victim = e;
+    }
+    if (!victim)
+        return -1;
+    entry_clear(victim);
+    memcpy(victim->hash, hash, PROTO_HASH_LEN);
+    victim->blob = blob;
+    victim->len = len;
+    victim->last_used = ++w->clock;
+    return 0;
+}
+
+/* Loads (once) the scene of e for accel; called with mu held, releases it
+ * while loading. Returns the scene or NULL with err. */
+static const scene_t *cache_scene(worker_t *w, entry_t *e, const proto_job_t *spec, char *err,
+                                  size_t errlen)
+{
+    int k = (int)spec->accel;
+    e->last_used = ++w->clock;
+    while (e->state[k] == SLOT_LOADING)
+        pthread_cond_wait(&w->cv_cache, &w->mu);
+    if (e->state[k] == SLOT_READY)
+        return e->scene[k];
+    if (e->state[k] == SLOT_FAILED) {
+        snprintf(err, errlen, "%s", e->err[k]);
+        return NULL;
+    }
+    e->state[k] = SLOT_LOADING;
+    const uint8_t *blob = e->blob; /* stable: a busy entry is never evicted */
+    size_t len = e->len;
+    uint8_t hash[PROTO_HASH_LEN];
+    memcpy(hash, e->hash, PROTO_HASH_LEN);
+    pthread_mutex_unlock(&w->mu);
+
+    char lerr[512] = "";
+    assets_t a;
+    scene_t *s = NULL;
+    if (bundle_unpack(blob, len, hash, &a, lerr, sizeof lerr) == 0) {
+        s = scene_load(spec->scene, &a, NULL, lerr, sizeof lerr);
+        if (s && scene_commit(s, spec->accel, lerr, sizeof lerr) < 0)
+            scene_destroy(&s);
+        assets_release(&a);
+    }
+
+    pthread_mutex_lock(&w->mu);
+    e->scene[k] = s;
+    e->state[k] = s ? SLOT_READY : SLOT_FAILED;
+    if (!s) {
+        snprintf(e->err[k], sizeof e->err[k], "%.250s", lerr);
+        snprintf(err, errlen, "%s", e->err[k]);
+    }
+    pthread_cond_broadcast(&w->cv_cache);
+    return s;
+}
+
+/* ---- render threads ------------------------------------------------------- */
+
+static void wake_main(worker_t *w)
+{
+    char c = 1;
+    ssize_t rc;
+    do {
+        rc = write(w->wake[1], &c, 1);
+    } while (rc < 0 && errno == EINTR);
+    /* EAGAIN: the pipe is full, the main thread will wake anyway. */
+}
+
+static void render_one(worker_t *w, task_t *t, result_t *r)
+{
+    char err[512] = "";
+    pthread_mutex_lock(&w->mu);
+    entry_t *e = cache_find(w, t->hash);
+    const scene_t *s = NULL;
+    if (!e)
+        snprintf(err, sizeof err, "bundle not in the cache");
+    else
+        s = cache_scene(w, e, &t->spec, err, sizeof err);
+    pthread_mutex_unlock(&w->mu);
+    if (!s) {
+        snprintf(r->err, sizeof r->err, "%.250s", err);
+        return;
+    }
+    render_settings_t rs = t->spec.rs;
+    if (render_settings_resolve(&rs, s, err, sizeof err) < 0 || rs.width != t->spec.rs.width ||
+        rs.height != t->spec.rs.height) {
+        snprintf(r->err, sizeof r->err, "settings: %.240s", err[0] ? err : "size changed");
+        return;
+    }
+    size_t n = (size_t)(t->y1 - t->y0) * (size_t)rs.width * 3;
+    float *rgb = malloc(n * sizeof *rgb);
+    uint8_t *wire = malloc(n * 4);
+    if (!rgb || !wire) {
+        free(rgb);
+        free(wire);
+        snprintf(r->err, sizeof r->err, "out of memory for a band");
+        return;
+    }
+    double t0 = stats_now();
+    if (tile_render(s, &rs, (int)t->y0, (int)t->y1, rgb, &r->c) < 0) {
+        free(rgb);
+        free(wire);
+        snprintf(r->err, sizeof r->err, "tile_render refused rows %u..%u", t->y0, t->y1);
+        return;
+    }
+    r->secs = stats_now() - t0;
+    proto_put_floats(wire, rgb, n);
+    free(rgb);
+    r->pixels = wire;
+    r->len = n * 4;
+}
+
+static void *render_thread(void *arg)
+{
+    worker_t *w = arg;
+    for (;;) {
+        pthread_mutex_lock(&w->mu);
+        while (!w->stop && !w->q_head)
+            pthread_cond_wait(&w->cv_task, &w->mu);
+        if (w->stop) {
+            pthread_mutex_unlock(&w->mu);
+            return NULL;
+        }
+        task_t *t = w->q_head;
+        w->q_head = t->next;
+        if (!w->q_head)
+            w->q_tail = NULL;
+        pthread_mutex_unlock(&w->mu);
+
+        result_t *r = calloc(1, sizeof *r);
+        if (r) {
+            r->t = *t;
+            render_one(w, t, r);
+        }
+        pthread_mutex_lock(&w->mu);
+        entry_t *e = cache_find(w, t->hash);
+        if (e && e->refs > 0)
+            e->refs--;
+        if (r) {
+            if (w->r_tail)
+                w->r_tail->next = r;
+            else
+                w->r_head = r;
+            w->r_tail = r;
+        }
+        pthread_mutex_unlock(&w->mu);
+        free(t);
+        wake_main(w);
+    }
+}
+
+/* ---- main thread ---------------------------------------------------------- */
+
+typedef struct conn {
+    worker_t *w;
+    net_t *net;
+    net_sock_t *sock;
+    uint64_t gen;
+    task_t *waiting;              /* tasks waiting for their bundle */
+    uint8_t asked[8][PROTO_HASH_LEN]; /* bundles requested, not yet received */
+    int nasked;
+    int heartbeat_ms, liveness;
+    double expiry;                /* master presumed dead after this */
+    bool welcomed;
+    bool fatal;                   /* refused by the master: do not retry */
+} conn_t;
+
+static int send_msg(conn_t *c, const proto_msg_t *m)
+{
+    frames_t fr;
+    if (proto_encode(m, &fr) < 0)
+        return -1;
+    int rc = net_send(c->sock, &fr);
+    frames_release(&fr);
+    return rc;
+}
+
+static void send_fail(conn_t *c, uint64_t job, uint32_t band, const char *why)
+{
+    proto_msg_t f;
+    proto_msg_init(&f, PROTO_FAIL);
+    f.job = job;
+    f.band = band;
+    snprintf(f.text, sizeof f.text, "%s", why);
+    send_msg(c, &f);
+}
+
+/* Queues t for the render threads (the bundle is cached). */
+static void enqueue(worker_t *w, task_t *t)
+{
+    pthread_mutex_lock(&w->mu);
+    entry_t *e = cache_find(w, t->hash);
+    if (e)
+        e->refs++;
+    t->next = NULL;
+    if (w->q_tail)
+        w->q_tail->next = t;
+    else
+        w->q_head = t;
+    w->q_tail = t;
+    pthread_cond_signal(&w->cv_task);
+    pthread_mutex_unlock(&w->mu);
+}
+
+static bool asked_for(const conn_t *c, const uint8_t *hash)
+{
+    for (int i = 0; i < c->nasked; i++)
+        if (memcmp(c->asked[i], hash, PROTO_HASH_LEN) == 0)
+            return true;
+    return false;
+}
+
+static void on_task(conn_t *c, const proto_msg_t *m)
+{
+    task_t *t = calloc(1, sizeof *t);
+    if (!t) {
+        send_fail(c, m->job, m->band, "worker out of memory");
+        return;
+    }
+    t->gen = c->gen;
+    t->job = m->job;
+    t->band = m->band;
+    t->y0 = m->y0;
+    t->y1 = m->y1;
+    memcpy(t->hash, m->hash, PROTO_HASH_LEN);
+    t->spec = m->jobspec;
+    worker_t *w = c->w;
+    pthread_mutex_lock(&w->mu);
+    bool have = cache_find(w, t->hash) != NULL;
+    pthread_mutex_unlock(&w->mu);
+    if (have) {
+        enqueue(w, t);
+        return;
+    }
+    t->next = c->waiting;
+    c->waiting = t;
+    if (!asked_for(c, t->hash) && c->nasked < 8) {
+        proto_msg_t g;
+        proto_msg_init(&g, PROTO_GET_BUNDLE);
+        memcpy(g.hash, t->hash, PROTO_HASH_LEN);
+        send_msg(c, &g);
+        memcpy(c->asked[c->nasked++], t->hash, PROTO_HASH_LEN);
+    }
+}
+
+static void forget_asked(conn_t *c, const uint8_t *hash)
+{
+    for (int i = 0; i < c->nasked; i++) {
+        if (memcmp(c->asked[i], hash, PROTO_HASH_LEN) == 0) {
+            memmove(c->asked[i], c->asked[c->nasked - 1], PROTO_HASH_LEN);
+            c->nasked--;
+            return;
+        }
+    }
+}
+
+/* Moves the tasks waiting for hash to the queue, or fails them. */
+static void release_waiting(conn_t *c, const uint8_t *hash, const char *fail)
+{
+    task_t **pp = &c->waiting;
+    while (*pp) {
+        task_t *t = *pp;
+        if (memcmp(t->hash, hash, PROTO_HASH_LEN) != 0) {
+            pp = &t->next;
+            continue;
+        }
+        *pp = t->next;
+        if (fail) {
+            send_fail(c, t->job, t->band, fail);
+            free(t);
+        } else {
+            enqueue(c->w, t);
+        }
+    }
+}
+
+static void on_bundle(conn_t *c, const proto_msg_t *m)
+{
+    worker_t *w = c->w;
+    if (!asked_for(c, m->hash))
+        return; /* not ours (or a second copy) */
+    forget_asked(c, m->hash);
+    if (m->blob_len == 0) {
+        release_waiting(c, m->hash, "the master does not have the scene bundle");
+        return;
+    }
+    uint8_t h[PROTO_HASH_LEN];
+    bundle_hash(m->blob, m->blob_len, h);
+    if (memcmp(h, m->hash, PROTO_HASH_LEN) != 0) {
+        release_waiting(c, m->hash, "bundle received does not match its hash");
+        return;
+    }
+    uint8_t *copy = malloc(m->blob_len);
+    if (!copy) {
+        release_waiting(c, m->hash, "worker out of memory for the bundle");
+        return;
+    }
+    memcpy(copy, m->blob, m->blob_len);
+    pthread_mutex_lock(&w->mu);
+    int rc = cache_find(w, m->hash) ? 0 : cache_insert(w, m->hash, copy, m->blob_len);
+    bool used = rc == 0 && cache_find(w, m->hash)->blob == copy;
+    pthread_mutex_unlock(&w->mu);
+    if (!used)
+        free(copy);
+    if (rc < 0) {
+        release_waiting(c, m->hash, "worker cache full of busy scenes");
+        return;
+    }
+    char hex[2 * BUNDLE_HASH_LEN + 1];
+    bundle_hash_hex(m->hash, hex);
+    logf_(w, "cached bundle %.12s (%zu bytes)", hex, m->blob_len);
+    release_waiting(c, m->hash, NULL);
+}
+
+/* Drops queued (not running) tasks of job, or of every job when all. */
+static void drop_queued(conn_t *c, bool all, uint64_t job)
+{
+    worker_t *w = c->w;
+    pthread_mutex_lock(&w->mu);
+    task_t **pp = &w->q_head;
+    w->q_tail = NULL;
+    while (*pp) {
+        task_t *t = *pp;
+        if (all || t->job == job) {
+            *pp = t->next;
+            entry_t *e = cache_find(w, t->hash);
+            if (e && e->refs > 0)
+                e->refs--;
+            free(t);
+        } else {
+            w->q_tail = t;
+            pp = &t->next;
+        }
+    }
+    pthread_mutex_unlock(&w->mu);
+    task_t **wp = &c->waiting;
+    while (*wp) {
+        task_t *t = *wp;
+        if (all || t->job == job) {
+            *wp = t->next;
+            free(t);
+        } else {
+            wp = &t->next;
+        }
+    }
+}
+
+/* Sends the finished results of this connection; drops older ones. */
+static void flush_results(conn_t *c)
+{
+    worker_t *w = c->w;
+    char buf[256];
+    while (read(w->wake[0], buf, sizeof buf) > 0)
+        ;
+    pthread_mutex_lock(&w->mu);
+    result_t *r = w->r_head;
+    w->r_head = w->r_tail = NULL;
+    pthread_mutex_unlock(&w->mu);
+    while (r) {
+        result_t *next = r->next;
+        if (r->t.gen == c->gen && c->sock) {
+            if (r->pixels) {
+                proto_msg_t m;
+                proto_msg_init(&m, PROTO_RESULT);
+                m.job = r->t.job;
+                m.band = r->t.band;
+                m.y0 = r->t.y0;
+                m.y1 = r->t.y1;
+                m.width = (uint32_t)r->t.spec.rs.width;
+                m.counters = r->c;
+                m.render_s = r->secs;
+                m.blob = r->pixels;
+                m.blob_len = r->len;
+                if (send_msg(c, &m) < 0)
+                    logf_(w, "could not send the result of job %llu band %u",
+                          (unsigned long long)r->t.job, r->t.band);
+            } else {
+                logf_(w, "job %llu band %u failed: %s", (unsigned long long)r->t.job, r->t.band,
+                      r->err);
+                send_fail(c, r->t.job, r->t.band, r->err);
+            }
+        }
+        free(r->pixels);
+        free(r);
+        r = next;
+    }
+}
+
+static void on_message(conn_t *c, frames_t *fr, double now)
+{
+    proto_msg_t m;
+    char err[256];
+    int rc = proto_decode(fr, &m, err, sizeof err);
+    if (rc == PROTO_EVERSION) {
+        fprintf(stderr, "rayfarm-worker: master refused us: %s%s%s\n", err,
+                m.cmd == PROTO_ERROR ? ": " : "", m.cmd == PROTO_ERROR ? m.text : "");
+        c->fatal = true;
+        proto_msg_release(&m);
+        return;
+    }
+    if (rc != PROTO_OK) {
+        logf_(c->w, "dropped a malformed message: %s", err);
+        return;
+    }
+    c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
+    switch (m.cmd) {
+    case PROTO_WELCOME:
+        c->heartbeat_ms = m.welcome.heartbeat_ms;
+        c->liveness = m.welcome.liveness;
+        c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
+        if (!c->welcomed)
+            logf_(c->w, "connected: heartbeat %d ms, credit %d", c->heartbeat_ms,
+                  m.welcome.credit);
+        c->welcomed = true;
+        break;
+    case PROTO_M_HEARTBEAT:
+        break;
+    case PROTO_TASK:
+        on_task(c, &m);
+        break;
+    case PROTO_BUNDLE:
+        on_bundle(c, &m);
+        break;
+    case PROTO_W_CANCEL:
+        drop_queued(c, false, m.job);
+        break;
+    case PROTO_ERROR:
+        fprintf(stderr, "rayfarm-worker: master refused us: %s\n", m.text);
+        c->fatal = true;
+        break;
+    default:
+        logf_(c->w, "ignored %s from the master", proto_cmd_name(m.cmd));
+        break;
+    }
+    proto_msg_release(&m);
+}
+
+/* One connection to the master, until it dies (0), we are told to stop
+ * (1) or refused (-1). */
+static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
+{
+    worker_t *w = c->w;
+    char err[512];
+    c->sock = net_dealer_connect(c->net, endpoint, PROTO_MAX_MSG, err, sizeof err);
+    if (!c->sock) {
+        fprintf(stderr, "rayfarm-worker: connect %s\n", err);
+        return -1;
+    }
+    c->gen++;
+    c->welcomed = false;
+    c->nasked = 0;
+    proto_msg_t h;
+    proto_msg_init(&h, PROTO_HELLO);
+    h.hello.threads = w->nthreads;
+    h.hello.credit = 2 * w->nthreads;
+    char host[64] = "?";
+    gethostname(host, sizeof host - 1);
+    snprintf(h.hello.name, sizeof h.hello.name, "%.60s:%ld", host, (long)getpid());
+    send_msg(c, &h);
+    double now = stats_now();
+    c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
+    double next_hb = now + c->heartbeat_ms / 1000.0;
+    int rc = 0;
+    while (!stop_flag && !c->fatal) {
+        now = stats_now();
+        long timeout = (long)((next_hb - now) * 1000.0) + 1;
+        if (timeout < 0)
+            timeout = 0;
+        net_pollitem_t it[2] = {{c->sock, -1, false}, {NULL, w->wake[0], false}};
+        if (net_poll(it, 2, timeout) < 0) {
+            rc = -1;
+            break;
+        }
+        if (it[0].readable) {
+            for (int k = 0; k < 1000 && !c->fatal; k++) {
+                frames_t fr;
+                int r = net_recv(c->sock, &fr, false);
+                if (r != 0 && r != -2)
+                    break;
+                if (r == 0) {
+                    on_message(c, &fr, stats_now());
+                    frames_release(&fr);
+                }
+            }
+        }
+        flush_results(c);
+        now = stats_now();
+        if (now >= next_hb) {
+            proto_msg_t hb;
+            proto_msg_init(&hb, PROTO_W_HEARTBEAT);
+            send_msg(c, &hb);
+            next_hb = now + c->heartbeat_ms / 1000.0;
+        }
+        if (now > c->expiry) {
+            logf_(w, "master silent for %d heartbeats", c->liveness);
+            break;
+        }
+    }
+    *was_welcomed = c->welcomed;
+    if (stop_flag && !c->fatal) {
+        proto_msg_t bye;
+        proto_msg_init(&bye, PROTO_BYE);
+        send_msg(c, &bye);
+        rc = 1;
+    }
+    if (c->fatal)
+        rc = -1;
+    drop_queued(c, true, 0);
+    net_sock_destroy(&c->sock);
+    return rc;
+}
+
+static void sleep_ms(long ms)
+{
+    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
+    while (!stop_flag && nanosleep(&ts, &ts) != 0 && errno == EINTR)
+        ;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: rayfarm-worker --master ENDPOINT [--threads N] [-q]\n"
+               "  --master ENDPOINT   the master's endpoint (or $RAYFARM_MASTER)\n"
+               "  --threads N         render threads (or $RAYFARM_THREADS; default all cores)\n"
+               "  --heartbeat MS      heartbeat until the master says otherwise (1000)\n"
+               "  -q, --quiet         no log lines\n");
+}
+
+int main(int argc, char **argv)
+{
+    const char *endpoint = getenv("RAYFARM_MASTER");
+    const char *threads_s = getenv("RAYFARM_THREADS");
+    long hb = 1000;
+    bool quiet = false;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        bool has = i + 1 < argc;
+        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+            usage(stdout);
+            return 0;
+        } else if (strcmp(a, "--master") == 0 && has) {
+            endpoint = argv[++i];
+        } else if (strcmp(a, "--threads") == 0 && has) {
+            threads_s = argv[++i];
+        } else if (strcmp(a, "--heartbeat") == 0 && has) {
+            char *end;
+            hb = strtol(argv[++i], &end, 10);
+            if (*end || hb < 10 || hb > 3600000) {
+                fprintf(stderr, "rayfarm-worker: --heartbeat: expected 10..3600000\n");
+                return 2;
+            }
+        } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
+            quiet = true;
+        } else {
+            fprintf(stderr, "rayfarm-worker: unexpected argument '%s'\n", a);
+            usage(stderr);
+            return 2;
+        }
+    }
+    if (!endpoint || !*endpoint) {
+        fprintf(stderr, "rayfarm-worker: --master ENDPOINT (or RAYFARM_MASTER) is required\n");
+        return 2;
+    }
+    int nthreads = render_ncpus();
+    if (threads_s && *threads_s) {
+        char *end;
+        long n = strtol(threads_s, &end, 10);
+        if (*end || n < 1 || n > PROTO_MAX_THREADS) {
+            fprintf(stderr, "rayfarm-worker: threads: expected 1..%d, got '%s'\n",
+                    PROTO_MAX_THREADS, threads_s);
+            return 2;
+        }
+        nthreads = (int)n;
+    }
+
+    static worker_t w;
+    memset(&w, 0, sizeof w);
+    w.nthreads = nthreads;
+    w.quiet = quiet;
+    pthread_mutex_init(&w.mu, NULL);
+    pthread_cond_init(&w.cv_task, NULL);
+    pthread_cond_init(&w.cv_cache, NULL);
+    if (pipe(w.wake) < 0) {
+        perror("rayfarm-worker: pipe");
+        return 1;
+    }
+    fcntl(w.wake[0], F_SETFL, O_NONBLOCK);
+    fcntl(w.wake[1], F_SETFL, O_NONBLOCK);
+
+    /* Render threads never take the signals; the main thread does. */
+    sigset_t block, old;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &block, &old);
+    pthread_t *th = calloc((size_t)nthreads, sizeof *th);
+    int started = 0;
+    for (; th && started < nthreads; started++)
+        if (pthread_create(&th[started], NULL, render_thread, &w) != 0)
+            break;
+    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    int status = 0;
+    if (started == 0) {
+        fprintf(stderr, "rayfarm-worker: could not start render threads\n");
+        status = 1;
+        goto out_threads;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    char err[512];
+    conn_t c;
+    memset(&c, 0, sizeof c);
+    c.w = &w;
+    c.net = net_new(err, sizeof err);
+    if (!c.net) {
+        fprintf(stderr, "rayfarm-worker: %s\n", err);
+        status = 1;
+        goto out_threads;
+    }
+    logf_(&w, "%s, %d render threads, master %s", PROTO_HEADER, started, endpoint);
+    long backoff = hb;
+    while (!stop_flag) {
+        c.heartbeat_ms = (int)hb;
+        c.liveness = 3;
+        bool welcomed = false;
+        int rc = session(&c, endpoint, &welcomed);
+        if (rc != 0) {
+            status = rc < 0 ? 1 : 0;
+            break;
+        }
+        if (welcomed)
+            backoff = c.heartbeat_ms;
+        logf_(&w, "reconnecting in %ld ms", backoff);
+        sleep_ms(backoff);
+        if (backoff < hb * BACKOFF_MAX_FACTOR)
+            backoff *= 2;
+    }
+    net_destroy(&c.net);
+out_threads:
+    pthread_mutex_lock(&w.mu);
+    w.stop = true;
+    pthread_cond_broadcast(&w.cv_task);
+    pthread_mutex_unlock(&w.mu);
+    for (int i = 0; i < started; i++)
+        pthread_join(th[i], NULL);
+    free(th);
+    while (w.q_head) {
+        task_t *t = w.q_head;
+        w.q_head = t->next;
+        free(t);
+    }
+    while (w.r_head) {
+        result_t *r = w.r_head;
+        w.r_head = r->next;
+        free(r->pixels);
+        free(r);
+    }
+    for (int i = 0; i < CACHE_BUNDLES; i++)
+        entry_clear(&w.cache[i]);
+    close(w.wake[0]);
+    close(w.wake[1]);
+    pthread_cond_destroy(&w.cv_cache);
+    pthread_cond_destroy(&w.cv_task);
+    pthread_mutex_destroy(&w.mu);
+    return status;
+}
