@@ -167,17 +167,31 @@ static void bernstein(double x, double b[4], double db[4])
     db[3] = 3.0 * x * x;
 }
 
+static bool patch_row_is_point(const vec3 row[4])
+{
+    for (int j = 1; j < 4; j++)
+        if (row[j].x != row[0].x || row[j].y != row[0].y || row[j].z != row[0].z)
+            return false;
+    return true;
+}
+
 /* Point and partial derivatives of patch c at (s, t) from the weights. */
 static void patch_eval(const vec3 c[16], const double bs[4], const double dbs[4], const double bt[4],
                        const double dbt[4], vec3 *p, vec3 *ps, vec3 *pt)
 {
     vec3 sp = v3(0, 0, 0), ss = v3(0, 0, 0), st = v3(0, 0, 0);
     for (int i = 0; i < 4; i++) {
-        /* row i evaluated along s, then weighted along t */
+        /* row i evaluated along s, then weighted along t; a row collapsed
+         * to one point (a pole) is that point exactly, not a rounded sum */
+        const vec3 *row = &c[4 * i];
         vec3 r = v3(0, 0, 0), rs = v3(0, 0, 0);
-        for (int j = 0; j < 4; j++) {
-            r = v3_madd(r, c[4 * i + j], bs[j]);
-            rs = v3_madd(rs, c[4 * i + j], dbs[j]);
+        if (patch_row_is_point(row)) {
+            r = row[0];
+        } else {
+            for (int j = 0; j < 4; j++) {
+                r = v3_madd(r, row[j], bs[j]);
+                rs = v3_madd(rs, row[j], dbs[j]);
+            }
         }
         sp = v3_madd(sp, r, bt[i]);
         ss = v3_madd(ss, rs, bt[i]);
