@@ -1026,8 +1026,14 @@ static void line_col(const char *text, size_t len, size_t off, int *line, int *c
     *col = cc;
 }
 
-static int syntax_error(jctx_t *c, const char *text, size_t len, size_t off, const char *what)
+static int syntax_error(jctx_t *c, const char *text, size_t len, size_t off, const char *what,
+                        bool from_cjson)
 {
+    /* cJSON sometimes reports the character after the offending one; when
+     * that is white space, step back onto the token before it */
+    while (from_cjson && off > 0 && off < len &&
+           (text[off] == ' ' || text[off] == '\t' || text[off] == '\n' || text[off] == '\r'))
+        off--;
     int line, col;
     line_col(text, len, off, &line, &col);
     char near[24];
@@ -1088,12 +1094,12 @@ static int parse_document(jctx_t *c, const char *text, size_t len)
     const char *what = NULL;
     size_t bad = scan_strings(text, len, &what);
     if (bad < len)
-        return syntax_error(c, text, len, bad, what);
+        return syntax_error(c, text, len, bad, what, false);
     const char *end = NULL;
     cJSON *root = cJSON_ParseWithLengthOpts(text, len, &end, 0);
     if (!root) {
         size_t off = end && end >= text && end <= text + len ? (size_t)(end - text) : 0;
-        return syntax_error(c, text, len, off, "JSON syntax error");
+        return syntax_error(c, text, len, off, "JSON syntax error", true);
     }
     size_t off = end && end >= text && end <= text + len ? (size_t)(end - text) : len;
     while (off < len && (text[off] == ' ' || text[off] == '\t' || text[off] == '\n' ||
@@ -1101,7 +1107,7 @@ static int parse_document(jctx_t *c, const char *text, size_t len)
         off++;
     if (off < len) {
         cJSON_Delete(root);
-        return syntax_error(c, text, len, off, "unexpected data after the JSON value");
+        return syntax_error(c, text, len, off, "unexpected data after the JSON value", false);
     }
 
     static const char *const keys[] = {"camera",    "background", "ambient", "render",
