@@ -454,6 +454,16 @@ static inline bool slab(const bvh_node_t *n, const slab_ray_t *sr, double tfar, 
     return t0 <= t1 * BVH_GROW;
 }
 
+bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
+{
+    bvh_node_t n;
+    memset(&n, 0, sizeof n);
+    memcpy(n.b, box, sizeof n.b);
+    slab_ray_t sr;
+    slab_setup(r, &sr);
+    return slab(&n, &sr, tfar, tn);
+}
+
 typedef struct stack_entry {
     uint32_t node;
     double tn;

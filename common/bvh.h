@@ -64,4 +64,9 @@ void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre
 bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
              counters_t *c);
 
+/* The slab test of the traversal on one box (lo x, y, z, hi x, y, z):
+ * true when the ray's interval (r->tmin, tfar] meets the box, with *tn the
+ * entry distance. Exposed for tests. */
+bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn);
+
 #endif

@@ -1,0 +1,584 @@
+/* test_accel.c - every acceleration scheme returns the brute-force hit. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "accel.h"
+#include "bvh.h"
+#include "geom.h"
+#include "scene.h"
+#include "stats.h"
+
+/* ---- helpers ------------------------------------------------------------ */
+
+static uint64_t rng_next(uint64_t *s)
+{
+    uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+static double rng_unit(uint64_t *s) { return (double)(rng_next(s) >> 11) * 0x1p-53; }
+static double rng_range(uint64_t *s, double a, double b) { return a + (b - a) * rng_unit(s); }
+
+static vec3 rng_dir(uint64_t *s)
+{
+    for (;;) {
+        vec3 v = v3(2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1);
+        double l = v3_len(v);
+        if (l > 0.1 && l <= 1)
+            return v3_scale(v, 1 / l);
+    }
+}
+
+/* A direction that is often axis parallel, with +0 and -0 components. */
+static vec3 rng_dir_axes(uint64_t *s)
+{
+    uint64_t k = rng_next(s) % 4;
+    if (k == 0)
+        return rng_dir(s);
+    double c[3];
+    for (int i = 0; i < 3; i++)
+        c[i] = rng_next(s) & 1 ? 0.0 : -0.0;
+    int axis = (int)(rng_next(s) % 3);
+    c[axis] = rng_next(s) & 1 ? 1 : -1;
+    if (k == 1) { /* two non-zero components */
+        int b = (axis + 1 + (int)(rng_next(s) % 2)) % 3;
+        c[b] = rng_range(s, -1, 1);
+    }
+    return v3_norm(v3(c[0], c[1], c[2]));
+}
+
+static uint32_t add_material(scene_t *s)
+{
+    material_t m = material_default();
+    int i = scene_add_material(s, &m, NULL, 0);
+    assert_true(i >= 0);
+    return (uint32_t)i;
+}
+
+static void add_tri(scene_t *s, vec3 a, vec3 b, vec3 c, uint32_t m)
+{
+    int i0 = scene_add_vertex(s, a, NULL, NULL, NULL, 0);
+    int i1 = scene_add_vertex(s, b, NULL, NULL, NULL, 0);
+    int i2 = scene_add_vertex(s, c, NULL, NULL, NULL, 0);
+    assert_true(i0 >= 0 && i1 >= 0 && i2 >= 0);
+    assert_true(scene_add_tri(s, (uint32_t)i0, (uint32_t)i1, (uint32_t)i2, m, NULL, 0) >= 0);
+}
+
+/* A closed UV sphere mesh with shared vertices (one object, groups of
+ * group triangles). */
+static void add_mesh_sphere(scene_t *s, vec3 c, double r, int n, uint32_t group, uint32_t m)
+{
+    uint32_t first_tri = s->ntris, base = s->nverts;
+    for (int i = 0; i <= n; i++)
+        for (int j = 0; j < 2 * n; j++) {
+            double th = 3.14159265358979 * i / n, ph = 3.14159265358979 * j / n;
+            vec3 p = v3_add(c, v3_scale(v3(sin(th) * cos(ph), sin(th) * sin(ph), cos(th)), r));
+            vec3 nn = v3(sin(th) * cos(ph), sin(th) * sin(ph), cos(th));
+            assert_true(scene_add_vertex(s, p, &nn, NULL, NULL, 0) >= 0);
+        }
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < 2 * n; j++) {
+            uint32_t a = base + (uint32_t)(i * 2 * n + j);
+            uint32_t b = base + (uint32_t)(i * 2 * n + (j + 1) % (2 * n));
+            uint32_t cc = a + (uint32_t)(2 * n), d = b + (uint32_t)(2 * n);
+            assert_true(scene_add_tri(s, a, cc, d, m, NULL, 0) >= 0);
+            assert_true(scene_add_tri(s, a, d, b, m, NULL, 0) >= 0);
+        }
+    assert_true(scene_add_object(s, first_tri, group, "ball", NULL, 0) >= 0);
+}
+
+/* Random spheres, cones, loose triangles, two meshes and a plane, in the
+ * cube [-10, 10]^3. */
+static scene_t *random_scene(uint64_t seed, int nsph, int ncone, int ntri)
+{
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    for (int i = 0; i < nsph; i++) {
+        vec3 c = v3(rng_range(&seed, -10, 10), rng_range(&seed, -10, 10), rng_range(&seed, -10, 10));
+        assert_true(scene_add_sphere(s, c, rng_range(&seed, 0.05, 1), m, NULL, 0) >= 0);
+    }
+    for (int i = 0; i < ncone; i++) {
+        vec3 b = v3(rng_range(&seed, -10, 10), rng_range(&seed, -10, 10), rng_range(&seed, -10, 10));
+        vec3 a = v3_add(b, v3_scale(rng_dir(&seed), rng_range(&seed, 0.2, 2)));
+        double rb = rng_range(&seed, 0, 0.8), ra = i % 3 == 0 ? rb : rng_range(&seed, 0, 0.8);
+        if (rb == 0 && ra == 0)
+            ra = 0.5;
+        assert_true(scene_add_cone(s, b, rb, a, ra, m, NULL, 0) >= 0);
+    }
+    for (int i = 0; i < ntri; i++) {
+        vec3 c = v3(rng_range(&seed, -10, 10), rng_range(&seed, -10, 10), rng_range(&seed, -10, 10));
+        double size = rng_range(&seed, 0.05, 2);
+        add_tri(s, v3_add(c, v3_scale(rng_dir(&seed), size)),
+                v3_add(c, v3_scale(rng_dir(&seed), size)), v3_add(c, v3_scale(rng_dir(&seed), size)),
+                m);
+    }
+    add_mesh_sphere(s, v3(3, -2, 1), 2.5, 12, 24, m);
+    add_mesh_sphere(s, v3(-4, 5, -3), 1.5, 8, 32, m);
+    assert_true(scene_add_plane(s, v3(0, 0, -9.5), v3(0.1, 0.2, 1), m, NULL, 0) >= 0);
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    return s;
+}
+
+static ray_t random_ray(uint64_t *seed)
+{
+    ray_t r;
+    r.o = v3(rng_range(seed, -12, 12), rng_range(seed, -12, 12), rng_range(seed, -12, 12));
+    r.d = rng_dir_axes(seed);
+    r.tmin = 0;
+    r.tmax = rng_next(seed) % 4 == 0 ? rng_range(seed, 0, 20) : INFINITY;
+    return r;
+}
+
+static bool same_hit(const hit_t *a, const hit_t *b)
+{
+    if (a->prim != b->prim)
+        return false;
+    if (a->prim == PRIM_NONE)
+        return true;
+    return a->t == b->t && a->b1 == b->b1 && a->b2 == b->b2;
+}
+
+static accel_t *build(const scene_t *s, enum accel_kind k)
+{
+    char err[256] = "";
+    accel_t *a = accel_build(s, k, err, sizeof err);
+    assert_non_null(a);
+    return a;
+}
+
+/* ---- closest hit: every scheme == brute force --------------------------- */
+
+static void test_bvh_equals_brute_force(void **state)
+{
+    (void)state;
+    scene_t *s = random_scene(1, 150, 60, 600);
+    accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
+    uint64_t seed = 2;
+    counters_t cn, cb;
+    memset(&cn, 0, sizeof cn);
+    memset(&cb, 0, sizeof cb);
+    long hits = 0, mismatches = 0, axis_rays = 0;
+    for (int i = 0; i < 100000; i++) {
+        ray_t r = random_ray(&seed);
+        axis_rays += r.d.x == 0 || r.d.y == 0 || r.d.z == 0;
+        hit_t hn, hb;
+        bool a = accel_closest(none, s, &r, &hn, &cn);
+        bool b = accel_closest(bvh, s, &r, &hb, &cb);
+        assert_false(isnan(hb.t));
+        mismatches += a != b || !same_hit(&hn, &hb);
+        hits += a;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 10000 && hits < 95000);
+    assert_true(axis_rays > 50000);
+    /* The BVH tests far fewer primitives and counts its box tests. */
+    assert_true(cb.tests_bound > 0 && cn.tests_bound == 0);
+    assert_true(cb.tests_tri * 10 < cn.tests_tri);
+    assert_true(cb.tests_sphere > 0 && cb.tests_cone > 0 && cb.tests_plane == cn.tests_plane);
+    accel_destroy(&none);
+    accel_destroy(&bvh);
+    assert_null(bvh);
+    scene_destroy(&s);
+}
+
+static void test_spheres_equal_brute_force(void **state)
+{
+    (void)state;
+    scene_t *s = random_scene(3, 40, 20, 200);
+    accel_t *none = build(s, ACCEL_NONE), *one = build(s, ACCEL_SPHERE),
+            *hier = build(s, ACCEL_SPHERES);
+    uint64_t seed = 4;
+    counters_t c1, c2;
+    memset(&c1, 0, sizeof c1);
+    memset(&c2, 0, sizeof c2);
+    long mismatches = 0, hits = 0;
+    for (int i = 0; i < 50000; i++) {
+        ray_t r = random_ray(&seed);
+        hit_t hn, h1, h2;
+        bool a = accel_closest(none, s, &r, &hn, NULL);
+        bool b = accel_closest(one, s, &r, &h1, &c1);
+        bool c = accel_closest(hier, s, &r, &h2, &c2);
+        mismatches += a != b || a != c || !same_hit(&hn, &h1) || !same_hit(&hn, &h2);
+        hits += a;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 1000);
+    assert_true(c1.tests_bound > 0 && c2.tests_bound > c1.tests_bound);
+    assert_true(c2.tests_tri < c1.tests_tri);
+    const accel_info_t *i1 = accel_info(one), *i2 = accel_info(hier);
+    assert_int_equal(i1->kind, ACCEL_SPHERE);
+    assert_int_equal(i1->nodes, 2);
+    /* n = 12 sphere: 576 triangles in groups of 24; n = 8: 256 in 32s. */
+    assert_int_equal(i2->nodes, 2 + 24 + 8);
+    accel_destroy(&none);
+    accel_destroy(&one);
+    accel_destroy(&hier);
+    scene_destroy(&s);
+}
+
+/* ---- any hit ------------------------------------------------------------ */
+
+static void test_any_agrees_with_closest(void **state)
+{
+    (void)state;
+    scene_t *s = random_scene(5, 100, 30, 400);
+    enum accel_kind kinds[] = {ACCEL_NONE, ACCEL_SPHERE, ACCEL_SPHERES, ACCEL_BVH};
+    for (int k = 0; k < 4; k++) {
+        accel_t *a = build(s, kinds[k]);
+        uint64_t seed = 6;
+        long disagree = 0, occluded = 0;
+        counters_t ca, cc;
+        memset(&ca, 0, sizeof ca);
+        memset(&cc, 0, sizeof cc);
+        for (int i = 0; i < 20000; i++) {
+            ray_t r = random_ray(&seed);
+            r.tmax = rng_range(&seed, 0.5, 25); /* shadow rays are bounded */
+            hit_t h;
+            bool c = accel_closest(a, s, &r, &h, &cc);
+            bool any = accel_any(a, s, &r, &ca);
+            disagree += c != any;
+            occluded += any;
+        }
+        assert_int_equal(disagree, 0);
+        assert_true(occluded > 1000 && occluded < 19000);
+        /* Early exit: never more work than the closest hit. */
+        assert_true(counters_tests(&ca) <= counters_tests(&cc));
+        accel_destroy(&a);
+    }
+    scene_destroy(&s);
+}
+
+/* ---- slab test: zero and -0 components, rays in box faces --------------- */
+
+/* Axis-aligned unit cubes of triangles on integer coordinates, spheres
+ * tangent to integer planes; rays start on integer planes and run along
+ * axes (components +0 and -0) or in face planes. A slab test computing
+ * 0 * inf = NaN without care either drops these boxes (missing hits) or
+ * propagates NaN into the entry distance. */
+static void test_slab_zero_components(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    for (int x = -2; x <= 2; x += 2)
+        for (int y = -2; y <= 2; y += 2)
+            for (int z = -2; z <= 2; z += 2) {
+                vec3 o = v3(x, y, z);
+                vec3 e[3] = {v3(1, 0, 0), v3(0, 1, 0), v3(0, 0, 1)};
+                for (int a = 0; a < 3; a++) {
+                    vec3 u = e[(a + 1) % 3], v = e[(a + 2) % 3];
+                    for (int side = 0; side < 2; side++) {
+                        vec3 b = side ? v3_add(o, e[a]) : o;
+                        add_tri(s, b, v3_add(b, u), v3_add(v3_add(b, u), v), m);
+                        add_tri(s, b, v3_add(v3_add(b, u), v), v3_add(b, v), m);
+                    }
+                }
+                assert_true(scene_add_sphere(s, v3(x + 0.5, y + 0.5, z + 1.5), 0.5, m, NULL, 0) >=
+                            0);
+            }
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
+    uint64_t seed = 11;
+    long mismatches = 0, hits = 0;
+    for (int i = 0; i < 100000; i++) {
+        ray_t r;
+        /* Origins on the lattice of face planes (halves included). */
+        r.o = v3((double)((int)(rng_next(&seed) % 13) - 6) * 0.5,
+                 (double)((int)(rng_next(&seed) % 13) - 6) * 0.5,
+                 (double)((int)(rng_next(&seed) % 13) - 6) * 0.5);
+        double c[3];
+        for (int k = 0; k < 3; k++) {
+            uint64_t q = rng_next(&seed) % 5;
+            c[k] = q == 0 ? 0.0 : q == 1 ? -0.0 : q == 2 ? 1 : q == 3 ? -1 : rng_range(&seed, -1, 1);
+        }
+        if (c[0] == 0 && c[1] == 0 && c[2] == 0)
+            c[rng_next(&seed) % 3] = -1;
+        r.d = v3_norm(v3(c[0], c[1], c[2]));
+        r.tmin = 0;
+        r.tmax = INFINITY;
+        hit_t hn, hb;
+        bool a = accel_closest(none, s, &r, &hn, NULL);
+        bool b = accel_closest(bvh, s, &r, &hb, NULL);
+        assert_false(isnan(hb.t) || isnan(hb.b1) || isnan(hb.b2));
+        mismatches += a != b || !same_hit(&hn, &hb);
+        mismatches += accel_any(bvh, s, &r, NULL) != a;
+        hits += a;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 20000);
+    accel_destroy(&none);
+    accel_destroy(&bvh);
+    scene_destroy(&s);
+}
+
+/* The slab test itself on a box with exact float faces: rays starting in
+ * face planes and on edges, with +0 and -0 direction components. Naive
+ * code computes (lo - o) * (1 / 0) = 0 * inf = NaN there, and then either
+ * rejects the box (min/max that propagate NaN) or returns a NaN entry
+ * distance. The reference treats a zero component exactly: inside the slab
+ * (faces included) or not. */
+static void test_slab_faces_direct(void **state)
+{
+    (void)state;
+    const float box[6] = {0, 0, 0, 1, 2, 1};
+    const double lo[3] = {0, 0, 0}, hi[3] = {1, 2, 1};
+    const double oc[] = {-1, 0, 0.5, 1, 2, 3};
+    const double dc[] = {0.0, -0.0, 1, -1, 0.25, -0.75};
+    long checked = 0, face_hits = 0;
+    for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 6; b++)
+            for (int c = 0; c < 6; c++)
+                for (int i = 0; i < 6; i++)
+                    for (int j = 0; j < 6; j++)
+                        for (int k = 0; k < 6; k++) {
+                            double o[3] = {oc[a], oc[b], oc[c]}, d[3] = {dc[i], dc[j], dc[k]};
+                            if (d[0] == 0 && d[1] == 0 && d[2] == 0)
+                                continue;
+                            ray_t r = {v3(o[0], o[1], o[2]), v3(d[0], d[1], d[2]), 0, INFINITY};
+                            for (int lim = 0; lim < 2; lim++) {
+                                double tfar = lim ? 1.5 : INFINITY;
+                                long double t0 = 0, t1 = tfar;
+                                for (int q = 0; q < 3; q++) {
+                                    if (d[q] == 0) {
+                                        if (o[q] < lo[q] || o[q] > hi[q])
+                                            t0 = INFINITY;
+                                        continue;
+                                    }
+                                    long double u = (lo[q] - o[q]) / (long double)d[q];
+                                    long double v = (hi[q] - o[q]) / (long double)d[q];
+                                    if (u > v) {
+                                        long double w = u;
+                                        u = v;
+                                        v = w;
+                                    }
+                                    t0 = u > t0 ? u : t0;
+                                    t1 = v < t1 ? v : t1;
+                                }
+                                bool ref = t0 <= t1;
+                                double tn = NAN;
+                                bool hit = bvh_box_hit(box, &r, tfar, &tn);
+                                assert_false(isnan(tn));
+                                assert_int_equal(hit, ref);
+                                if (hit)
+                                    assert_true(fabsl((long double)tn - t0) <= 1e-12L * (1 + t0));
+                                bool on_face = false;
+                                for (int q = 0; q < 3; q++)
+                                    on_face = on_face || (d[q] == 0 && (o[q] == lo[q] || o[q] == hi[q]));
+                                face_hits += on_face && hit;
+                                checked++;
+                            }
+                        }
+    assert_true(checked > 80000);
+    assert_true(face_hits > 1000);
+}
+
+/* ---- determinism: the tree does not depend on insertion order ----------- */
+
+static void test_bvh_order_independent(void **state)
+{
+    (void)state;
+    enum { N = 3000 };
+    uint64_t seed = 21;
+    vec3 (*tv)[3] = malloc(N * sizeof *tv);
+    int *perm = malloc(N * sizeof *perm);
+    assert_non_null(tv);
+    assert_non_null(perm);
+    for (int i = 0; i < N; i++) {
+        vec3 c = v3(rng_range(&seed, -10, 10), rng_range(&seed, -10, 10), rng_range(&seed, -10, 10));
+        for (int k = 0; k < 3; k++)
+            tv[i][k] = v3_add(c, v3_scale(rng_dir(&seed), 0.5));
+        perm[i] = i;
+    }
+    for (int i = N - 1; i > 0; i--) {
+        int j = (int)(rng_next(&seed) % (uint64_t)(i + 1)), t = perm[i];
+        perm[i] = perm[j];
+        perm[j] = t;
+    }
+    scene_t *sa = scene_new(), *sb = scene_new();
+    assert_non_null(sa);
+    assert_non_null(sb);
+    uint32_t ma = add_material(sa), mb = add_material(sb);
+    for (int i = 0; i < N; i++) {
+        add_tri(sa, tv[i][0], tv[i][1], tv[i][2], ma);
+        add_tri(sb, tv[perm[i]][0], tv[perm[i]][1], tv[perm[i]][2], mb);
+    }
+    char err[256];
+    assert_int_equal(scene_commit(sa, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(sb, ACCEL_NONE, err, sizeof err), 0);
+    accel_t *a = build(sa, ACCEL_BVH), *b = build(sb, ACCEL_BVH);
+    const accel_info_t *ia = accel_info(a), *ib = accel_info(b);
+    assert_int_equal(ia->nodes, ib->nodes);
+    assert_int_equal(ia->leaves, ib->leaves);
+    assert_int_equal(ia->depth, ib->depth);
+    assert_true(ia->sah_cost == ib->sah_cost);
+    long mismatches = 0;
+    counters_t ca, cb;
+    memset(&ca, 0, sizeof ca);
+    memset(&cb, 0, sizeof cb);
+    for (int i = 0; i < 20000; i++) {
+        ray_t r = random_ray(&seed);
+        hit_t ha, hb;
+        bool x = accel_closest(a, sa, &r, &ha, &ca);
+        bool y = accel_closest(b, sb, &r, &hb, &cb);
+        if (x != y)
+            mismatches++;
+        else if (x && (ha.t != hb.t || (int)PRIM_INDEX(ha.prim) != perm[PRIM_INDEX(hb.prim)]))
+            mismatches++;
+    }
+    assert_int_equal(mismatches, 0);
+    /* Same tree, same traversal: the same amount of work. */
+    assert_int_equal(ca.tests_bound, cb.tests_bound);
+    assert_int_equal(ca.tests_tri, cb.tests_tri);
+    accel_destroy(&a);
+    accel_destroy(&b);
+    scene_destroy(&sa);
+    scene_destroy(&sb);
+    free(tv);
+    free(perm);
+}
+
+/* ---- info and edge cases ------------------------------------------------ */
+
+static void test_info(void **state)
+{
+    (void)state;
+    scene_t *s = random_scene(8, 50, 10, 300);
+    accel_t *a = build(s, ACCEL_BVH);
+    const accel_info_t *in = accel_info(a);
+    assert_int_equal(in->kind, ACCEL_BVH);
+    uint64_t nprim = s->nspheres + s->ncones + s->ntris;
+    assert_int_equal(in->nodes, 2 * in->leaves - 1);
+    assert_true(in->leaves >= nprim / 4 && in->leaves <= nprim);
+    assert_true(in->depth >= 8 && in->depth <= 64);
+    assert_true(in->sah_cost > 1 && isfinite(in->sah_cost));
+    assert_true(in->bytes >= in->nodes * 32);
+    assert_true(in->build_s >= 0);
+    accel_destroy(&a);
+    accel_t *n = build(s, ACCEL_NONE);
+    assert_int_equal(accel_info(n)->kind, ACCEL_NONE);
+    assert_int_equal(accel_info(n)->nodes, 0);
+    accel_destroy(&n);
+    accel_destroy(&n); /* NULL is fine */
+    scene_destroy(&s);
+}
+
+/* Empty scenes, plane-only scenes, bad rays, an unknown kind. */
+static void test_edge_cases(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    char err[256];
+    enum accel_kind kinds[] = {ACCEL_NONE, ACCEL_SPHERE, ACCEL_SPHERES, ACCEL_BVH};
+    ray_t r = {v3(0, 0, 5), v3(0, 0, -1), 0, INFINITY};
+    for (int k = 0; k < 4; k++) {
+        accel_t *a = build(s, kinds[k]);
+        hit_t h;
+        assert_false(accel_closest(a, s, &r, &h, NULL));
+        assert_int_equal(h.prim, PRIM_NONE);
+        assert_false(accel_any(a, s, &r, NULL));
+        accel_destroy(&a);
+    }
+    assert_null(accel_build(s, (enum accel_kind)17, err, sizeof err));
+    assert_true(strlen(err) > 0);
+    assert_true(scene_add_plane(s, v3(0, 0, -1), v3(0, 0, 1), m, NULL, 0) >= 0);
+    for (int k = 0; k < 4; k++) {
+        accel_t *a = build(s, kinds[k]);
+        hit_t h;
+        assert_true(accel_closest(a, s, &r, &h, NULL));
+        assert_int_equal(h.prim, PRIM_ID(PRIM_PLANE, 0));
+        assert_true(h.t == 6);
+        /* Zero, NaN and infinite directions: a miss, no NaN. */
+        ray_t bad = r;
+        bad.d = v3(0, 0, 0);
+        assert_false(accel_closest(a, s, &bad, &h, NULL));
+        assert_false(accel_any(a, s, &bad, NULL));
+        bad.d = v3(NAN, 0, -1);
+        assert_false(accel_closest(a, s, &bad, &h, NULL));
+        bad = r;
+        bad.o.x = INFINITY;
+        assert_false(accel_any(a, s, &bad, NULL));
+        accel_destroy(&a);
+    }
+    scene_destroy(&s);
+}
+
+/* Many primitives at one spot: SAH cannot split them; the build stays
+ * shallow and the lowest id wins the tie. */
+static void test_coincident_prims(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    for (int i = 0; i < 5000; i++)
+        assert_true(scene_add_sphere(s, v3(1, 2, 3), 1, m, NULL, 0) >= 0);
+    for (int i = 0; i < 2000; i++)
+        add_tri(s, v3(-1, -1, 0), v3(1, -1, 0), v3(0, 1, 0), m);
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    accel_t *a = build(s, ACCEL_BVH), *n = build(s, ACCEL_NONE);
+    assert_true(accel_info(a)->depth <= 64);
+    ray_t r = {v3(1, 2, 10), v3(0, 0, -1), 0, INFINITY};
+    hit_t h, hn;
+    assert_true(accel_closest(a, s, &r, &h, NULL));
+    assert_true(accel_closest(n, s, &r, &hn, NULL));
+    assert_int_equal(h.prim, PRIM_ID(PRIM_SPHERE, 0));
+    assert_true(same_hit(&h, &hn));
+    ray_t q = {v3(0, 0, 10), v3(0, 0, -1), 0, INFINITY};
+    assert_true(accel_closest(a, s, &q, &h, NULL));
+    assert_int_equal(h.prim, PRIM_ID(PRIM_TRI, 0));
+    accel_destroy(&a);
+    accel_destroy(&n);
+    scene_destroy(&s);
+}
+
+/* scene_commit builds the structure it is asked for. */
+static void test_commit_builds(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    add_mesh_sphere(s, v3(0, 0, 0), 1, 10, 20, m);
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    assert_non_null(s->accel);
+    assert_int_equal(accel_info(s->accel)->kind, ACCEL_BVH);
+    ray_t r = {v3(0.1, 0.2, 5), v3(0, 0, -1), 0, INFINITY};
+    hit_t h;
+    assert_true(accel_closest(s->accel, s, &r, &h, NULL));
+    assert_true(fabs(h.t - 4) < 0.05);
+    scene_destroy(&s);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_bvh_equals_brute_force),
+        cmocka_unit_test(test_spheres_equal_brute_force),
+        cmocka_unit_test(test_any_agrees_with_closest),
+        cmocka_unit_test(test_slab_zero_components),
+        cmocka_unit_test(test_slab_faces_direct),
+        cmocka_unit_test(test_bvh_order_independent),
+        cmocka_unit_test(test_info),
+        cmocka_unit_test(test_edge_cases),
+        cmocka_unit_test(test_coincident_prims),
+        cmocka_unit_test(test_commit_builds),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
