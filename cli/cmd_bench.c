@@ -228,7 +228,7 @@ static int bench_accuracy(int argc, char **argv)
         return 1;
     }
 
-    rung_t ladder[64];
+    rung_t ladder[64]; /* room for every RUNG below */
     int n = 0;
     render_settings_t base = o.rs;
     base.max_depth = 5;
@@ -242,25 +242,37 @@ static int bench_accuracy(int argc, char **argv)
         render_settings_t *rs = &r_->rs;                                                         \
         mod;                                                                                     \
     } while (0)
-    RUNG("aa", "aa none", rs->aa = AA_NONE);
-    RUNG("aa", "whitted t=0.2 d=1", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.2, rs->aa_depth = 1));
-    RUNG("aa", "whitted t=0.1 d=2", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.1, rs->aa_depth = 2));
-    RUNG("aa", "whitted t=0.05 d=2", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.05, rs->aa_depth = 2));
-    RUNG("aa", "whitted t=0.05 d=3", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.05, rs->aa_depth = 3));
-    RUNG("aa", "whitted t=0.02 d=4", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.02, rs->aa_depth = 4));
-    RUNG("aa", "grid 2x2", (rs->aa = AA_GRID, rs->aa_grid = 2));
-    RUNG("aa", "grid 4x4", (rs->aa = AA_GRID, rs->aa_grid = 4));
-    RUNG("aa", "grid 8x8", (rs->aa = AA_GRID, rs->aa_grid = 8));
+    /* anti-aliasing: Whitted adaptive (aa none is its depth 0) and the uniform grid */
+    RUNG("whitted", "aa none", rs->aa = AA_NONE);
+    RUNG("whitted", "whitted t=0.2 d=1", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.2, rs->aa_depth = 1));
+    RUNG("whitted", "whitted t=0.1 d=2", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.1, rs->aa_depth = 2));
+    RUNG("whitted", "whitted t=0.05 d=3", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.05, rs->aa_depth = 3));
+    RUNG("whitted", "whitted t=0.02 d=4", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.02, rs->aa_depth = 4));
+    RUNG("whitted", "whitted t=0.01 d=5", (rs->aa = AA_WHITTED, rs->aa_threshold = 0.01, rs->aa_depth = 5));
+    RUNG("grid", "grid 1x1", (rs->aa = AA_GRID, rs->aa_grid = 1));
+    RUNG("grid", "grid 2x2", (rs->aa = AA_GRID, rs->aa_grid = 2));
+    RUNG("grid", "grid 3x3", (rs->aa = AA_GRID, rs->aa_grid = 3));
+    RUNG("grid", "grid 4x4", (rs->aa = AA_GRID, rs->aa_grid = 4));
+    RUNG("grid", "grid 6x6", (rs->aa = AA_GRID, rs->aa_grid = 6));
+    RUNG("grid", "grid 8x8", (rs->aa = AA_GRID, rs->aa_grid = 8));
+    /* trace depth, cut-off and texture filter at grid 4x4, so that
+     * aliasing does not hide their error */
     static const char *const depth_labels[] = {"depth 1", "depth 2", "depth 3", "depth 4",
                                                "depth 5", "depth 6", "depth 7", "depth 8"};
     for (int d = 1; d <= 8; d++)
         RUNG("depth", depth_labels[d - 1], (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = d));
-    RUNG("cutoff", "cutoff off", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0));
-    RUNG("cutoff", "cutoff 0.01", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0.01));
-    RUNG("cutoff", "cutoff 0.05", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0.05));
     RUNG("cutoff", "cutoff 0.2", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0.2));
-    RUNG("texture", "bilinear", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->tex_filter = 0));
+    RUNG("cutoff", "cutoff 0.05", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0.05));
+    RUNG("cutoff", "cutoff 0.01", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0.01));
+    RUNG("cutoff", "cutoff 0.001", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0.001));
+    RUNG("cutoff", "cutoff off", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->max_depth = 8, rs->cutoff = 0));
     RUNG("texture", "nearest", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->tex_filter = 1));
+    RUNG("texture", "bilinear", (rs->aa = AA_GRID, rs->aa_grid = 4, rs->tex_filter = 0));
+    /* bounding scheme: same image, different time (aa none) */
+    RUNG("accel", "accel none", (rs->aa = AA_NONE, r_->accel = ACCEL_NONE));
+    RUNG("accel", "accel sphere", (rs->aa = AA_NONE, r_->accel = ACCEL_SPHERE));
+    RUNG("accel", "accel spheres", (rs->aa = AA_NONE, r_->accel = ACCEL_SPHERES));
+    RUNG("accel", "accel bvh", (rs->aa = AA_NONE, r_->accel = ACCEL_BVH));
 #undef RUNG
 
     /* the reference: uniform 16x16, deep recursion, no cut-off */
@@ -295,9 +307,23 @@ static int bench_accuracy(int argc, char **argv)
            ref.render_s, (unsigned long long)ref.c.primary, (unsigned long long)ref.c.shadow,
            (unsigned long long)ref.c.reflected, (unsigned long long)ref.c.refracted,
            (double)ref.c.samples / (w * h), "0", "inf");
+    scene_t *by_accel[4] = {NULL, NULL, NULL, NULL};
     for (int i = 0; i < n; i++) {
         run_t r;
-        if (bench_render(s, ladder[i].rs, o.threads, &r))
+        const scene_t *si = s;
+        if (ladder[i].accel != ACCEL_BVH) {
+            int k = (int)ladder[i].accel;
+            if (!by_accel[k]) {
+                render_times_t tk = {0};
+                by_accel[k] = render_opts_load_scene(scene, ladder[i].accel, 0, &assets, &tk,
+                                                     err, sizeof err);
+                assets_release(&assets);
+            }
+            if (!by_accel[k])
+                continue;
+            si = by_accel[k];
+        }
+        if (bench_render(si, ladder[i].rs, o.threads, &r))
             continue;
         double e = rmse(r.img, ref.img), p = psnr(e);
         double spp = (double)r.c.samples / (w * h);
@@ -351,9 +377,9 @@ static int bench_accuracy(int argc, char **argv)
                  "command -v gnuplot >/dev/null 2>&1 && gnuplot -e \"set terminal pngcairo size "
                  "900,600 noenhanced; set output '%s'; set datafile separator ','; set key "
                  "autotitle columnhead; set logscale xy; set xlabel 'render time (s)'; set "
-                 "ylabel 'RMSE vs reference'; set grid; plot for [k in 'aa depth cutoff "
-                 "texture'] '%s' using (strcol(1) eq k ? column(3) : 1/0):(column(9) > 0 ? "
-                 "column(9) : 1e-6) with linespoints title k\"",
+                 "ylabel 'RMSE vs reference'; set grid; plot for [k in 'whitted grid depth "
+                 "cutoff texture accel'] '%s' using (strcol(1) eq k ? column(3) : 1/0):(column(9) "
+                 "> 0 ? column(9) : 1e-6) with linespoints title k\"",
                  plot, csv);
         if (system(cmd) == 0)
             printf("wrote %s\n", plot);
@@ -370,6 +396,8 @@ static int bench_accuracy(int argc, char **argv)
             printf("wrote %s\n", md);
         }
     }
+    for (int k = 0; k < 4; k++)
+        scene_destroy(&by_accel[k]);
     image_destroy(&ref.img);
     scene_destroy(&s);
     return 0;
