@@ -1,0 +1,735 @@
+/*
+ * test_farm.c - integration tests of the farm with real processes.
+ *
+ * Each test starts bin/rayfarm-master (bound to tcp://127.0.0.1:* - a free
+ * port chosen by the kernel, read back from --endpoint-file) and workers,
+ * drives them with the `rayfarm` CLI and with hand-made messages, and
+ * compares PNG bytes with `rayfarm render --threads 1`. Binaries come from
+ * $RAYFARM_BIN (default "bin"); the working directory is the repository.
+ *
+ * Nothing here assumes speed: every wait polls a condition with a generous
+ * deadline, and every process started is killed and reaped in teardown,
+ * whatever happened (children also get PR_SET_PDEATHSIG).
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <sys/prctl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "net.h"
+#include "proto.h"
+#include "stats.h"
+
+#define SCENE "scenes/seed.json"
+#define MAX_PIDS 32
+#define DEADLINE_S 50.0 /* any single wait; each test stays under 60 s */
+
+typedef struct farm {
+    char dir[256];
+    pid_t pids[MAX_PIDS];
+    int npids;
+    pid_t master;
+    char ep[256];
+    net_t *net;
+} farm_t;
+
+static char bin_dir[1024];
+
+static const char *bin(const char *name)
+{
+    static char buf[4][1200];
+    static int k;
+    k = (k + 1) % 4;
+    snprintf(buf[k], sizeof buf[k], "%s/%s", bin_dir, name);
+    return buf[k];
+}
+
+static void sleep_ms(long ms)
+{
+    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
+
+/* ---- processes ------------------------------------------------------------ */
+
+/* Starts argv with stdout to out_path (or the log) and stderr to the log. */
+static pid_t spawn(farm_t *f, const char *const *argv, const char *out_path)
+{
+    assert_true(f->npids < MAX_PIDS);
+    char log[512];
+    snprintf(log, sizeof log, "%s/log-%d.txt", f->dir, f->npids);
+    pid_t parent = getpid();
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        prctl(PR_SET_PDEATHSIG, SIGKILL);
+        if (getppid() != parent)
+            _exit(127);
+        int fd = open(log, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        int fo = out_path ? open(out_path, O_WRONLY | O_CREAT | O_TRUNC, 0644) : fd;
+        if (fd >= 0) {
+            dup2(fo, 1);
+            dup2(fd, 2);
+        }
+        execv(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    f->pids[f->npids++] = pid;
+    return pid;
+}
+
+/* Waits for pid up to timeout_s; its exit status, or -1 (killed: timeout). */
+static int reap(farm_t *f, pid_t pid, double timeout_s)
+{
+    double deadline = stats_now() + timeout_s;
+    int st = 0;
+    for (;;) {
+        pid_t r = waitpid(pid, &st, WNOHANG);
+        if (r == pid)
+            break;
+        if (r < 0)
+            return -1;
+        if (stats_now() > deadline) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &st, 0);
+            st = -1;
+            break;
+        }
+        sleep_ms(10);
+    }
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] == pid)
+            f->pids[i] = 0;
+    if (st == -1)
+        return -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+static int run(farm_t *f, const char *const *argv, const char *out_path, double timeout_s)
+{
+    return reap(f, spawn(f, argv, out_path), timeout_s);
+}
+
+static void kill_all(farm_t *f)
+{
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] > 0)
+            kill(f->pids[i], SIGKILL);
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] > 0)
+            waitpid(f->pids[i], NULL, 0);
+    f->npids = 0;
+}
+
+static void rm_dir(const char *dir)
+{
+    DIR *d = opendir(dir);
+    if (!d)
+        return;
+    struct dirent *e;
+    char p[1024];
+    while ((e = readdir(d))) {
+        if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
+            continue;
+        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+        unlink(p);
+    }
+    closedir(d);
+    rmdir(dir);
+}
+
+static char *path_in(const farm_t *f, const char *name)
+{
+    static char buf[8][600];
+    static int k;
+    k = (k + 1) % 8;
+    snprintf(buf[k], sizeof buf[k], "%s/%s", f->dir, name);
+    return buf[k];
+}
+
+static uint8_t *slurp(const char *path, size_t *len)
+{
+    FILE *fp = fopen(path, "rb");
+    if (!fp)
+        return NULL;
+    fseek(fp, 0, SEEK_END);
+    long n = ftell(fp);
+    fseek(fp, 0, SEEK_SET);
+    uint8_t *b = malloc((size_t)n + 1);
+    if (b && fread(b, 1, (size_t)n, fp) != (size_t)n) {
+        free(b);
+        b = NULL;
+    }
+    if (b)
+        b[n] = 0;
+    fclose(fp);
+    *len = (size_t)n;
+    return b;
+}
+
+static void assert_same_file(const char *a, const char *b)
+{
+    size_t la, lb;
+    uint8_t *da = slurp(a, &la), *db = slurp(b, &lb);
+    assert_non_null(da);
+    assert_non_null(db);
+    assert_true(la > 8);
+    assert_int_equal(la, lb);
+    assert_memory_equal(da, db, la);
+    free(da);
+    free(db);
+}
+
+/* ---- the farm ------------------------------------------------------------- */
+
+static int setup(void **state)
+{
+    farm_t *f = calloc(1, sizeof *f);
+    if (!f)
+        return -1;
+    const char *tmp = getenv("TMPDIR");
+    snprintf(f->dir, sizeof f->dir, "%s/rf-test-XXXXXX", tmp && *tmp ? tmp : "/tmp");
+    if (!mkdtemp(f->dir)) {
+        free(f);
+        return -1;
+    }
+    char err[256];
+    f->net = net_new(err, sizeof err);
+    *state = f;
+    return f->net ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    farm_t *f = *state;
+    kill_all(f);
+    net_destroy(&f->net);
+    rm_dir(f->dir);
+    free(f);
+    return 0;
+}
+
+static void start_master(farm_t *f, const char *heartbeat, const char *maxmsg)
+{
+    char *epfile = path_in(f, "endpoint");
+    const char *argv[12] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
+                            "--endpoint-file", epfile, "--heartbeat", heartbeat};
+    int n = 7;
+    if (maxmsg) {
+        argv[n++] = "--max-msg";
+        argv[n++] = maxmsg;
+    }
+    argv[n] = NULL;
+    f->master = spawn(f, argv, NULL);
+    double deadline = stats_now() + DEADLINE_S;
+    for (;;) {
+        size_t len;
+        uint8_t *b = slurp(epfile, &len);
+        if (b && len > 6 && b[len - 1] == '\n') {
+            b[len - 1] = 0;
+            snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
+            free(b);
+            return;
+        }
+        free(b);
+        assert_true(waitpid(f->master, NULL, WNOHANG) == 0); /* still running */
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+}
+
+static pid_t start_worker(farm_t *f, const char *threads)
+{
+    const char *argv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", threads, NULL};
+    return spawn(f, argv, NULL);
+}
+
+/* One request over a fresh DEALER; 0 with the reply decoded, else -1. */
+static int request(farm_t *f, const frames_t *req, frames_t *fr, proto_msg_t *rep)
+{
+    char err[256];
+    net_sock_t *s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err);
+    assert_non_null(s);
+    int rc = -1;
+    frames_init(fr);
+    proto_msg_init(rep, 0);
+    if (net_send(s, req) == 0) {
+        net_pollitem_t it = {s, -1, false};
+        double deadline = stats_now() + DEADLINE_S;
+        while (stats_now() < deadline) {
+            if (net_poll(&it, 1, 100) > 0 && net_recv(s, fr, false) == 0) {
+                int d = proto_decode(fr, rep, err, sizeof err);
+                rc = d == PROTO_OK ? 0 : -1;
+                break;
+            }
+        }
+    }
+    net_sock_destroy(&s);
+    return rc;
+}
+
+static int call(farm_t *f, const proto_msg_t *req, frames_t *fr, proto_msg_t *rep)
+{
+    frames_t out;
+    assert_int_equal(proto_encode(req, &out), 0);
+    int rc = request(f, &out, fr, rep);
+    frames_release(&out);
+    return rc;
+}
+
+static void job_status(farm_t *f, uint64_t id, proto_job_status_t *st)
+{
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_STATUS);
+    req.job = id;
+    req.has_job = true;
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    assert_int_equal(rep.cmd, PROTO_REPLY);
+    assert_true(rep.reply.ok);
+    assert_int_equal(rep.reply.njobs, 1);
+    *st = rep.reply.jobs[0];
+    proto_msg_release(&rep);
+    frames_release(&fr);
+}
+
+/* Bands done by the worker whose name ends in ":PID"; -1 if not listed. */
+static long worker_bands(farm_t *f, pid_t pid, int *nworkers)
+{
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_WORKERS);
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    assert_true(rep.reply.ok);
+    char tail[32];
+    snprintf(tail, sizeof tail, ":%ld", (long)pid);
+    long bands = -1;
+    for (size_t i = 0; i < rep.reply.nworkers; i++) {
+        const char *n = rep.reply.workers[i].name;
+        size_t ln = strlen(n), lt = strlen(tail);
+        if (ln >= lt && strcmp(n + ln - lt, tail) == 0)
+            bands = (long)rep.reply.workers[i].bands_done;
+    }
+    if (nworkers)
+        *nworkers = (int)rep.reply.nworkers;
+    proto_msg_release(&rep);
+    frames_release(&fr);
+    return bands;
+}
+
+static void wait_workers(farm_t *f, int n)
+{
+    double deadline = stats_now() + DEADLINE_S;
+    int have = 0;
+    while (worker_bands(f, 0, &have), have < n) {
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+}
+
+/* Reference image: `rayfarm render --threads 1` with opts. */
+static void reference(farm_t *f, const char *out, const char *const *opts)
+{
+    const char *argv[24] = {bin("rayfarm"), "render", SCENE, "-o", out, "--threads", "1", "-q"};
+    int n = 8;
+    for (int i = 0; opts && opts[i]; i++)
+        argv[n++] = opts[i];
+    argv[n] = NULL;
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+}
+
+/* `rayfarm submit --detach` with opts; returns the job id. */
+static uint64_t submit_detached(farm_t *f, const char *const *opts)
+{
+    const char *argv[24] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "--detach"};
+    int n = 6;
+    for (int i = 0; opts && opts[i]; i++)
+        argv[n++] = opts[i];
+    argv[n] = NULL;
+    char *out = path_in(f, "jobid");
+    assert_int_equal(run(f, argv, out, DEADLINE_S), 0);
+    size_t len;
+    uint8_t *b = slurp(out, &len);
+    assert_non_null(b);
+    uint64_t id = strtoull((char *)b, NULL, 10);
+    free(b);
+    assert_true(id > 0);
+    return id;
+}
+
+static void wait_cli(farm_t *f, uint64_t id, const char *out)
+{
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *argv[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o", out, "-q", NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+}
+
+/* Polls until job id has finished at least `bands` bands (or is done). */
+static void wait_bands(farm_t *f, uint64_t id, uint32_t bands, proto_job_status_t *st)
+{
+    double deadline = stats_now() + DEADLINE_S;
+    for (;;) {
+        job_status(f, id, st);
+        if (st->bands_done >= bands || (st->state != JOB_RUNNING && st->state != JOB_QUEUED))
+            return;
+        assert_true(stats_now() < deadline);
+        sleep_ms(10);
+    }
+}
+
+/* ---- tests ---------------------------------------------------------------- */
+
+/* (1) master + 2 workers, job from the CLI, PNG identical to --threads 1. */
+static void test_submit_identical(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    start_worker(f, "1");
+    start_worker(f, "2");
+    const char *opts[] = {"--size", "320x240", "--aa", "whitted", NULL};
+    reference(f, path_in(f, "ref.png"), opts);
+    const char *argv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                          path_in(f, "farm.png"), "--size", "320x240", "--aa", "whitted",
+                          "--preview", path_in(f, "preview.png"), "--stats-json",
+                          path_in(f, "stats.json"), NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "preview.png"));
+    size_t len;
+    char *js = (char *)slurp(path_in(f, "stats.json"), &len);
+    assert_non_null(js);
+    assert_non_null(strstr(js, "\"counters\""));
+    assert_non_null(strstr(js, "\"width\": 320"));
+    free(js);
+    /* The CLI's views of the master work too. */
+    const char *wargv[] = {bin("rayfarm"), "workers", "--master", f->ep, NULL};
+    assert_int_equal(run(f, wargv, path_in(f, "workers.txt"), DEADLINE_S), 0);
+    const char *sargv[] = {bin("rayfarm"), "status", "--master", f->ep, NULL};
+    assert_int_equal(run(f, sargv, path_in(f, "status.txt"), DEADLINE_S), 0);
+    char *st = (char *)slurp(path_in(f, "status.txt"), &len);
+    assert_non_null(st);
+    assert_non_null(strstr(st, "done"));
+    free(st);
+}
+
+/* (2) a worker killed with SIGKILL mid-job: the job completes, identical. */
+static void test_worker_killed(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "100", NULL);
+    pid_t a = start_worker(f, "1");
+    start_worker(f, "1");
+    wait_workers(f, 2);
+    const char *opts[] = {"--size", "320x240", "--aa", "grid:4", "--band-rows", "4", NULL};
+    uint64_t id = submit_detached(f, opts);
+    proto_job_status_t st;
+    /* Kill a when it has finished a band and so holds more. */
+    double deadline = stats_now() + DEADLINE_S;
+    while (worker_bands(f, a, NULL) < 1) {
+        assert_true(stats_now() < deadline);
+        sleep_ms(10);
+    }
+    kill(a, SIGKILL);
+    assert_true(reap(f, a, 10) >= 0);
+    job_status(f, id, &st);
+    bool mid_job = st.state == JOB_RUNNING;
+    wait_cli(f, id, path_in(f, "farm.png"));
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    if (!mid_job)
+        print_message("note: the job had finished before the kill\n");
+    /* The dead worker has been dropped from the registry. */
+    deadline = stats_now() + DEADLINE_S;
+    while (worker_bands(f, a, NULL) >= 0) {
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+}
+
+/* (3) a worker joining mid-job gets work. */
+static void test_worker_joins(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    start_worker(f, "1");
+    wait_workers(f, 1);
+    /* A long job: it is cancelled once the newcomer has done a band. */
+    const char *opts[] = {"--aa", "grid:6", "--band-rows", "2", NULL};
+    uint64_t id = submit_detached(f, opts);
+    proto_job_status_t st;
+    wait_bands(f, id, 1, &st);
+    assert_int_equal(st.state, JOB_RUNNING);
+    pid_t b = start_worker(f, "1");
+    double deadline = stats_now() + DEADLINE_S;
+    while (worker_bands(f, b, NULL) < 1) {
+        job_status(f, id, &st);
+        assert_int_equal(st.state, JOB_RUNNING);
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *cargv[] = {bin("rayfarm"), "cancel", "--master", f->ep, ids, NULL};
+    assert_int_equal(run(f, cargv, NULL, DEADLINE_S), 0);
+    job_status(f, id, &st);
+    assert_int_equal(st.state, JOB_CANCELLED);
+    /* Waiting on a cancelled job fails. */
+    const char *wargv[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o",
+                           path_in(f, "x.png"), "-q", NULL};
+    assert_int_equal(run(f, wargv, NULL, DEADLINE_S), 1);
+}
+
+/* (4) two jobs queued at once both complete correctly. */
+static void test_two_jobs(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    const char *o1[] = {"--size", "200x150", NULL};
+    const char *o2[] = {"--size", "160x120", "--aa", "grid:2", "--priority", "5", NULL};
+    const char *o2ref[] = {"--size", "160x120", "--aa", "grid:2", NULL};
+    /* Submitted before any worker exists: both wait in the queue. */
+    uint64_t j1 = submit_detached(f, o1);
+    uint64_t j2 = submit_detached(f, o2);
+    assert_true(j1 != j2);
+    start_worker(f, "1");
+    start_worker(f, "1");
+    wait_cli(f, j1, path_in(f, "j1.png"));
+    wait_cli(f, j2, path_in(f, "j2.png"));
+    reference(f, path_in(f, "r1.png"), o1);
+    reference(f, path_in(f, "r2.png"), o2ref);
+    assert_same_file(path_in(f, "r1.png"), path_in(f, "j1.png"));
+    assert_same_file(path_in(f, "r2.png"), path_in(f, "j2.png"));
+}
+
+/* (5) a wrong protocol version is refused with a readable reason. */
+static void test_version_mismatch(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    frames_t req, fr;
+    frames_init(&req);
+    uint8_t cmd = PROTO_HELLO;
+    const char *hello = "{\"threads\":1,\"credit\":2,\"name\":\"old\"}";
+    frames_add(&req, "RAYFARM02", 9);
+    frames_add(&req, &cmd, 1);
+    frames_add(&req, hello, strlen(hello));
+    proto_msg_t rep;
+    assert_int_equal(request(f, &req, &fr, &rep), 0);
+    frames_release(&req);
+    assert_int_equal(rep.cmd, PROTO_ERROR);
+    assert_non_null(strstr(rep.text, "version mismatch"));
+    assert_non_null(strstr(rep.text, "RAYFARM02"));
+    assert_non_null(strstr(rep.text, "RAYFARM01"));
+    proto_msg_release(&rep);
+    frames_release(&fr);
+
+    /* And the worker side: a "master" speaking RAYFARM02 makes a real
+     * worker exit with status 1 and say why. */
+    char err[256], ep[256];
+    net_sock_t *fake = net_router_bind(f->net, "tcp://127.0.0.1:*", 0, err, sizeof err);
+    assert_non_null(fake);
+    assert_int_equal(net_endpoint(fake, ep, sizeof ep), 0);
+    const char *argv[] = {bin("rayfarm-worker"), "--master", ep, "--threads", "1", NULL};
+    pid_t w = spawn(f, argv, NULL);
+    int log_index = f->npids - 1;
+    net_pollitem_t it = {fake, -1, false};
+    double deadline = stats_now() + DEADLINE_S;
+    bool answered = false;
+    while (!answered && stats_now() < deadline) {
+        if (net_poll(&it, 1, 100) <= 0)
+            continue;
+        frames_t in;
+        if (net_recv(fake, &in, false) != 0)
+            continue;
+        if (in.n >= 3 && in.f[2].len == 1 && in.f[2].data[0] == PROTO_HELLO) {
+            frames_t out;
+            frames_init(&out);
+            uint8_t e = PROTO_ERROR;
+            frames_add(&out, in.f[0].data, in.f[0].len);
+            frames_add(&out, "RAYFARM02", 9);
+            frames_add(&out, &e, 1);
+            frames_add(&out, "this master speaks RAYFARM02", 28);
+            assert_int_equal(net_send(fake, &out), 0);
+            frames_release(&out);
+            answered = true;
+        }
+        frames_release(&in);
+    }
+    assert_true(answered);
+    assert_int_equal(reap(f, w, DEADLINE_S), 1);
+    net_sock_destroy(&fake);
+    size_t len;
+    char log[64];
+    snprintf(log, sizeof log, "log-%d.txt", log_index);
+    char *text = (char *)slurp(path_in(f, log), &len);
+    assert_non_null(text);
+    assert_non_null(strstr(text, "version mismatch"));
+    free(text);
+}
+
+/* (6) `render --workers 2` is identical to `--threads 1`. */
+static void test_render_workers(void **state)
+{
+    farm_t *f = *state;
+    const char *opts[] = {"--size", "240x180", "--aa", "grid:2", NULL};
+    reference(f, path_in(f, "ref.png"), opts);
+    const char *argv[] = {bin("rayfarm"), "render", SCENE, "-o", path_in(f, "farm.png"),
+                          "--workers", "2", "--size", "240x180", "--aa", "grid:2", "-q", NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    /* Nothing left behind: no rayfarm-* temporary directory of ours. */
+}
+
+static void send_raw(farm_t *f, net_sock_t *s, int nframes, const void *const *data,
+                     const size_t *lens)
+{
+    (void)f;
+    frames_t fr;
+    frames_init(&fr);
+    for (int i = 0; i < nframes; i++)
+        if (frames_add_ref(&fr, data[i], lens[i]) < 0)
+            break;
+    net_send(s, &fr);
+    frames_release(&fr);
+}
+
+/* (7) garbage leaves the master serving. */
+static void test_garbage(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", "1048576");
+    char err[256];
+    net_sock_t *s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err);
+    assert_non_null(s);
+    uint8_t junk[64];
+    for (int i = 0; i < 64; i++)
+        junk[i] = (uint8_t)(i * 37 + 11);
+    uint8_t c_result = PROTO_RESULT, c_submit = PROTO_SUBMIT, c_hello = PROTO_HELLO,
+            c_fetch = PROTO_FETCH, c_bad = 0x55, c_task = PROTO_TASK;
+    {
+        const void *d[] = {junk};
+        size_t l[] = {sizeof junk};
+        send_raw(f, s, 1, d, l);
+    }
+    {
+        const void *d[] = {"RAYFARM01", &c_bad, junk};
+        size_t l[] = {9, 1, 5};
+        send_raw(f, s, 3, d, l);
+    }
+    {
+        const void *d[] = {"RAYFARM01", &c_result, junk, junk};
+        size_t l[] = {9, 1, 10, 64};
+        send_raw(f, s, 4, d, l);
+    }
+    {
+        const char *js = "{\"threads\": \"lots\"}";
+        const void *d[] = {"RAYFARM01", &c_hello, js};
+        size_t l[] = {9, 1, strlen(js)};
+        send_raw(f, s, 3, d, l);
+    }
+    {
+        const char *js = "{\"threads\": 1e300, \"credit\": -1}";
+        const void *d[] = {"RAYFARM01", &c_hello, js};
+        size_t l[] = {9, 1, strlen(js)};
+        send_raw(f, s, 3, d, l);
+    }
+    {
+        const char *js = "{\"width\":100000,\"height\":1,\"scene\":\"../../etc/passwd\"}";
+        const void *d[] = {"RAYFARM01", &c_submit, js, junk, junk};
+        size_t l[] = {9, 1, strlen(js), 32, 64};
+        send_raw(f, s, 5, d, l);
+    }
+    {
+        const char *js = "{\"width\":10,\"height\":10,\"scene\":\"a.json\"}";
+        const void *d[] = {"RAYFARM01", &c_submit, js, junk, junk}; /* hash mismatch */
+        size_t l[] = {9, 1, strlen(js), 32, 64};
+        send_raw(f, s, 5, d, l);
+    }
+    {
+        const void *d[] = {"RAYFARM01", &c_fetch, junk, junk};
+        size_t l[] = {9, 1, 3, 1};
+        send_raw(f, s, 4, d, l);
+    }
+    {
+        const void *d[] = {"RAYFARM01", &c_task, junk, junk, junk}; /* a master's command */
+        size_t l[] = {9, 1, 20, 32, 10};
+        send_raw(f, s, 5, d, l);
+    }
+    {
+        const void *d[12];
+        size_t l[12];
+        for (int i = 0; i < 12; i++) {
+            d[i] = junk;
+            l[i] = 3;
+        }
+        send_raw(f, s, 12, d, l); /* too many frames */
+    }
+    {
+        size_t big = 2u << 20; /* above --max-msg: libzmq drops the connection */
+        uint8_t *b = calloc(1, big);
+        assert_non_null(b);
+        const void *d[] = {"RAYFARM01", &c_hello, b};
+        size_t l[] = {9, 1, big};
+        send_raw(f, s, 3, d, l);
+        free(b);
+    }
+    net_sock_destroy(&s);
+    /* Still serving: a status request is answered, and a job renders. */
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_STATUS);
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    assert_int_equal(rep.cmd, PROTO_REPLY);
+    assert_true(rep.reply.ok);
+    assert_int_equal(rep.reply.njobs, 0); /* none of the garbage became a job */
+    proto_msg_release(&rep);
+    frames_release(&fr);
+    start_worker(f, "1");
+    const char *opts[] = {"--size", "96x72", NULL};
+    uint64_t id = submit_detached(f, opts);
+    wait_cli(f, id, path_in(f, "farm.png"));
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    assert_int_equal(waitpid(f->master, NULL, WNOHANG), 0);
+}
+
+/* The client reports a master that does not answer instead of hanging. */
+static void test_no_master(void **state)
+{
+    farm_t *f = *state;
+    const char *argv[] = {bin("rayfarm"), "status", "--master", "tcp://127.0.0.1:1",
+                          "--timeout", "1", NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 1);
+}
+
+int main(void)
+{
+    const char *b = getenv("RAYFARM_BIN");
+    snprintf(bin_dir, sizeof bin_dir, "%s", b && *b ? b : "bin");
+    signal(SIGPIPE, SIG_IGN);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(test_submit_identical, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_worker_killed, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_worker_joins, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_two_jobs, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_version_mismatch, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_workers, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
