@@ -81,6 +81,7 @@ deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)
 
+DEMO_FLAGS ?= --workers 2 --aa whitted --stats-json out/seed-stats.json
 demo: all
 	@mkdir -p out
 	$(BIN)/rayfarm render scenes/seed.json -o out/seed.png $(DEMO_FLAGS)
