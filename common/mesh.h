@@ -49,7 +49,8 @@ int mesh_add_teapot(scene_t *s, int n, const xform_t *xf, uint32_t material, cha
  *    free-form geometry (cstype, curv, surf, ...) and unknown statements
  *    are errors. '#' starts a comment; CRLF and '\' continuations are fine.
  *  - Errors ("NAME:LINE: reason"): malformed or non-finite numbers, too few
- *    or too many numbers, faces of fewer than 3 vertices, malformed face
+ *    or too many numbers, faces of fewer than 3 or more than 8192
+ *    vertices (ear clipping is quadratic), malformed face
  *    vertices, index 0 or out of range, NUL bytes; "NAME: no faces".
  *  - One object for the whole file, named by the last part of name. On
  *    failure the scene is left as it was. */

@@ -9,6 +9,7 @@
  * polygon_triangulate(). Indices must refer to elements defined above the
  * face (negative ones count back from the last).
  */
+#include <assert.h>
 #include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -17,6 +18,10 @@
 
 #include "mesh.h"
 #include "polygon.h"
+
+/* Vertices per face at most: ear clipping costs O(n^2) and more, and a
+ * single line must not stall a worker. */
+enum { OBJ_MAX_FACE = 8192 };
 
 /* ---- growable arrays and the vertex map ---------------------------------- */
 
@@ -285,6 +290,8 @@ static int do_face(obj_t *o, char *p)
 {
     size_t k = 0;
     for (char *tok; (tok = next_token(&p)) != NULL; k++) {
+        if (k >= OBJ_MAX_FACE)
+            return fail(o, "face has more than %d vertices", OBJ_MAX_FACE);
         if (k >= o->cap_face) {
             size_t cap = o->cap_face;
             fvert_t *f = grow(o, o->face, k, &cap, sizeof *f);
@@ -317,8 +324,6 @@ static int do_face(obj_t *o, char *p)
                 return -1;
         return emit_tri(o, o->fid[0], o->fid[1], o->fid[2]);
     }
-    if (k > (size_t)INT32_MAX)
-        return fail(o, "face has too many vertices");
     for (size_t i = 0; i < k; i++)
         o->fpos[i] = o->pos[o->face[i].v];
     int nt = polygon_triangulate(o->fpos, (int)k, o->ftri);
@@ -416,6 +421,7 @@ static double xform_det(const xform_t *xf)
 int mesh_add_obj(scene_t *s, const char *name, const char *text, size_t len, const xform_t *xf,
                  uint32_t material, uint32_t group_size, char *err, size_t errlen)
 {
+    assert(s);
     xform_t id = xform_identity();
     if (!name)
         name = "mesh.obj";

@@ -25,6 +25,7 @@
  * parameter direction, and the Bernstein weights at 0 and 1 are exact, so
  * shared boundary vertices come out bit-identical: no cracks.
  */
+#include <assert.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -301,6 +302,7 @@ static int add_patch(scene_t *s, int k, int n, const xform_t *xf, bool mirror, u
 int mesh_add_teapot(scene_t *s, int n, const xform_t *xf, uint32_t material, char *err,
                     size_t errlen)
 {
+    assert(s);
     char dummy[1];
     if (!err) {
         err = dummy;

@@ -533,6 +533,37 @@ static void test_obj_nul_and_bad_xform(void **state)
     scene_destroy(&s);
 }
 
+static void test_obj_face_limit(void **state)
+{
+    (void)state;
+    /* 8192 vertices on a circle in one face are fine, 8193 are refused */
+    static char text[8193 * 48 + 8193 * 8 + 64];
+    for (int n = 8192; n <= 8193; n++) {
+        size_t l = 0;
+        for (int i = 0; i < n; i++)
+            l += (size_t)snprintf(text + l, sizeof text - l, "v %.17g %.17g 0\n", cos(2 * 3.141592653589793 * i / n),
+                                  sin(2 * 3.141592653589793 * i / n));
+        l += (size_t)snprintf(text + l, sizeof text - l, "f");
+        for (int i = 1; i <= n; i++)
+            l += (size_t)snprintf(text + l, sizeof text - l, " %d", i);
+        l += (size_t)snprintf(text + l, sizeof text - l, "\n");
+        assert_true(l < sizeof text);
+        scene_t *s = scene_new();
+        assert_non_null(s);
+        char err[256] = "";
+        int rc = mesh_add_obj(s, "big.obj", text, l, NULL, 0, 0, err, sizeof err);
+        if (n == 8192) {
+            assert_int_equal(rc, 0);
+            assert_int_equal(s->ntris, 8190);
+        } else {
+            assert_int_equal(rc, -1);
+            assert_string_equal(err, "big.obj:8194: face has more than 8192 vertices");
+            assert_int_equal(s->ntris, 0);
+        }
+        scene_destroy(&s);
+    }
+}
+
 static void test_obj_asset(void **state)
 {
     (void)state;
@@ -589,6 +620,7 @@ int main(void)
         cmocka_unit_test(test_obj_sharing),       cmocka_unit_test(test_obj_syntax),
         cmocka_unit_test(test_obj_transform),     cmocka_unit_test(test_obj_errors),
         cmocka_unit_test(test_obj_nul_and_bad_xform), cmocka_unit_test(test_obj_asset),
+        cmocka_unit_test(test_obj_face_limit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
