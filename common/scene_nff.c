@@ -37,7 +37,7 @@
  * "f 1 1 1 1 0 0 0 1" (kd 1, nothing else), added when first needed.
  *
  * Bounding groups: consecutive polygons ('p' and 'pp') of the same material
- * form one object (scene_add_object) with groups of NFF_GROUP_SIZE
+ * form one object (scene_add_object) with groups of NFF_GROUP_SIZE (64)
  * triangles, so the seed's bounding-sphere schemes have something to bound
  * (for the teapot: the white and grey checks and the teapot itself). Other
  * primitives between them do not interrupt a group; a new 'f' does.
@@ -56,7 +56,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define NFF_GROUP_SIZE 256u              /* triangles per bounding group */
+/* Triangles per bounding group. Measured on teapot-s12.nff with
+ * ACCEL_SPHERES at the SPD settings (ray-triangle + bounding-sphere tests):
+ * 16: 714M, 32: 650M, 64: 672M, 128: 833M, 256: 1253M, 512: 1579M. About
+ * sqrt(9120) triangles per group is the sweet spot of a two-level sphere
+ * hierarchy; 64 is near the minimum with half the spheres of 32. */
+#define NFF_GROUP_SIZE 64u
 #define NFF_DEFAULT_MAX_PRIMS 50000000u  /* load_limits_t.max_prims = 0 */
 #define NFF_DEFAULT_MAX_SIDE 32768       /* load_limits_t.max_image_side = 0 */
 

@@ -309,7 +309,7 @@ static void test_groups(void **state)
     assert_int_equal(s->nobjects, 2);
     assert_int_equal(s->objects[0].first_tri, 0);
     assert_int_equal(s->objects[0].ntri, 4);
-    assert_int_equal(s->objects[0].group_size, 256);
+    assert_int_equal(s->objects[0].group_size, 64);
     assert_string_equal(s->objects[0].name, "t.nff:2");
     assert_int_equal(s->objects[1].first_tri, 4);
     assert_int_equal(s->objects[1].ntri, 1);
