@@ -179,7 +179,8 @@ int assets_add(assets_t *a, const char *name, const uint8_t *data, size_t len)
 static uint8_t *read_file(const char *path, const char *label, size_t max, size_t *len,
                           char *err, size_t errlen)
 {
-    /* O_NONBLOCK: opening a FIFO must not hang; cleared effects on files. */
+    /* O_NONBLOCK: opening a FIFO must not hang (it has no effect on the
+     * regular files that pass the check below). */
     int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) {
         seterr(err, errlen, "%s: cannot open: %s", label, strerror(errno));

@@ -70,10 +70,7 @@ static bool near3(vec3 a, vec3 b, double tol)
 
 /* ---- well-formed scenes ------------------------------------------------- */
 
-static void test_every_object_type(void **state)
-{
-    (void)state;
-    const char *text =
+static const char every_type[] =
         "{\n"
         "  \"camera\": {\"eye\": [1, -9, 3], \"look_at\": [0, 0, 1], \"up\": [0, 0, 1],\n"
         "             \"fov\": 40, \"width\": 64, \"height\": 48},\n"
@@ -109,7 +106,11 @@ static void test_every_object_type(void **state)
         "                   \"translate\": [0, 0, 5]}, \"comment\": \"one triangle\"}\n"
         "  ]\n"
         "}\n";
-    scene_t *s = load_ok(text);
+
+static void test_every_object_type(void **state)
+{
+    (void)state;
+    scene_t *s = load_ok(every_type);
     const camera_t *cam = &s->camera;
     assert_true(near3(cam->eye, v3(1, -9, 3), 0));
     assert_true(near3(cam->up, v3(0, 0, 1), 0));
@@ -392,6 +393,52 @@ static void test_syntax_errors(void **state)
     }
 }
 
+/* Truncations and random byte changes of a scene using every feature:
+ * never a crash (the sanitizer build runs this too), and every failure is
+ * one message naming the file. */
+static void test_mutations_never_crash(void **state)
+{
+    (void)state;
+    size_t n = strlen(every_type);
+    char *buf = malloc(n + 1);
+    assert_non_null(buf);
+    assets_t a;
+    make_bundle(&a);
+    int loaded = 0, failed = 0;
+    for (size_t cut = 0; cut < n; cut += 7) {
+        char err[512] = "";
+        scene_t *s = scene_load_json("t.json", every_type, cut, &a, NULL, err, sizeof err);
+        assert_null(s); /* every proper prefix is incomplete JSON */
+        assert_true(strncmp(err, "t.json", 6) == 0);
+    }
+    static const char repl[] = "{}[],:\"0-9e.x \n\\tfn";
+    uint32_t seed = 12345;
+    for (int iter = 0; iter < 3000; iter++) {
+        memcpy(buf, every_type, n + 1);
+        int edits = 1 + iter % 3;
+        for (int k = 0; k < edits; k++) {
+            seed = seed * 1664525u + 1013904223u;
+            size_t pos = (seed >> 8) % n;
+            seed = seed * 1664525u + 1013904223u;
+            buf[pos] = repl[(seed >> 8) % (sizeof repl - 1)];
+        }
+        char err[512] = "";
+        scene_t *s = scene_load_json("t.json", buf, n, &a, NULL, err, sizeof err);
+        if (s) {
+            loaded++;
+            scene_destroy(&s);
+        } else {
+            failed++;
+            assert_true(strncmp(err, "t.json", 6) == 0);
+            assert_non_null(strchr(err, ':'));
+        }
+    }
+    assert_int_equal(loaded + failed, 3000);
+    assert_true(failed > 0); /* the mutations did hit something */
+    assets_release(&a);
+    free(buf);
+}
+
 static void test_missing_texture_file(void **state)
 {
     (void)state;
@@ -481,6 +528,7 @@ int main(void)
         cmocka_unit_test(test_limits),
         cmocka_unit_test(test_malformed_table),
         cmocka_unit_test(test_syntax_errors),
+        cmocka_unit_test(test_mutations_never_crash),
         cmocka_unit_test(test_missing_texture_file),
         cmocka_unit_test(test_example_scenes),
         cmocka_unit_test(test_textures_scene_has_png),

@@ -114,6 +114,35 @@ static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, s
     return b;
 }
 
+/* Adam7-interlaced 8-bit RGB PNG of w x h from packed rgb (w * 3 bytes a
+ * row): each of the 7 passes is a reduced image with its own scanlines. */
+static buf_t make_png_adam7(int w, int h, const uint8_t *rgb)
+{
+    static const int x0[7] = {0, 4, 0, 2, 0, 1, 0}, dx[7] = {8, 8, 4, 4, 2, 2, 1};
+    static const int y0[7] = {0, 0, 4, 0, 2, 0, 1}, dy[7] = {8, 8, 8, 4, 4, 2, 2};
+    buf_t b = {0}, raw = {0}, z = {0};
+    const uint8_t sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
+    put(&b, sig, 8);
+    uint8_t ihdr[13] = {0, 0, 0, (uint8_t)w, 0, 0, 0, (uint8_t)h, 8, 2, 0, 0, 1};
+    chunk(&b, "IHDR", ihdr, 13);
+    for (int p = 0; p < 7; p++) {
+        if (x0[p] >= w || y0[p] >= h)
+            continue; /* empty pass: no scanlines at all */
+        for (int y = y0[p]; y < h; y += dy[p]) {
+            const uint8_t f = 0;
+            put(&raw, &f, 1);
+            for (int x = x0[p]; x < w; x += dx[p])
+                put(&raw, rgb + ((size_t)y * w + x) * 3, 3);
+        }
+    }
+    zlib_stored(&z, raw.p, raw.n);
+    chunk(&b, "IDAT", z.p, z.n);
+    chunk(&b, "IEND", NULL, 0);
+    free(raw.p);
+    free(z.p);
+    return b;
+}
+
 static texture_t *decode(buf_t b)
 {
     char err[256] = "";
@@ -433,6 +462,22 @@ static void test_png_palette(void **state)
     texture_destroy(&t);
 }
 
+static void test_png_interlaced(void **state)
+{
+    (void)state;
+    /* 11 x 9: every pass non-empty and partial blocks at the edges */
+    int w = 11, h = 9;
+    uint8_t rgb[11 * 9 * 3];
+    for (int i = 0; i < w * h * 3; i++)
+        rgb[i] = (uint8_t)(i * 37 + 11);
+    texture_t *t = decode(make_png_adam7(w, h, rgb));
+    assert_int_equal(t->w, w);
+    assert_int_equal(t->h, h);
+    for (int i = 0; i < w * h * 3; i++)
+        assert_true(t->texels[i] == (float)(rgb[i] / 255.0));
+    texture_destroy(&t);
+}
+
 static void test_png_from_image_writer(void **state)
 {
     (void)state;
@@ -518,6 +563,7 @@ int main(void)
         cmocka_unit_test(test_png_16bit),
         cmocka_unit_test(test_png_gray_depths),
         cmocka_unit_test(test_png_palette),
+        cmocka_unit_test(test_png_interlaced),
         cmocka_unit_test(test_png_from_image_writer),
         cmocka_unit_test(test_png_corrupt),
     };
