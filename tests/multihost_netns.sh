@@ -1,0 +1,280 @@
+#!/bin/sh
+# tests/multihost_netns.sh - the farm on three "machines": network namespaces.
+#
+#   RAYFARM_BIN=bin sh tests/multihost_netns.sh        (as root, from the repo root)
+#
+# Builds this network, entirely inside namespaces made here (nothing is
+# added to the caller's namespace):
+#
+#     rfNNN-m (master, 10.77.0.1) --+
+#     rfNNN-a (w1,     10.77.0.2) --+-- bridge br0 in rfNNN-h (hub)
+#     rfNNN-b (w2,     10.77.0.3) --+
+#
+# starts rayfarm-master in m and one rayfarm-worker (1 thread) in a and b,
+# submits a job from m, takes w1's link down (ip link set eth0 down) while
+# w1 holds bands, and checks that:
+#   1. the job still completes, with a PNG byte-identical to
+#      `rayfarm render --threads 1` of the same scene and options;
+#   2. the master drops w1 (its bands go back to the queue);
+#   3. once the link is up again w1 reconnects and joins again, and renders
+#      bands of a second job.
+# Every wait is bounded; namespaces and processes are removed on every exit.
+#
+# Exit status: 0 pass, 1 fail, 77 skip (not root, no `ip`, or namespaces
+# cannot be created here).
+#
+# Environment: RAYFARM_BIN (directory of the binaries, default bin),
+# MULTIHOST_SIZE / MULTIHOST_AA (image size and anti-aliasing of the job,
+# default 480x360 and grid:4: a few seconds on one thread),
+# MULTIHOST_KEEP=1 keeps the logs directory and prints where it is.
+
+set -u
+
+say() { echo "multihost: $*"; }
+skip() {
+    say "SKIP: $*"
+    exit 77
+}
+
+[ "$(id -u)" = 0 ] || skip "needs root to create network namespaces"
+command -v ip >/dev/null 2>&1 || skip "no 'ip' command (Debian package iproute2)"
+
+BIN=${RAYFARM_BIN:-bin}
+SCENE=scenes/seed.json
+SIZE=${MULTIHOST_SIZE:-480x360}
+AA=${MULTIHOST_AA:-grid:4}
+OPTS="--size $SIZE --aa $AA"
+HB=200     # heartbeat interval, ms (master and workers)
+LIVE=5     # missed heartbeats before the master drops a worker
+PORT=5555
+EP=tcp://10.77.0.1:$PORT
+
+ID=rf$$
+NS_H=$ID-h
+NS_M=$ID-m
+NS_A=$ID-a
+NS_B=$ID-b
+T=""
+MPID=""
+W1PID=""
+W2PID=""
+SPID=""
+NS_MADE=""
+
+fail() {
+    say "FAIL: $*"
+    if [ -n "$T" ]; then
+        for f in "$T"/*.log; do
+            [ -f "$f" ] || continue
+            echo "---- $(basename "$f") (last 40 lines)"
+            tail -n 40 "$f"
+        done
+    fi
+    exit 1
+}
+
+# stop PID: SIGTERM, up to 10 s, then SIGKILL (processes started here only).
+stop() {
+    [ -n "$1" ] || return 0
+    kill -0 "$1" 2>/dev/null || return 0
+    kill -TERM "$1" 2>/dev/null
+    n=0
+    while kill -0 "$1" 2>/dev/null && [ $n -lt 100 ]; do
+        sleep 0.1
+        n=$((n + 1))
+    done
+    kill -KILL "$1" 2>/dev/null
+    wait "$1" 2>/dev/null
+    return 0
+}
+
+cleanup() {
+    trap - EXIT INT TERM HUP
+    for p in "$SPID" "$W1PID" "$W2PID" "$MPID"; do
+        stop "$p"
+    done
+    for ns in $NS_MADE; do
+        # anything still running inside a namespace made here
+        for p in $(ip netns pids "$ns" 2>/dev/null); do
+            kill -KILL "$p" 2>/dev/null
+        done
+        ip netns del "$ns" 2>/dev/null
+    done
+    if [ -n "$T" ]; then
+        if [ "${MULTIHOST_KEEP:-0}" = 1 ]; then
+            say "logs kept in $T"
+        else
+            rm -rf "$T"
+        fi
+    fi
+}
+trap cleanup EXIT
+trap 'exit 1' INT TERM HUP
+
+for p in rayfarm rayfarm-master rayfarm-worker; do
+    [ -x "$BIN/$p" ] || fail "$BIN/$p not built (RAYFARM_BIN=$BIN)"
+done
+[ -f "$SCENE" ] || fail "$SCENE not found: run from the repository root"
+T=$(mktemp -d) || fail "mktemp -d"
+
+# ---- the network -------------------------------------------------------------
+
+ip netns add "$NS_H" 2>"$T/netns.log" ||
+    skip "cannot create network namespaces here: $(cat "$T/netns.log")"
+NS_MADE="$NS_H"
+ip -n "$NS_H" link set lo up || fail "hub: lo up"
+ip -n "$NS_H" link add br0 type bridge 2>"$T/netns.log" ||
+    skip "cannot create a bridge in a namespace: $(cat "$T/netns.log")"
+ip -n "$NS_H" link set br0 up || fail "hub: br0 up"
+
+# host NS ADDR: a namespace with eth0 = ADDR/24, its peer port-NS on br0.
+host() {
+    ip netns add "$1" || fail "ip netns add $1"
+    NS_MADE="$NS_MADE $1"
+    port=p-${1##*-}
+    ip -n "$NS_H" link add "$port" type veth peer name eth0 netns "$1" ||
+        fail "veth $port <-> $1/eth0"
+    ip -n "$NS_H" link set "$port" master br0 up || fail "$port on br0"
+    ip -n "$1" link set lo up || fail "$1: lo up"
+    ip -n "$1" addr add "$2/24" dev eth0 || fail "$1: address $2"
+    ip -n "$1" link set eth0 up || fail "$1: eth0 up"
+}
+host "$NS_M" 10.77.0.1
+host "$NS_A" 10.77.0.2
+host "$NS_B" 10.77.0.3
+
+# ping-free reachability check: bounded wait for a TCP-free path is not
+# needed; the master's endpoint is polled below.
+
+t0=$(date +%s)
+elapsed() { echo $(($(date +%s) - t0)); }
+
+# client ARGS...: the rayfarm CLI in the master's namespace.
+client() {
+    ip netns exec "$NS_M" "$BIN/rayfarm" "$@"
+}
+
+# workers_out: `rayfarm workers` (no header), empty on error.
+workers_out() {
+    client workers --master "$EP" --timeout 5 2>/dev/null | sed 1d
+}
+
+# until SECONDS WHAT CMD...: runs CMD every 0.2 s until it succeeds.
+until_ok() {
+    limit=$1
+    what=$2
+    shift 2
+    deadline=$(($(date +%s) + limit))
+    while ! "$@"; do
+        [ "$(date +%s)" -lt "$deadline" ] || fail "timed out after ${limit}s waiting for $what"
+        sleep 0.2
+    done
+}
+
+# ---- the reference: one process, one thread ----------------------------------
+
+say "reference: rayfarm render $SCENE $OPTS --threads 1"
+"$BIN/rayfarm" render "$SCENE" -o "$T/ref.png" $OPTS --threads 1 -q >"$T/ref.log" 2>&1 ||
+    fail "reference render failed"
+say "reference rendered in $(elapsed) s"
+
+# ---- the farm ------------------------------------------------------------------
+
+ip netns exec "$NS_M" "$BIN/rayfarm-master" --bind "$EP" --heartbeat $HB --liveness $LIVE \
+    >"$T/master.log" 2>&1 &
+MPID=$!
+master_up() {
+    kill -0 "$MPID" 2>/dev/null || fail "rayfarm-master exited"
+    grep -q "listening on" "$T/master.log"
+}
+until_ok 30 "the master to listen" master_up
+
+ip netns exec "$NS_A" "$BIN/rayfarm-worker" --master "$EP" --threads 1 --heartbeat $HB \
+    >"$T/w1.log" 2>&1 &
+W1PID=$!
+ip netns exec "$NS_B" "$BIN/rayfarm-worker" --master "$EP" --threads 1 --heartbeat $HB \
+    >"$T/w2.log" 2>&1 &
+W2PID=$!
+
+# `ip netns exec` execs the program, so $! is the worker itself and its
+# name on the master is HOST:PID.
+w1_line() { workers_out | grep ":$W1PID " | head -n 1; }
+w2_line() { workers_out | grep ":$W2PID " | head -n 1; }
+# The BANDS column of a `rayfarm workers` line.
+bands_of() { echo "$1" | awk '{print $(NF-1)}'; }
+joins_of() { grep -c ":$1) joined" "$T/master.log"; }
+both_joined() {
+    kill -0 "$W1PID" 2>/dev/null || fail "w1 exited"
+    kill -0 "$W2PID" 2>/dev/null || fail "w2 exited"
+    [ -n "$(w1_line)" ] && [ -n "$(w2_line)" ]
+}
+until_ok 30 "both workers to join across the bridge" both_joined
+say "master 10.77.0.1, workers w1 (pid $W1PID, 10.77.0.2) and w2 (pid $W2PID, 10.77.0.3) joined"
+
+# ---- job 1: cut w1 while it renders ----------------------------------------
+
+client submit --master "$EP" "$SCENE" -o "$T/farm.png" $OPTS -q --timeout 60 \
+    >"$T/submit.log" 2>&1 &
+SPID=$!
+
+# job_state: the STATE column of job 1 (empty while unknown).
+job_state() { client status --master "$EP" --timeout 5 1 2>/dev/null | awk 'NR == 2 {print $2}'; }
+
+# Cut when w1 has finished a band and holds more: it is in the middle of
+# the job, and the job is not over yet (checked right after the cut).
+w1_busy() {
+    kill -0 "$SPID" 2>/dev/null || fail "submit ended before w1 had rendered a band"
+    l=$(w1_line)
+    [ -n "$l" ] && [ "$(bands_of "$l")" -ge 1 ] && [ "$(echo "$l" | awk '{print $(NF-2)}')" -ge 1 ]
+}
+until_ok 60 "w1 to render its first band" w1_busy
+ip -n "$NS_A" link set eth0 down || fail "ip link set eth0 down in $NS_A"
+l=$(w1_line)
+say "w1's link is down at $(elapsed) s (w1 had done $(bands_of "$l") bands, holding $(echo "$l" | awk '{print $(NF-2)}'))"
+st=$(job_state)
+[ "$st" = running ] || [ "$st" = queued ] ||
+    fail "job 1 is '$st' right after the cut: not mid-job (make MULTIHOST_SIZE larger)"
+
+# The master drops w1 after $LIVE silent heartbeats and re-queues its bands.
+w1_dropped() { grep ":$W1PID) " "$T/master.log" | grep -q "re-queued"; }
+until_ok 60 "the master to drop w1" w1_dropped
+say "master: $(grep ":$W1PID) " "$T/master.log" | grep "re-queued" | head -n 1 | sed 's/^rayfarm-master: //')"
+
+# The job completes on w2 alone.
+submit_over() { ! kill -0 "$SPID" 2>/dev/null; }
+until_ok 120 "job 1 to complete" submit_over
+wait "$SPID"
+rc=$?
+SPID=""
+[ $rc -eq 0 ] || fail "rayfarm submit exited with status $rc"
+cmp "$T/ref.png" "$T/farm.png" >/dev/null 2>&1 ||
+    fail "the farm's image differs from rayfarm render --threads 1"
+say "job 1 completed without w1 at $(elapsed) s; PNG byte-identical to the reference ($(wc -c <"$T/farm.png") bytes)"
+kill -0 "$W1PID" 2>/dev/null || fail "w1 exited while its link was down"
+
+# ---- w1 comes back -------------------------------------------------------------
+
+ip -n "$NS_A" link set eth0 up || fail "ip link set eth0 up in $NS_A"
+rejoined() {
+    kill -0 "$W1PID" 2>/dev/null || fail "w1 exited"
+    [ "$(joins_of "$W1PID")" -ge 2 ] && [ -n "$(w1_line)" ]
+}
+until_ok 90 "w1 to rejoin after the link came back" rejoined
+say "w1 rejoined at $(elapsed) s: $(w1_line)"
+
+# Job 2: the rejoined w1 gets bands and returns them (it starts from 0 bands
+# under its new worker id).
+client submit --master "$EP" "$SCENE" -o "$T/farm2.png" --size 160x120 --band-rows 4 -q \
+    --timeout 60 >"$T/submit2.log" 2>&1 &
+SPID=$!
+until_ok 120 "job 2 to complete" submit_over
+wait "$SPID"
+rc=$?
+SPID=""
+[ $rc -eq 0 ] || fail "second rayfarm submit exited with status $rc"
+l=$(w1_line)
+[ -n "$l" ] && [ "$(bands_of "$l")" -ge 1 ] || fail "w1 rendered no band of job 2: $l"
+say "job 2: the rejoined w1 rendered $(bands_of "$l") bands"
+
+say "PASS in $(elapsed) s"
+exit 0
