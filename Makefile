@@ -99,3 +99,53 @@ clean:
 	rm -rf $(BUILD) $(BIN) out
 
 -include $(COMMON_OBJ:.o=.d) $(wildcard $(BUILD)/cli/*.d $(BUILD)/master/*.d $(BUILD)/worker/*.d $(BUILD)/tests/*.d $(BUILD)/tests/support/*.d)
+
+# ---- fuzz: libFuzzer targets (tests/fuzz/, docs/fuzzing.md) -----------------
+#
+#   make fuzz FUZZ_SECONDS=N   build each tests/fuzz/fuzz_*.c with clang
+#                              (-fsanitize=fuzzer,address,undefined) into
+#                              $(BUILD)/fuzz/ and run it N seconds on its
+#                              seed corpus tests/corpus/<target>/; new inputs
+#                              go to $(BUILD)/fuzz/corpus/<target>/, crashes
+#                              to $(BUILD)/fuzz/crashes/<target>/.
+#   make fuzz-build            only build the targets.
+# FUZZ_TARGETS=fuzz_nff picks targets; FUZZ_ARGS adds libFuzzer options.
+
+FUZZ_CC ?= clang
+FUZZ_SECONDS ?= 60
+FUZZ_ARGS ?=
+FUZZ_DIR := $(BUILD)/fuzz
+FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+FUZZ_CFLAGS := $(CFLAGS_BASE) -O1 -fsanitize=fuzzer-no-link $(FUZZ_SAN) -MMD -MP
+FUZZ_TARGETS ?= $(filter-out fuzz_common,$(patsubst tests/fuzz/%.c,%,$(wildcard tests/fuzz/fuzz_*.c)))
+FUZZ_BINS := $(FUZZ_TARGETS:%=$(FUZZ_DIR)/%)
+FUZZ_LIB_OBJ := $(COMMON_SRC:%.c=$(FUZZ_DIR)/obj/%.o)
+
+.PHONY: fuzz fuzz-build
+fuzz-build: $(FUZZ_BINS)
+.SECONDARY: $(FUZZ_TARGETS:%=$(FUZZ_DIR)/obj/tests/fuzz/%.o) $(FUZZ_DIR)/obj/tests/fuzz/fuzz_common.o
+
+$(FUZZ_DIR)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -c $< -o $@
+
+$(FUZZ_DIR)/librayfarm.a: $(FUZZ_LIB_OBJ)
+	$(AR) rcs $@ $^
+
+$(FUZZ_DIR)/fuzz_%: $(FUZZ_DIR)/obj/tests/fuzz/fuzz_%.o $(FUZZ_DIR)/obj/tests/fuzz/fuzz_common.o \
+                    $(FUZZ_DIR)/librayfarm.a
+	$(FUZZ_CC) -fsanitize=fuzzer $(FUZZ_SAN) $^ $(LDLIBS) -o $@
+
+fuzz: $(FUZZ_BINS)
+	@failed=""; for t in $(FUZZ_TARGETS); do \
+	    mkdir -p $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/crashes/$$t tests/corpus/$$t; \
+	    dict=""; [ -f tests/fuzz/$$t.dict ] && dict="-dict=tests/fuzz/$$t.dict"; \
+	    echo "== $$t: $(FUZZ_SECONDS) s"; \
+	    $(FUZZ_DIR)/$$t -max_total_time=$(FUZZ_SECONDS) -timeout=20 -rss_limit_mb=2048 \
+	        -print_final_stats=1 $$dict -artifact_prefix=$(FUZZ_DIR)/crashes/$$t/ $(FUZZ_ARGS) \
+	        $(FUZZ_DIR)/corpus/$$t tests/corpus/$$t || failed="$$failed $$t"; \
+	done; \
+	if [ -n "$$failed" ]; then echo "fuzz: crashes in:$$failed (see $(FUZZ_DIR)/crashes/)"; exit 1; fi; \
+	echo "fuzz: no crashes"
+
+-include $(wildcard $(FUZZ_DIR)/obj/common/*.d $(FUZZ_DIR)/obj/tests/fuzz/*.d)
