@@ -1,0 +1,70 @@
+# docker/compose.yaml - a master and N workers on one Docker host (or a swarm).
+#
+#   docker compose -f docker/compose.yaml up -d --build --scale worker=4
+#   rayfarm submit --master tcp://127.0.0.1:5555 scenes/seed.json -o out/seed.png
+#   docker compose -f docker/compose.yaml exec master rayfarm workers --master tcp://127.0.0.1:5555
+#
+# Workers are scalable: no container_name and no published port; they reach
+# the master by its service name. Only the master publishes a port
+# (RAYFARM_PORT on the host, default 5555). RAYFARM_THREADS (default: all
+# cores of the container) sets each worker's render threads.
+#
+# The "keys" volume is mounted read-only at /keys with RAYFARM_KEYS=/keys
+# for CURVE keys (`rayfarm keygen`); it takes effect once the master is
+# started with --keys. Until then bind the published port to a trusted
+# network only (RAYFARM_PORT=127.0.0.1:5555). See docs/deploy.md.
+name: rayfarm
+
+services:
+  master:
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    image: rayfarm:latest
+    command: ["rayfarm-master", "--bind", "tcp://*:5555", "--state", "/var/lib/rayfarm"]
+    environment:
+      RAYFARM_KEYS: /keys
+    ports:
+      - "${RAYFARM_PORT:-5555}:5555"
+    volumes:
+      - keys:/keys:ro
+      - state:/var/lib/rayfarm
+    healthcheck:
+      test: ["CMD", "rayfarm", "status", "--master", "tcp://127.0.0.1:5555", "--timeout", "5"]
+      interval: 10s
+      timeout: 10s
+      retries: 3
+      start_period: 5s
+    restart: unless-stopped
+    stop_grace_period: 10s
+
+  worker:
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    image: rayfarm:latest
+    command: ["rayfarm-worker"]
+    environment:
+      RAYFARM_MASTER: tcp://master:5555
+      RAYFARM_THREADS: ${RAYFARM_THREADS:-}
+      RAYFARM_KEYS: /keys
+    volumes:
+      - keys:/keys:ro
+    depends_on:
+      master:
+        condition: service_healthy
+    # Healthy = the master lists this container's worker (its name is HOST:PID).
+    healthcheck:
+      test: ["CMD-SHELL", "rayfarm workers --master \"$$RAYFARM_MASTER\" --timeout 5 | grep -q \" $$(hostname):[0-9]\""]
+      interval: 15s
+      timeout: 10s
+      retries: 3
+      start_period: 10s
+    deploy:
+      replicas: 2
+    restart: unless-stopped
+    stop_grace_period: 10s
+
+volumes:
+  keys:
+  state:

@@ -1,0 +1,75 @@
+# docker/k8s/worker.yaml - rayfarm workers: scale with
+#   kubectl scale deployment/rayfarm-worker --replicas=N
+#
+# Each pod renders with as many threads as its CPU limit (RAYFARM_THREADS
+# from limits.cpu) and connects to the master's Service. Workers hold no
+# state: a pod that goes away has its bands re-queued by the master.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: rayfarm-worker
+  labels:
+    app.kubernetes.io/name: rayfarm
+    app.kubernetes.io/component: worker
+spec:
+  replicas: 2
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: rayfarm
+      app.kubernetes.io/component: worker
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: rayfarm
+        app.kubernetes.io/component: worker
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+      terminationGracePeriodSeconds: 10
+      containers:
+        - name: worker
+          image: rayfarm:latest
+          imagePullPolicy: IfNotPresent
+          command: ["rayfarm-worker"]
+          env:
+            - name: RAYFARM_MASTER
+              value: tcp://rayfarm-master:5555
+            - name: RAYFARM_THREADS
+              valueFrom:
+                resourceFieldRef:
+                  resource: limits.cpu
+                  divisor: "1"
+            - name: RAYFARM_KEYS
+              value: /keys
+          # Ready = the master lists this pod's worker (its name is HOST:PID).
+          readinessProbe:
+            exec:
+              command:
+                - sh
+                - -c
+                - rayfarm workers --master "$RAYFARM_MASTER" --timeout 5 | grep -q " $(hostname):[0-9]"
+            initialDelaySeconds: 5
+            periodSeconds: 15
+            timeoutSeconds: 10
+          resources:
+            requests:
+              cpu: "2"
+              memory: 1Gi
+            limits:
+              cpu: "2"
+              memory: 2Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: keys
+              mountPath: /keys
+              readOnly: true
+      volumes:
+        - name: keys
+          secret:
+            secretName: rayfarm-keys
