@@ -214,8 +214,37 @@ int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, c
 
 /* ---- atomic file write -------------------------------------------------- */
 
+/* Best effort: makes the rename itself durable by syncing the directory
+ * that holds path (the file is complete and in place either way). */
+static void sync_dir(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    char *dir;
+    if (!slash) {
+        dir = malloc(2);
+        if (dir)
+            memcpy(dir, ".", 2);
+    } else {
+        size_t n = slash == path ? 1 : (size_t)(slash - path);
+        dir = malloc(n + 1);
+        if (dir) {
+            memcpy(dir, path, n);
+            dir[n] = 0;
+        }
+    }
+    if (!dir)
+        return;
+    int fd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd >= 0) {
+        (void)fsync(fd);
+        close(fd);
+    }
+    free(dir);
+}
+
 /* Writes data to path through a temporary file in the same directory:
- * write, fsync, close, rename. The temporary is unlinked on any error. */
+ * write, fsync, close, rename, then sync the directory. The temporary
+ * is unlinked on any error. */
 static int write_atomic(const char *path, const uint8_t *data, size_t len, char *err,
                         size_t errlen)
 {
@@ -272,6 +301,7 @@ static int write_atomic(const char *path, const uint8_t *data, size_t len, char 
         return -1;
     }
     free(tmp);
+    sync_dir(path);
     return 0;
 }
 
