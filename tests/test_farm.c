@@ -123,6 +123,14 @@ static int run(farm_t *f, const char *const *argv, const char *out_path, double 
     return reap(f, spawn(f, argv, out_path), timeout_s);
 }
 
+/* SIGTERM and reap: the exit status of a clean shutdown (under the
+ * sanitizers also "no leak, no error"). */
+static int stop(farm_t *f, pid_t pid)
+{
+    kill(pid, SIGTERM);
+    return reap(f, pid, DEADLINE_S);
+}
+
 static void kill_all(farm_t *f)
 {
     for (int i = 0; i < f->npids; i++)
@@ -398,12 +406,12 @@ static void test_submit_identical(void **state)
 {
     farm_t *f = *state;
     start_master(f, "200", NULL);
-    start_worker(f, "1");
-    start_worker(f, "2");
-    const char *opts[] = {"--size", "320x240", "--aa", "whitted", NULL};
+    pid_t w1 = start_worker(f, "1");
+    pid_t w2 = start_worker(f, "2");
+    const char *opts[] = {"--size", "240x180", "--aa", "whitted", NULL};
     reference(f, path_in(f, "ref.png"), opts);
     const char *argv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
-                          path_in(f, "farm.png"), "--size", "320x240", "--aa", "whitted",
+                          path_in(f, "farm.png"), "--size", "240x180", "--aa", "whitted",
                           "--preview", path_in(f, "preview.png"), "--stats-json",
                           path_in(f, "stats.json"), NULL};
     assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
@@ -413,7 +421,7 @@ static void test_submit_identical(void **state)
     char *js = (char *)slurp(path_in(f, "stats.json"), &len);
     assert_non_null(js);
     assert_non_null(strstr(js, "\"counters\""));
-    assert_non_null(strstr(js, "\"width\": 320"));
+    assert_non_null(strstr(js, "\"width\": 240"));
     free(js);
     /* The CLI's views of the master work too. */
     const char *wargv[] = {bin("rayfarm"), "workers", "--master", f->ep, NULL};
@@ -424,6 +432,10 @@ static void test_submit_identical(void **state)
     assert_non_null(st);
     assert_non_null(strstr(st, "done"));
     free(st);
+    /* Clean shutdowns: workers say BYE, the master closes everything. */
+    assert_int_equal(stop(f, w1), 0);
+    assert_int_equal(stop(f, w2), 0);
+    assert_int_equal(stop(f, f->master), 0);
 }
 
 /* (2) a worker killed with SIGKILL mid-job: the job completes, identical. */
@@ -434,7 +446,7 @@ static void test_worker_killed(void **state)
     pid_t a = start_worker(f, "1");
     start_worker(f, "1");
     wait_workers(f, 2);
-    const char *opts[] = {"--size", "320x240", "--aa", "grid:4", "--band-rows", "4", NULL};
+    const char *opts[] = {"--size", "240x180", "--aa", "grid:3", "--band-rows", "3", NULL};
     uint64_t id = submit_detached(f, opts);
     proto_job_status_t st;
     /* Kill a when it has finished a band and so holds more. */
@@ -704,7 +716,7 @@ static void test_garbage(void **state)
     wait_cli(f, id, path_in(f, "farm.png"));
     reference(f, path_in(f, "ref.png"), opts);
     assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
-    assert_int_equal(waitpid(f->master, NULL, WNOHANG), 0);
+    assert_int_equal(stop(f, f->master), 0);
 }
 
 /* The client reports a master that does not answer instead of hanging. */
