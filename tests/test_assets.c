@@ -119,6 +119,13 @@ static void test_fs_read_relative(void **state)
     assert_non_null(strstr(err, "missing.png: "));
     assert_int_equal(assets_read(&a, "sub", &d, &n, err, sizeof err), -1);
     assert_non_null(strstr(err, "sub: not a regular file"));
+    /* a FIFO is refused at once instead of blocking the loader */
+    char fifo[128];
+    snprintf(fifo, sizeof fifo, "%s/pipe.png", fx->dir);
+    assert_int_equal(mkfifo(fifo, 0600), 0);
+    assert_int_equal(assets_read(&a, "pipe.png", &d, &n, err, sizeof err), -1);
+    assert_non_null(strstr(err, "pipe.png: not a regular file"));
+    unlink(fifo);
     /* size limit */
     a.max_bytes = 5;
     assert_int_equal(assets_read(&a, "a.txt", &d, &n, err, sizeof err), 0);
