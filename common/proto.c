@@ -387,6 +387,19 @@ static bool js_add_num(cJSON *o, const char *key, double v)
     return cJSON_AddNumberToObject(o, key, v) != NULL;
 }
 
+/* Adds a double that survives the round trip bit for bit: cJSON's own
+ * printer settles for 15 digits when they compare equal within an epsilon,
+ * which would change render settings (and so the image) on the way. 17
+ * significant digits always round-trip, and cJSON parses with strtod. */
+static bool js_add_exact(cJSON *o, const char *key, double v)
+{
+    char buf[40];
+    if (!isfinite(v))
+        return false;
+    snprintf(buf, sizeof buf, "%.17g", v);
+    return cJSON_AddRawToObject(o, key, buf) != NULL;
+}
+
 /* ---- job JSON ------------------------------------------------------------- */
 
 static cJSON *job_to_cjson(const proto_job_t *j)
@@ -399,9 +412,9 @@ static cJSON *job_to_cjson(const proto_job_t *j)
     bool ok = js_add_num(o, "width", rs->width) && js_add_num(o, "height", rs->height) &&
               cJSON_AddStringToObject(o, "aa", aa >= 0 && aa <= 2 ? aa_names[aa] : "?") &&
               js_add_num(o, "aa_grid", rs->aa_grid) &&
-              js_add_num(o, "aa_threshold", rs->aa_threshold) &&
+              js_add_exact(o, "aa_threshold", rs->aa_threshold) &&
               js_add_num(o, "aa_depth", rs->aa_depth) && js_add_num(o, "max_depth", rs->max_depth) &&
-              js_add_num(o, "cutoff", rs->cutoff) && cJSON_AddBoolToObject(o, "spd", rs->spd) &&
+              js_add_exact(o, "cutoff", rs->cutoff) && cJSON_AddBoolToObject(o, "spd", rs->spd) &&
               js_add_num(o, "tex_filter", rs->tex_filter) &&
               cJSON_AddStringToObject(o, "debug", dbg >= 0 && dbg <= 2 ? debug_names[dbg] : "?") &&
               cJSON_AddStringToObject(o, "accel",

@@ -1,0 +1,693 @@
+/*
+ * test_proto.c - RAYFARM01 codec: round trips of every message, and
+ * refusal of truncated, oversized, out-of-range and garbage messages.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+
+#include "proto.h"
+
+/* Encodes m, decodes it into out; returns the decode status. fr keeps the
+ * frames alive for blobs in out (release both). */
+static int roundtrip(const proto_msg_t *m, frames_t *fr, proto_msg_t *out)
+{
+    assert_int_equal(proto_encode(m, fr), 0);
+    char err[256];
+    return proto_decode(fr, out, err, sizeof err);
+}
+
+static void assert_job_equal(const proto_job_t *a, const proto_job_t *b)
+{
+    assert_int_equal(a->rs.width, b->rs.width);
+    assert_int_equal(a->rs.height, b->rs.height);
+    assert_int_equal(a->rs.aa, b->rs.aa);
+    assert_int_equal(a->rs.aa_grid, b->rs.aa_grid);
+    assert_true(a->rs.aa_threshold == b->rs.aa_threshold);
+    assert_int_equal(a->rs.aa_depth, b->rs.aa_depth);
+    assert_int_equal(a->rs.max_depth, b->rs.max_depth);
+    assert_true(a->rs.cutoff == b->rs.cutoff);
+    assert_int_equal(a->rs.spd, b->rs.spd);
+    assert_int_equal(a->rs.tex_filter, b->rs.tex_filter);
+    assert_int_equal(a->rs.debug, b->rs.debug);
+    assert_int_equal(a->accel, b->accel);
+    assert_int_equal(a->bits, b->bits);
+    assert_int_equal(a->band_rows, b->band_rows);
+    assert_int_equal(a->priority, b->priority);
+    assert_string_equal(a->scene, b->scene);
+}
+
+static proto_job_t sample_job(void)
+{
+    proto_job_t j;
+    proto_job_default(&j);
+    j.rs.width = 641;
+    j.rs.height = 479;
+    j.rs.aa = AA_WHITTED;
+    j.rs.aa_grid = 5;
+    j.rs.aa_threshold = 0.1 + 1e-17; /* needs 17 digits to survive */
+    j.rs.aa_depth = 3;
+    j.rs.max_depth = 7;
+    j.rs.cutoff = 1.0 / 3.0;
+    j.rs.spd = true;
+    j.rs.tex_filter = 1;
+    j.rs.debug = DEBUG_NORMALS;
+    j.accel = ACCEL_SPHERES;
+    j.bits = 16;
+    j.band_rows = 13;
+    j.priority = -7;
+    snprintf(j.scene, sizeof j.scene, "dir/scene.json");
+    return j;
+}
+
+/* ---- round trips ----------------------------------------------------------- */
+
+static void test_hello_welcome(void **state)
+{
+    (void)state;
+    proto_msg_t m, d;
+    frames_t fr;
+    proto_msg_init(&m, PROTO_HELLO);
+    m.hello.threads = 12;
+    m.hello.credit = 24;
+    snprintf(m.hello.name, sizeof m.hello.name, "host:123 \"quoted\"");
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_int_equal(fr.n, 3);
+    assert_int_equal(fr.f[0].len, PROTO_HEADER_LEN);
+    assert_memory_equal(fr.f[0].data, PROTO_HEADER, PROTO_HEADER_LEN);
+    assert_int_equal(d.cmd, PROTO_HELLO);
+    assert_int_equal(d.hello.threads, 12);
+    assert_int_equal(d.hello.credit, 24);
+    assert_string_equal(d.hello.name, m.hello.name);
+    frames_release(&fr);
+
+    proto_msg_init(&m, PROTO_WELCOME);
+    m.welcome.heartbeat_ms = 250;
+    m.welcome.liveness = 4;
+    m.welcome.credit = 8;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_int_equal(d.welcome.heartbeat_ms, 250);
+    assert_int_equal(d.welcome.liveness, 4);
+    assert_int_equal(d.welcome.credit, 8);
+    frames_release(&fr);
+
+    int empty[] = {PROTO_W_HEARTBEAT, PROTO_M_HEARTBEAT, PROTO_BYE, PROTO_WORKERS};
+    for (int i = 0; i < 4; i++) {
+        proto_msg_init(&m, empty[i]);
+        assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+        assert_int_equal(d.cmd, empty[i]);
+        assert_int_equal(fr.n, 2);
+        frames_release(&fr);
+    }
+}
+
+static void test_task_result(void **state)
+{
+    (void)state;
+    proto_msg_t m, d;
+    frames_t fr;
+    proto_msg_init(&m, PROTO_TASK);
+    m.job = 0x0123456789abcdefULL;
+    m.band = 77;
+    m.y0 = 100;
+    m.y1 = 113;
+    for (int i = 0; i < PROTO_HASH_LEN; i++)
+        m.hash[i] = (uint8_t)(i * 7);
+    m.jobspec = sample_job();
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_true(d.job == m.job);
+    assert_int_equal(d.band, 77);
+    assert_int_equal(d.y0, 100);
+    assert_int_equal(d.y1, 113);
+    assert_int_equal(d.width, 641);
+    assert_memory_equal(d.hash, m.hash, PROTO_HASH_LEN);
+    assert_job_equal(&d.jobspec, &m.jobspec);
+    frames_release(&fr);
+
+    /* RESULT: counters exact to 64 bits, floats bit for bit. */
+    enum { W = 3, R = 2 };
+    float px[R * W * 3];
+    for (int i = 0; i < R * W * 3; i++)
+        px[i] = (float)i / 7.0f - 1.0f;
+    px[0] = -0.0f;
+    px[1] = INFINITY;
+    px[2] = 1e-40f; /* subnormal */
+    uint8_t wire[sizeof px];
+    proto_put_floats(wire, px, R * W * 3);
+    proto_msg_init(&m, PROTO_RESULT);
+    m.job = 5;
+    m.band = 2;
+    m.y0 = 10;
+    m.y1 = 10 + R;
+    m.width = W;
+    uint64_t c[COUNTERS_NFIELDS];
+    for (size_t i = 0; i < COUNTERS_NFIELDS; i++)
+        c[i] = 0xfedcba9876543210ULL + i;
+    memcpy(&m.counters, c, sizeof c);
+    m.render_s = 1.25;
+    m.blob = wire;
+    m.blob_len = sizeof wire;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_int_equal(d.width, W);
+    assert_memory_equal(&d.counters, &m.counters, sizeof m.counters);
+    assert_true(fabs(d.render_s - 1.25) < 1e-6);
+    assert_int_equal(d.blob_len, sizeof wire);
+    float back[R * W * 3];
+    proto_get_floats(back, d.blob, R * W * 3);
+    assert_memory_equal(back, px, sizeof px);
+    assert_true(signbit(back[0]));
+    frames_release(&fr);
+}
+
+static void test_bundle_submit_misc(void **state)
+{
+    (void)state;
+    proto_msg_t m, d;
+    frames_t fr;
+    uint8_t blob[100];
+    for (int i = 0; i < 100; i++)
+        blob[i] = (uint8_t)(255 - i);
+
+    proto_msg_init(&m, PROTO_GET_BUNDLE);
+    memset(m.hash, 0xab, PROTO_HASH_LEN);
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_memory_equal(d.hash, m.hash, PROTO_HASH_LEN);
+    frames_release(&fr);
+
+    proto_msg_init(&m, PROTO_BUNDLE);
+    memset(m.hash, 0xcd, PROTO_HASH_LEN);
+    m.blob = blob;
+    m.blob_len = sizeof blob;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_int_equal(d.blob_len, sizeof blob);
+    assert_memory_equal(d.blob, blob, sizeof blob);
+    frames_release(&fr);
+
+    proto_msg_init(&m, PROTO_SUBMIT);
+    m.jobspec = sample_job();
+    memset(m.hash, 0x11, PROTO_HASH_LEN);
+    m.blob = blob;
+    m.blob_len = sizeof blob;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_job_equal(&d.jobspec, &m.jobspec);
+    assert_memory_equal(d.blob, blob, sizeof blob);
+    frames_release(&fr);
+
+    proto_msg_init(&m, PROTO_STATUS);
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_false(d.has_job);
+    frames_release(&fr);
+    m.has_job = true;
+    m.job = 99;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_true(d.has_job);
+    assert_true(d.job == 99);
+    frames_release(&fr);
+
+    proto_msg_init(&m, PROTO_FETCH);
+    m.job = 3;
+    m.flags = PROTO_FETCH_PARTIAL;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_int_equal(d.flags, PROTO_FETCH_PARTIAL);
+    frames_release(&fr);
+
+    int idcmds[] = {PROTO_CANCEL, PROTO_W_CANCEL};
+    for (int i = 0; i < 2; i++) {
+        proto_msg_init(&m, idcmds[i]);
+        m.job = 1ULL << 40;
+        assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+        assert_true(d.job == 1ULL << 40);
+        frames_release(&fr);
+    }
+
+    proto_msg_init(&m, PROTO_FAIL);
+    m.job = 4;
+    m.band = 9;
+    snprintf(m.text, sizeof m.text, "scene.json: objects[3]: bad");
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_int_equal(d.band, 9);
+    assert_string_equal(d.text, m.text);
+    frames_release(&fr);
+
+    proto_msg_init(&m, PROTO_ERROR);
+    snprintf(m.text, sizeof m.text, "no");
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_string_equal(d.text, "no");
+    frames_release(&fr);
+}
+
+static void test_reply(void **state)
+{
+    (void)state;
+    proto_msg_t m, d;
+    frames_t fr;
+    proto_job_status_t js[2];
+    proto_worker_info_t ws[1];
+    memset(js, 0, sizeof js);
+    memset(ws, 0, sizeof ws);
+    js[0].id = 1;
+    js[0].state = JOB_RUNNING;
+    js[0].width = 640;
+    js[0].height = 480;
+    js[0].bands_done = 3;
+    js[0].bands_total = 40;
+    js[0].rows_done = 36;
+    js[0].counters.primary = 123456789012ULL;
+    js[0].counters.texture_lookups = 5;
+    js[0].elapsed_s = 1.5;
+    snprintf(js[0].scene, sizeof js[0].scene, "seed.json");
+    js[1].id = 2;
+    js[1].state = JOB_FAILED;
+    snprintf(js[1].error, sizeof js[1].error, "worker 1: bad scene");
+    ws[0].id = 7;
+    ws[0].threads = 4;
+    ws[0].credit = 8;
+    ws[0].inflight = 2;
+    ws[0].bands_done = 1000;
+    ws[0].last_seen_s = 0.25;
+    snprintf(ws[0].name, sizeof ws[0].name, "box:42");
+    uint8_t png[5] = {0x89, 'P', 'N', 'G', 0};
+    proto_msg_init(&m, PROTO_REPLY);
+    m.reply.ok = true;
+    m.reply.job = 2;
+    m.reply.jobs = js;
+    m.reply.njobs = 2;
+    m.reply.workers = ws;
+    m.reply.nworkers = 1;
+    m.blob = png;
+    m.blob_len = sizeof png;
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_true(d.reply.ok);
+    assert_true(d.reply.job == 2);
+    assert_int_equal(d.reply.njobs, 2);
+    assert_int_equal(d.reply.jobs[0].state, JOB_RUNNING);
+    assert_int_equal(d.reply.jobs[0].rows_done, 36);
+    assert_true(d.reply.jobs[0].counters.primary == 123456789012ULL);
+    assert_true(d.reply.jobs[0].counters.texture_lookups == 5);
+    assert_string_equal(d.reply.jobs[0].scene, "seed.json");
+    assert_string_equal(d.reply.jobs[1].error, "worker 1: bad scene");
+    assert_int_equal(d.reply.nworkers, 1);
+    assert_string_equal(d.reply.workers[0].name, "box:42");
+    assert_true(d.reply.workers[0].bands_done == 1000);
+    assert_int_equal(d.blob_len, sizeof png);
+    proto_msg_release(&d);
+    frames_release(&fr);
+
+    /* A reply without a blob, refusing. */
+    proto_msg_init(&m, PROTO_REPLY);
+    snprintf(m.reply.error, sizeof m.reply.error, "no job 9");
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_false(d.reply.ok);
+    assert_string_equal(d.reply.error, "no job 9");
+    assert_null(d.blob);
+    assert_int_equal(fr.n, 3);
+    proto_msg_release(&d);
+    frames_release(&fr);
+}
+
+static void test_job_json(void **state)
+{
+    (void)state;
+    proto_job_t j = sample_job(), k;
+    char *s = proto_job_to_json(&j);
+    assert_non_null(s);
+    char err[256];
+    assert_int_equal(proto_job_from_json(s, strlen(s), &k, err, sizeof err), 0);
+    assert_job_equal(&j, &k);
+    free(s);
+}
+
+static void test_frames(void **state)
+{
+    (void)state;
+    frames_t fr;
+    frames_init(&fr);
+    assert_int_equal(frames_add(&fr, "b", 1), 0);
+    assert_int_equal(frames_add(&fr, "", 0), 0);
+    assert_int_equal(frames_push_front(&fr, "id", 2), 0);
+    assert_int_equal(fr.n, 3);
+    frame_t id;
+    assert_int_equal(frames_pop_front(&fr, &id), 0);
+    assert_int_equal(id.len, 2);
+    assert_memory_equal(id.data, "id", 2);
+    frame_release(&id);
+    assert_int_equal(fr.n, 2);
+    for (int i = 2; i < PROTO_MAX_FRAMES + 1; i++)
+        assert_int_equal(frames_add(&fr, "x", 1), 0);
+    assert_int_equal(frames_add(&fr, "x", 1), -1); /* full */
+    void *p = malloc(4);
+    assert_int_equal(frames_add_take(&fr, p, 4), -1); /* freed on failure */
+    frames_release(&fr);
+    assert_int_equal(fr.n, 0);
+}
+
+/* ---- refusals --------------------------------------------------------------- */
+
+/* Builds frames from (data, len) pairs, header and command first. */
+static void make(frames_t *fr, const char *hdr, int cmd, int n, ...)
+{
+    frames_init(fr);
+    uint8_t c = (uint8_t)cmd;
+    frames_add(fr, hdr, strlen(hdr));
+    frames_add(fr, &c, 1);
+    va_list ap;
+    va_start(ap, n);
+    for (int i = 0; i < n; i++) {
+        const void *d = va_arg(ap, const void *);
+        size_t l = va_arg(ap, size_t);
+        frames_add(fr, d, l);
+    }
+    va_end(ap);
+}
+
+static int decode(frames_t *fr)
+{
+    proto_msg_t m;
+    char err[256];
+    err[0] = 0;
+    int rc = proto_decode(fr, &m, err, sizeof err);
+    if (rc != PROTO_OK)
+        assert_true(err[0] != 0); /* always says why */
+    proto_msg_release(&m);
+    frames_release(fr);
+    return rc;
+}
+
+static const char *hello_json(const char *body)
+{
+    return body;
+}
+
+static void test_reject_header(void **state)
+{
+    (void)state;
+    frames_t fr;
+    frames_init(&fr);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* no frames */
+    frames_init(&fr);
+    frames_add(&fr, PROTO_HEADER, PROTO_HEADER_LEN);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* no command */
+    make(&fr, "HTTP/1.1", PROTO_HELLO, 0);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, "RAYFARM0", PROTO_W_HEARTBEAT, 0); /* truncated id */
+    assert_int_equal(decode(&fr), PROTO_EVERSION);
+    make(&fr, "RAYFARM02", PROTO_W_HEARTBEAT, 0);
+    assert_int_equal(decode(&fr), PROTO_EVERSION);
+
+    /* The other version's ERROR text is passed on. */
+    make(&fr, "RAYFARM07", PROTO_ERROR, 1, "upgrade", (size_t)7);
+    proto_msg_t m;
+    char err[256];
+    assert_int_equal(proto_decode(&fr, &m, err, sizeof err), PROTO_EVERSION);
+    assert_non_null(strstr(err, "RAYFARM07"));
+    assert_non_null(strstr(err, PROTO_HEADER));
+    assert_int_equal(m.cmd, PROTO_ERROR);
+    assert_string_equal(m.text, "upgrade");
+    frames_release(&fr);
+
+    /* Command frame of two bytes; unknown command. */
+    frames_init(&fr);
+    frames_add(&fr, PROTO_HEADER, PROTO_HEADER_LEN);
+    frames_add(&fr, "\x02\x02", 2);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, 0x55, 0);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, 0, 0);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+}
+
+static void test_reject_frames(void **state)
+{
+    (void)state;
+    frames_t fr;
+    uint8_t z[PROTO_RESULT_HEAD_LEN + 64];
+    memset(z, 0, sizeof z);
+    /* Wrong frame counts for every command. */
+    make(&fr, PROTO_HEADER, PROTO_HELLO, 0);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_W_HEARTBEAT, 1, z, (size_t)1);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_TASK, 2, z, (size_t)PROTO_TASK_HEAD_LEN, z, (size_t)32);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_SUBMIT, 1, "{}", (size_t)2);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_REPLY, 3, "{\"ok\":true}", (size_t)11, z, (size_t)1, z,
+         (size_t)1);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    /* Wrong sizes. */
+    make(&fr, PROTO_HEADER, PROTO_GET_BUNDLE, 1, z, (size_t)31);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_BUNDLE, 2, z, (size_t)33, z, (size_t)3);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_CANCEL, 1, z, (size_t)7);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_STATUS, 1, z, (size_t)4);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_FETCH, 2, z, (size_t)8, "\x04", (size_t)1); /* flag */
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_FAIL, 2, z, (size_t)11, "x", (size_t)1);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, z, (size_t)(PROTO_RESULT_HEAD_LEN - 1), z,
+         (size_t)12);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+}
+
+/* A valid RESULT head for rows y0..y1 of width w; then damaged. */
+static void result_head(uint8_t *h, uint32_t y0, uint32_t y1, uint32_t w, uint32_t ncounters)
+{
+    memset(h, 0, PROTO_RESULT_HEAD_LEN);
+    h[0] = 1;
+    memcpy(h + 12, &y0, 4); /* little-endian hosts: tests build with gcc on x86/arm */
+    memcpy(h + 16, &y1, 4);
+    memcpy(h + 20, &w, 4);
+    memcpy(h + 24, &ncounters, 4);
+}
+
+static void test_reject_result(void **state)
+{
+    (void)state;
+    frames_t fr;
+    uint8_t h[PROTO_RESULT_HEAD_LEN];
+    static uint8_t px[2 * 4 * 3 * 4 + 4];
+    result_head(h, 0, 2, 4, COUNTERS_NFIELDS);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)(2 * 4 * 3 * 4));
+    assert_int_equal(decode(&fr), PROTO_OK);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)(2 * 4 * 3 * 4 - 1));
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* pixels short */
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, sizeof px);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* pixels long */
+    result_head(h, 2, 2, 4, COUNTERS_NFIELDS);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)0);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* empty band */
+    result_head(h, 3, 2, 4, COUNTERS_NFIELDS);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)0);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* y0 > y1: would underflow */
+    result_head(h, 0, 2, 0, COUNTERS_NFIELDS);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)0);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* width 0 */
+    result_head(h, 0, 0x80000000u, 0x80000000u, COUNTERS_NFIELDS);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)0);
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* huge: size overflow */
+    result_head(h, 0, 2, 4, COUNTERS_NFIELDS + 1);
+    make(&fr, PROTO_HEADER, PROTO_RESULT, 2, h, sizeof h, px, (size_t)(2 * 4 * 3 * 4));
+    assert_int_equal(decode(&fr), PROTO_EBAD); /* counters of another build */
+}
+
+static void test_reject_json(void **state)
+{
+    (void)state;
+    frames_t fr;
+    const char *bad_hellos[] = {
+        "", "{", "[]", "null", "\"x\"", "{\"threads\":0}", "{\"threads\":1025}",
+        "{\"threads\":1.5}", "{\"threads\":\"2\"}", "{\"threads\":1,\"credit\":0}",
+        "{\"threads\":1,\"credit\":5000}", "{\"threads\":1,\"name\":7}",
+        "{\"threads\":1e400}", "{\"credit\":2}",
+    };
+    for (size_t i = 0; i < sizeof bad_hellos / sizeof bad_hellos[0]; i++) {
+        const char *js = hello_json(bad_hellos[i]);
+        make(&fr, PROTO_HEADER, PROTO_HELLO, 1, js, strlen(js));
+        assert_int_equal(decode(&fr), PROTO_EBAD);
+    }
+    /* A name longer than PROTO_MAX_TEXT. */
+    char longname[600];
+    memset(longname, 'a', sizeof longname);
+    int n = snprintf(longname, sizeof longname, "{\"threads\":1,\"name\":\"");
+    memset(longname + n, 'a', 400);
+    snprintf(longname + n + 400, sizeof longname - (size_t)n - 400, "\"}");
+    make(&fr, PROTO_HEADER, PROTO_HELLO, 1, longname, strlen(longname));
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    /* JSON above PROTO_MAX_JSON. */
+    size_t big = PROTO_MAX_JSON + 10;
+    char *b = malloc(big + 1);
+    assert_non_null(b);
+    memset(b, ' ', big);
+    memcpy(b, "{\"threads\":1}", 13);
+    make(&fr, PROTO_HEADER, PROTO_HELLO, 1, b, big);
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    free(b);
+
+    /* Jobs out of range (SUBMIT). */
+    const char *bad_jobs[] = {
+        "{\"width\":0,\"height\":10,\"scene\":\"a.json\"}",
+        "{\"width\":10,\"height\":40000,\"scene\":\"a.json\"}",
+        "{\"width\":30000,\"height\":30000,\"scene\":\"a.json\"}", /* > max pixels */
+        "{\"width\":10,\"height\":10}",                           /* no scene */
+        "{\"width\":10,\"height\":10,\"scene\":\"\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"../x.json\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"/etc/x.json\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"aa\":\"super\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"aa_grid\":17}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"aa_depth\":7}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"aa_threshold\":-1}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"max_depth\":0}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"cutoff\":2}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"bits\":12}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"band_rows\":11}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"priority\":5000}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"accel\":\"octree\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"spd\":1}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"tex_filter\":2}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"debug\":\"x\"}",
+        "{\"width\":\"10\",\"height\":10,\"scene\":\"a.json\"}",
+    };
+    uint8_t hash[PROTO_HASH_LEN] = {0};
+    for (size_t i = 0; i < sizeof bad_jobs / sizeof bad_jobs[0]; i++) {
+        make(&fr, PROTO_HEADER, PROTO_SUBMIT, 3, bad_jobs[i], strlen(bad_jobs[i]), hash,
+             sizeof hash, "x", (size_t)1);
+        assert_int_equal(decode(&fr), PROTO_EBAD);
+    }
+    const char *ok = "{\"width\":10,\"height\":10,\"scene\":\"a.json\"}";
+    make(&fr, PROTO_HEADER, PROTO_SUBMIT, 3, ok, strlen(ok), hash, sizeof hash, "x", (size_t)1);
+    assert_int_equal(decode(&fr), PROTO_OK);
+
+    /* TASK rows outside the job's image. */
+    uint8_t th[PROTO_TASK_HEAD_LEN] = {0};
+    th[12] = 5; /* y0 = 5 */
+    th[16] = 11; /* y1 = 11 > height 10 */
+    make(&fr, PROTO_HEADER, PROTO_TASK, 3, th, sizeof th, hash, sizeof hash, ok, strlen(ok));
+    assert_int_equal(decode(&fr), PROTO_EBAD);
+    th[16] = 10;
+    make(&fr, PROTO_HEADER, PROTO_TASK, 3, th, sizeof th, hash, sizeof hash, ok, strlen(ok));
+    assert_int_equal(decode(&fr), PROTO_OK);
+
+    /* REPLY with a wrong shape. */
+    const char *bad_replies[] = {
+        "{}", "{\"ok\":1}", "{\"ok\":true,\"jobs\":{}}", "{\"ok\":true,\"jobs\":[1]}",
+        "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"weird\"}]}",
+        "{\"ok\":true,\"workers\":[{\"id\":-1}]}",
+    };
+    for (size_t i = 0; i < sizeof bad_replies / sizeof bad_replies[0]; i++) {
+        make(&fr, PROTO_HEADER, PROTO_REPLY, 1, bad_replies[i], strlen(bad_replies[i]));
+        assert_int_equal(decode(&fr), PROTO_EBAD);
+    }
+}
+
+/* Every valid message cut short in every frame is refused or decodes to
+ * something valid - never read out of bounds (the sanitizer build checks). */
+static void test_truncations_and_fuzz(void **state)
+{
+    (void)state;
+    proto_msg_t ms[6];
+    uint8_t px[4 * 3 * 4];
+    memset(px, 0, sizeof px);
+    proto_msg_init(&ms[0], PROTO_HELLO);
+    ms[0].hello.threads = 2;
+    ms[0].hello.credit = 4;
+    proto_msg_init(&ms[1], PROTO_TASK);
+    ms[1].jobspec = sample_job();
+    ms[1].y1 = 3;
+    proto_msg_init(&ms[2], PROTO_RESULT);
+    ms[2].y1 = 1;
+    ms[2].width = 4;
+    ms[2].blob = px;
+    ms[2].blob_len = sizeof px;
+    proto_msg_init(&ms[3], PROTO_SUBMIT);
+    ms[3].jobspec = sample_job();
+    ms[3].blob = px;
+    ms[3].blob_len = 3;
+    proto_msg_init(&ms[4], PROTO_FETCH);
+    proto_msg_init(&ms[5], PROTO_WELCOME);
+    ms[5].welcome.heartbeat_ms = 100;
+    ms[5].welcome.liveness = 3;
+    ms[5].welcome.credit = 2;
+    for (int k = 0; k < 6; k++) {
+        frames_t fr;
+        assert_int_equal(proto_encode(&ms[k], &fr), 0);
+        for (int i = 0; i < fr.n; i++) {
+            size_t len = fr.f[i].len;
+            for (size_t cut = 0; cut < len; cut++) {
+                fr.f[i].len = cut;
+                proto_msg_t d;
+                char err[256];
+                int rc = proto_decode(&fr, &d, err, sizeof err);
+                proto_msg_release(&d);
+                /* Fixed-size frames (header, command, heads, hashes) and JSON
+                 * must refuse; only opaque blobs may be any length. */
+                bool blob = (k == 3 && i == 4);
+                if (!blob)
+                    assert_int_not_equal(rc, PROTO_OK);
+            }
+            fr.f[i].len = len;
+        }
+        frames_release(&fr);
+    }
+
+    /* Random frames, some with a valid header and command. */
+    uint32_t seed = 12345;
+    uint8_t buf[PROTO_MAX_FRAMES + 1][300];
+    for (int iter = 0; iter < 20000; iter++) {
+        frames_t fr;
+        frames_init(&fr);
+        seed = seed * 1664525u + 1013904223u;
+        int n = (int)(seed >> 28) % (PROTO_MAX_FRAMES + 1);
+        for (int i = 0; i < n; i++) {
+            seed = seed * 1664525u + 1013904223u;
+            size_t len = (seed >> 16) % 300;
+            for (size_t b = 0; b < len; b++) {
+                seed = seed * 1664525u + 1013904223u;
+                buf[i][b] = (uint8_t)(seed >> 24);
+            }
+            if (i == 0 && (seed & 1)) {
+                memcpy(buf[i], PROTO_HEADER, PROTO_HEADER_LEN);
+                len = PROTO_HEADER_LEN;
+            }
+            if (i == 1 && (seed & 2)) {
+                static const uint8_t cmds[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x11, 0x12,
+                                               0x13, 0x14, 0x15, 0x21, 0x22, 0x23, 0x24, 0x25,
+                                               0x31, 0x7f};
+                buf[i][0] = cmds[(seed >> 8) % sizeof cmds];
+                len = 1;
+            }
+            frames_add_ref(&fr, buf[i], len);
+        }
+        proto_msg_t d;
+        char err[128];
+        proto_decode(&fr, &d, err, sizeof err);
+        proto_msg_release(&d);
+        frames_release(&fr);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_hello_welcome),
+        cmocka_unit_test(test_task_result),
+        cmocka_unit_test(test_bundle_submit_misc),
+        cmocka_unit_test(test_reply),
+        cmocka_unit_test(test_job_json),
+        cmocka_unit_test(test_frames),
+        cmocka_unit_test(test_reject_header),
+        cmocka_unit_test(test_reject_frames),
+        cmocka_unit_test(test_reject_result),
+        cmocka_unit_test(test_reject_json),
+        cmocka_unit_test(test_truncations_and_fuzz),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
