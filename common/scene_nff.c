@@ -34,13 +34,16 @@
  *   pp N, N x y z nx ny nz  polygon patch: the normals (normalised) make its
  *                triangles smooth-shaded.
  * Primitives before the first 'f' get a default white matte material,
- * "f 1 1 1 1 0 0 0 1" (kd 1, nothing else), added when first needed.
+ * "f 1 1 1 1 0 0 0 1" (kd 1, nothing else). A material enters the scene
+ * when the first primitive uses it: an 'f' no primitive follows adds
+ * nothing, and one equal to the material in use is not added twice (some
+ * generators write an 'f' before every primitive).
  *
  * Bounding groups: consecutive polygons ('p' and 'pp') of the same material
  * form one object (scene_add_object) with groups of NFF_GROUP_SIZE (64)
  * triangles, so the seed's bounding-sphere schemes have something to bound
  * (for the teapot: the white and grey checks and the teapot itself). Other
- * primitives between them do not interrupt a group; a new 'f' does.
+ * primitives between them do not interrupt a group; another material does.
  *
  * Errors name the file and line: "balls.nff:12: expected 4 numbers after
  * 's', found 3". A record cut short by the next keyword or the end of the
@@ -146,8 +149,9 @@ typedef struct nff {
     size_t max_prims;
     int max_side;
 
-    int material;      /* current material index, -1 before the first 'f' */
-    int default_mat;   /* index of the default material, -1 until needed */
+    int material;          /* index of the material in use, -1 before the first primitive */
+    material_t pending;    /* of the last 'f' (initially the default), not yet added */
+    bool have_pending;     /* pending differs from what `material` was made from */
 
     /* open bounding group of consecutive polygons */
     bool group_open;
@@ -214,9 +218,9 @@ static int read_nums(nff_t *P, double *out, size_t n, const char *what, int rec_
     return 0;
 }
 
-/* Reads a count (vertices of 'p'/'pp', pixels of 'resolution'): an integer
- * in [lo, hi]. */
-static int read_int(nff_t *P, const char *what, int rec_line, long lo, long hi, long *out)
+/* Reads an integer (vertices of 'p'/'pp', pixels of 'resolution'); the
+ * caller checks its range. */
+static int read_int(nff_t *P, const char *what, int rec_line, long *out)
 {
     nff_tok_t t = lex_next(&P->lx);
     if (t.len == 0 || tok_is_keyword(t))
@@ -228,9 +232,9 @@ static int read_int(nff_t *P, const char *what, int rec_line, long lo, long hi, 
     if (endp != t.p + t.len)
         return nff_err(P, t.line, "expected an integer after '%s', got '%.*s'", what,
                        tok_show_len(t), t.p);
-    if (errno == ERANGE || v < lo || v > hi)
-        return nff_err(P, t.line, "'%s' %.*s out of range [%ld, %ld]", what, tok_show_len(t),
-                       t.p, lo, hi);
+    if (errno == ERANGE || v < -(long)INT_MAX || v > (long)INT_MAX)
+        return nff_err(P, t.line, "integer '%.*s' after '%s' is out of range", tok_show_len(t),
+                       t.p, what);
     *out = v;
     return 0;
 }
@@ -264,30 +268,48 @@ static int check_prims(nff_t *P, int line, size_t adding)
     return 0;
 }
 
-/* Material index for the next primitive (adds the default one if needed). */
+/* The material of primitives before any 'f': "f 1 1 1 1 0 0 0 1". */
+static material_t nff_default_material(void)
+{
+    material_t m = material_default();
+    m.color = v3(1, 1, 1);
+    m.ka = 0;
+    m.kd = 1;
+    m.ks = 0;
+    m.shininess = 0;
+    m.kr = 0;
+    m.kt = 0;
+    m.ior = 1;
+    m.fresnel = false;
+    m.texture = -1;
+    return m;
+}
+
+static bool same_material(const material_t *a, const material_t *b)
+{
+    return a->color.x == b->color.x && a->color.y == b->color.y && a->color.z == b->color.z &&
+           a->ka == b->ka && a->kd == b->kd && a->ks == b->ks && a->shininess == b->shininess &&
+           a->kr == b->kr && a->kt == b->kt && a->ior == b->ior && a->fresnel == b->fresnel &&
+           a->texture == b->texture;
+}
+
+/* Material index for the next primitive. The pending material (of the
+ * last 'f', or the default) is added to the scene only now, so unused 'f'
+ * records cost nothing and materials never outnumber primitives; one equal
+ * to the material in use is not added again. */
 static int cur_material(nff_t *P, int line, uint32_t *mat)
 {
-    if (P->material >= 0) {
-        *mat = (uint32_t)P->material;
-        return 0;
+    if (P->have_pending) {
+        P->have_pending = false;
+        if (P->material < 0 || !same_material(&P->s->materials[P->material], &P->pending)) {
+            char e[160];
+            int idx = scene_add_material(P->s, &P->pending, e, sizeof e);
+            if (idx < 0)
+                return builder_err(P, line, e);
+            P->material = idx;
+        }
     }
-    if (P->default_mat < 0) {
-        material_t m = material_default();
-        m.color = v3(1, 1, 1);
-        m.ka = 0;
-        m.kd = 1;
-        m.ks = 0;
-        m.shininess = 0;
-        m.kr = 0;
-        m.kt = 0;
-        m.ior = 1;
-        char e[160];
-        int idx = scene_add_material(P->s, &m, e, sizeof e);
-        if (idx < 0)
-            return builder_err(P, line, e);
-        P->default_mat = idx;
-    }
-    *mat = (uint32_t)P->default_mat;
+    *mat = (uint32_t)P->material;
     return 0;
 }
 
@@ -336,7 +358,7 @@ static int parse_v(nff_t *P, int line, bool *seen_v)
             break;
         case RES:
             for (int i = 0; i < 2; i++)
-                if (read_int(P, "resolution", t.line, LONG_MIN, LONG_MAX, &res[i]))
+                if (read_int(P, "resolution", t.line, &res[i]))
                     return -1;
             if (res[0] < 1 || res[1] < 1 || res[0] > P->max_side || res[1] > P->max_side)
                 return nff_err(P, t.line, "resolution must be in [1, %d], got %ld x %ld",
@@ -454,11 +476,8 @@ static int parse_f(nff_t *P, int line)
     m.ior = ior;
     m.fresnel = false;
     m.texture = -1;
-    char e[160];
-    int idx = scene_add_material(P->s, &m, e, sizeof e);
-    if (idx < 0)
-        return builder_err(P, line, e);
-    P->material = idx;
+    P->pending = m;
+    P->have_pending = true;
     return 0;
 }
 
@@ -555,7 +574,7 @@ static int parse_polygon(nff_t *P, int line, bool smooth)
     if (most > INT_MAX / 6)
         most = INT_MAX / 6;
     nff_tok_t t = lex_peek(&P->lx);
-    if (read_int(P, kw, line, LONG_MIN, LONG_MAX, &n))
+    if (read_int(P, kw, line, &n))
         return -1;
     if (n < 3)
         return nff_err(P, t.line, "polygon needs at least 3 vertices, got %ld", n);
@@ -661,7 +680,8 @@ scene_t *scene_load_nff(const char *name, const char *text, size_t len,
     P.max_prims = lim && lim->max_prims ? lim->max_prims : NFF_DEFAULT_MAX_PRIMS;
     P.max_side = lim && lim->max_image_side > 0 ? lim->max_image_side : NFF_DEFAULT_MAX_SIDE;
     P.material = -1;
-    P.default_mat = -1;
+    P.pending = nff_default_material();
+    P.have_pending = true;
 
     if (!text && len > 0) {
         nff_err(&P, 0, "no text");

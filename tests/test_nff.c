@@ -173,6 +173,32 @@ static void test_material(void **state)
     scene_destroy(&s);
 }
 
+static void test_material_lazy_and_shared(void **state)
+{
+    (void)state;
+    /* an 'f' no primitive follows adds nothing; an 'f' equal to the
+     * material in use (written before every primitive by some generators)
+     * is not added again, and keeps the polygons in one group */
+    scene_t *s = load_ok("f 0 1 0 1 0 0 0 1\n"
+                         "f 1 0 0 1 0 0 0 1\np 3\n0 0 0\n1 0 0\n0 1 0\n"
+                         "f 1 0 0 1 0 0 0 1\np 3\n0 0 1\n1 0 1\n0 1 1\n"
+                         "f 0 0 1 1 0 0 0 1\ns 0 0 5 1\n"
+                         "f 1 1 1 1 0 0 0 1\n");
+    assert_int_equal(s->nmaterials, 2);
+    assert_true(s->materials[0].color.x == 1 && s->materials[0].color.y == 0);
+    assert_true(s->materials[1].color.z == 1 && s->materials[1].color.x == 0);
+    assert_int_equal(s->tris[0].material & TRI_MAT_MASK, 0);
+    assert_int_equal(s->tris[1].material & TRI_MAT_MASK, 0);
+    assert_int_equal(s->spheres[0].material, 1);
+    assert_int_equal(s->nobjects, 1);
+    assert_int_equal(s->objects[0].ntri, 2);
+    scene_destroy(&s);
+    /* a file of materials only has none */
+    s = load_ok("f 1 0 0 1 0 0 0 1\nf 0 1 0 1 0 0 0 1\n");
+    assert_int_equal(s->nmaterials, 0);
+    scene_destroy(&s);
+}
+
 static void test_cone_layouts(void **state)
 {
     (void)state;
@@ -320,7 +346,7 @@ static void test_groups(void **state)
 static void test_crlf_and_layout(void **state)
 {
     (void)state;
-    scene_t *s = load_ok("s 0 0 0\r\n 1\r\n\r\n\tf 1 1 1 1 0 0 0 1 s 1 1 1 2");
+    scene_t *s = load_ok("s 0 0 0\r\n 1\r\n\r\n\tf 1 0 0 1 0 0 0 1 s 1 1 1 2");
     assert_int_equal(s->nspheres, 2);
     assert_true(s->spheres[0].r == 1);
     assert_int_equal(s->spheres[1].material, 1);
@@ -354,6 +380,8 @@ static const bad_case_t bad_cases[] = {
     {"p 2\n0 0 0\n1 0 0\n", "t.nff:1: polygon needs at least 3 vertices, got 2"},
     {"p -1\n", "t.nff:1: polygon needs at least 3 vertices, got -1"},
     {"p 4.5\n", "t.nff:1: expected an integer after 'p', got '4.5'"},
+    {"p 99999999999999999999\n",
+     "t.nff:1: integer '99999999999999999999' after 'p' is out of range"},
     {"p 1000000\n0 0 0\n", "t.nff:1: expected 3000000 numbers after 'p 1000000', the file is too short"},
     /* non-numbers, NaN, infinities */
     {"s 1 2 x 4\n", "t.nff:1: expected a number, got 'x'"},
@@ -551,6 +579,7 @@ int main(void)
         cmocka_unit_test(test_view),
         cmocka_unit_test(test_background),
         cmocka_unit_test(test_material),
+        cmocka_unit_test(test_material_lazy_and_shared),
         cmocka_unit_test(test_cone_layouts),
         cmocka_unit_test(test_polygon_square),
         cmocka_unit_test(test_polygon_concave),
