@@ -302,6 +302,83 @@ static void test_random_star_shaped(void **state)
     }
 }
 
+/* ---- random simple polygons on a small integer grid ----------------------
+ * Random points untangled by 2-opt moves until no two edges touch: simple
+ * polygons, concave, full of collinear vertices and edges. */
+
+static double orient2(vec3 a, vec3 b, vec3 c) { return (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x); }
+
+static int on_box(vec3 a, vec3 b, vec3 p)
+{
+    return fmin(a.x, b.x) <= p.x && p.x <= fmax(a.x, b.x) && fmin(a.y, b.y) <= p.y && p.y <= fmax(a.y, b.y);
+}
+
+/* Do closed segments ab and cd meet? (exact: integer coordinates) */
+static int segs_meet(vec3 a, vec3 b, vec3 c, vec3 d)
+{
+    double d1 = orient2(c, d, a), d2 = orient2(c, d, b), d3 = orient2(a, b, c), d4 = orient2(a, b, d);
+    if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0)))
+        return 1;
+    return (d1 == 0 && on_box(c, d, a)) || (d2 == 0 && on_box(c, d, b)) || (d3 == 0 && on_box(a, b, c)) ||
+           (d4 == 0 && on_box(a, b, d));
+}
+
+/* Untangles p in place; 1 when it ends simple (no duplicate points, no
+ * fold back along an edge, no two non-adjacent edges meeting). */
+static int untangle(vec3 *p, int n)
+{
+    for (int it = 0; it < 200; it++) {
+        int found = 0;
+        for (int i = 0; i < n && !found; i++) {
+            for (int j = i + 1; j < n && !found; j++) {
+                int i2 = (i + 1) % n, j2 = (j + 1) % n;
+                if (i2 == j || j2 == i || !segs_meet(p[i], p[i2], p[j], p[j2]))
+                    continue;
+                found = 1;
+                reverse(p + i2, j - i2 + 1);
+            }
+        }
+        if (!found) {
+            for (int i = 0; i < n; i++) {
+                vec3 a = p[(i + n - 1) % n], b = p[i], c = p[(i + 1) % n];
+                if ((b.x == c.x && b.y == c.y) ||
+                    (orient2(a, b, c) == 0 && (b.x - a.x) * (c.x - b.x) + (b.y - a.y) * (c.y - b.y) < 0))
+                    return 0;
+            }
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void test_random_simple(void **state)
+{
+    (void)state;
+    uint64_t x = 88172645463325252u;
+    int tested = 0, with_collinear = 0;
+    for (int round = 0; round < 20000; round++) {
+        vec3 p[20];
+        x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+        int n = 3 + (int)(x % 14), g = 3 + (int)((x >> 8) % 6);
+        for (int i = 0; i < n; i++) {
+            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+            p[i] = v3((double)((x >> 3) % (uint64_t)g), (double)((x >> 23) % (uint64_t)g), 0);
+        }
+        if (!untangle(p, n) || !(v3_len(polygon_area_vector(p, n)) > 0))
+            continue;
+        tested++;
+        for (int i = 0; i < n; i++)
+            if (orient2(p[(i + n - 1) % n], p[i], p[(i + 1) % n]) == 0) {
+                with_collinear++;
+                break;
+            }
+        check_poly(p, n, 0, 1);
+    }
+    /* the generator must really produce what the test is about */
+    assert_true(tested > 1000);
+    assert_true(with_collinear > 100);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -312,6 +389,7 @@ int main(void)
         cmocka_unit_test(test_collinear),   cmocka_unit_test(test_duplicates),
         cmocka_unit_test(test_hole_bridge), cmocka_unit_test(test_tilted_far),
         cmocka_unit_test(test_random_star_shaped),
+        cmocka_unit_test(test_random_simple),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
