@@ -215,7 +215,7 @@ static int parse_numbers(obj_t *o, char **p, const char *what, int min, int max,
             return -1;
     }
     if (k < min)
-        return fail(o, "'%s' needs %d numbers, got %d", what, min, k);
+        return fail(o, "'%s' needs %d number%s, got %d", what, min, min == 1 ? "" : "s", k);
     *count = k;
     return 0;
 }

@@ -488,7 +488,7 @@ static void test_obj_errors(void **state)
     expect_error("# one\n\nv 1 2\n", "bad.obj:3: 'v' needs 3 numbers, got 2");
     expect_error("v 1 2 3 4 5 6 7 8\n", "bad.obj:1: 'v' takes at most 7 numbers");
     expect_error("vn 0 1\n", "bad.obj:1: 'vn' needs 3 numbers, got 2");
-    expect_error("vt\n", "bad.obj:1: 'vt' needs 1 numbers, got 0");
+    expect_error("vt\n", "bad.obj:1: 'vt' needs 1 number, got 0");
     expect_error("v 0 0 inf\n", "bad.obj:1: non-finite number 'inf'");
     expect_error("v 0 nan 0\n", "bad.obj:1: non-finite number 'nan'");
     expect_error("vn 1e999 0 0\n", "bad.obj:1: non-finite number '1e999'");
