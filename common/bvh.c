@@ -16,19 +16,23 @@
 
 typedef struct bvh_node {
     float b[6];     /* box: lo x, y, z, hi x, y, z (rounded outward) */
-    uint32_t index; /* interior: right child; leaf: first slot */
+    uint32_t index; /* interior: first of the two children; leaf: first slot */
     uint32_t count; /* leaf: number of slots; 0 for interior nodes */
 } bvh_node_t;
 
-typedef struct bvh_tri {
-    vec3 p[3]; /* copy of the vertex positions */
-} bvh_tri_t;
+/* One primitive of a leaf. */
+typedef struct bvh_slot {
+    vec3 p[3];   /* triangles: copy of the vertex positions */
+    uint32_t id; /* primitive id */
+    uint32_t pad;
+} bvh_slot_t;
 
 struct bvh {
-    bvh_node_t *nodes;
-    uint32_t nnodes, nleaves;
-    uint32_t *ids;    /* primitive id of each slot, in tree order */
-    bvh_tri_t *tris;  /* vertex copies of each slot (triangle slots only) */
+    bvh_node_t *nodes; /* 64-byte aligned: a pair of siblings shares a line */
+    uint32_t nnodes;   /* slots used in nodes (a padding node included) */
+    uint32_t nreal;    /* real nodes */
+    uint32_t nleaves;
+    bvh_slot_t *slots; /* in tree order */
     uint32_t nslots;
     int depth;
     double sah_cost;
@@ -45,7 +49,7 @@ typedef struct bref {
 typedef struct builder {
     bref_t *refs;
     bvh_node_t *nodes;
-    uint32_t nnodes, nleaves;
+    uint32_t nnodes, nleaves; /* nodes used (the next free pair), leaves */
     int depth;
 } builder_t;
 
@@ -182,9 +186,10 @@ static void sort_leaf(bref_t *refs, uint32_t n)
     }
 }
 
-static uint32_t build_rec(builder_t *b, uint32_t begin, uint32_t end, int depth)
+/* Builds the subtree of refs [begin, end) into node ni (already
+ * allocated); an interior node allocates its pair of children. */
+static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, int depth)
 {
-    uint32_t ni = b->nnodes++;
     bvh_node_t *node = &b->nodes[ni];
     uint32_t n = end - begin;
     if (depth > b->depth)
@@ -268,6 +273,8 @@ static uint32_t build_rec(builder_t *b, uint32_t begin, uint32_t end, int depth)
     bool leaf = n <= 1 || (n <= BVH_LEAF_MAX && (double)n * BVH_COST_PRIM <= split_cost);
     if (!leaf && best_axis < 0 && n <= BVH_LEAF_MAX)
         leaf = true; /* all centroids coincide: nothing to gain */
+    if (depth >= BVH_MAX_DEPTH)
+        leaf = true; /* unreachable below 2^31 primitives (median cuts halve) */
 
     uint32_t mid = begin;
     if (!leaf) {
@@ -303,13 +310,14 @@ static uint32_t build_rec(builder_t *b, uint32_t begin, uint32_t end, int depth)
         node->index = begin;
         node->count = n;
         b->nleaves++;
-        return ni;
+        return;
     }
-    build_rec(b, begin, mid, depth + 1);
-    uint32_t right = build_rec(b, mid, end, depth + 1);
-    b->nodes[ni].index = right;
-    b->nodes[ni].count = 0;
-    return ni;
+    uint32_t kids = b->nnodes;
+    b->nnodes += 2;
+    node->index = kids;
+    node->count = 0;
+    build_rec(b, kids, begin, mid, depth + 1);
+    build_rec(b, kids + 1, mid, end, depth + 1);
 }
 
 static double sah_cost(const bvh_t *t)
@@ -321,11 +329,20 @@ static double sah_cost(const bvh_t *t)
         return 0;
     double cost = 0;
     for (uint32_t i = 0; i < t->nnodes; i++) {
+        if (i == 1)
+            continue; /* padding */
         const bvh_node_t *n = &t->nodes[i];
         double a = half_area(n->b, n->b + 3) / root;
         cost += n->count ? a * n->count * BVH_COST_PRIM : a * BVH_COST_TRAV;
     }
     return cost;
+}
+
+/* n nodes, 64-byte aligned (NULL on OOM). */
+static bvh_node_t *nodes_alloc(size_t n)
+{
+    size_t bytes = (n * sizeof(bvh_node_t) + 63) & ~(size_t)63;
+    return aligned_alloc(64, bytes ? bytes : 64);
 }
 
 bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
@@ -346,10 +363,12 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
 
     builder_t b = {0};
     b.refs = malloc((size_t)n * sizeof *b.refs);
-    b.nodes = malloc((size_t)(2 * n - 1) * sizeof *b.nodes);
-    t->ids = malloc((size_t)n * sizeof *t->ids);
-    if (!b.refs || !b.nodes || !t->ids)
+    /* Root, a padding node so that sibling pairs start at even indices
+     * (one 64-byte line each), and at most n - 1 pairs. */
+    b.nodes = nodes_alloc(2 * (size_t)n);
+    if (!b.refs || !b.nodes)
         goto oom_build;
+    memset(b.nodes, 0, 2 * sizeof *b.nodes);
     uint32_t k = 0;
     for (uint32_t i = 0; i < s->nspheres; i++)
         make_ref(s, PRIM_ID(PRIM_SPHERE, i), &b.refs[k++]);
@@ -358,27 +377,28 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     for (uint32_t i = 0; i < s->ntris; i++)
         make_ref(s, PRIM_ID(PRIM_TRI, i), &b.refs[k++]);
 
-    build_rec(&b, 0, n, 1);
+    b.nnodes = 2;
+    build_rec(&b, 0, 0, n, 1);
 
     t->nnodes = b.nnodes;
+    t->nreal = b.nnodes - 1;
     t->nleaves = b.nleaves;
     t->depth = b.depth;
     t->nslots = n;
-    bvh_node_t *shrunk = realloc(b.nodes, (size_t)b.nnodes * sizeof *b.nodes);
-    t->nodes = shrunk ? shrunk : b.nodes;
+    t->nodes = nodes_alloc(b.nnodes);
+    t->slots = calloc(n, sizeof *t->slots);
+    if (!t->nodes || !t->slots)
+        goto oom_build;
+    memcpy(t->nodes, b.nodes, (size_t)b.nnodes * sizeof *b.nodes);
+    free(b.nodes);
     b.nodes = NULL;
-    if (s->ntris > 0) {
-        t->tris = calloc(n, sizeof *t->tris);
-        if (!t->tris)
-            goto oom_build;
-    }
     for (uint32_t i = 0; i < n; i++) {
         uint32_t id = b.refs[i].id;
-        t->ids[i] = id;
+        t->slots[i].id = id;
         if (PRIM_KIND(id) == PRIM_TRI) {
             const tri_t *tr = &s->tris[PRIM_INDEX(id)];
             for (int j = 0; j < 3; j++)
-                t->tris[i].p[j] = s->pos[tr->v[j]];
+                t->slots[i].p[j] = s->pos[tr->v[j]];
         }
     }
     free(b.refs);
@@ -400,56 +420,70 @@ void bvh_destroy(bvh_t **b)
     if (!b || !*b)
         return;
     free((*b)->nodes);
-    free((*b)->ids);
-    free((*b)->tris);
+    free((*b)->slots);
     free(*b);
     *b = NULL;
 }
 
 void bvh_info(const bvh_t *b, accel_info_t *info)
 {
-    info->nodes += b->nnodes;
+    info->nodes += b->nreal;
     info->leaves += b->nleaves;
     if (b->depth > info->depth)
         info->depth = b->depth;
     info->sah_cost += b->sah_cost;
     info->bytes += sizeof *b + (size_t)b->nnodes * sizeof *b->nodes +
-                   (size_t)b->nslots * sizeof *b->ids + (b->tris ? b->nslots * sizeof *b->tris : 0);
+                   (size_t)b->nslots * sizeof *b->slots;
 }
 
 /* ---- traversal ---------------------------------------------------------- */
 
 typedef struct slab_ray {
-    double o[3], inv[3];
-    int near[3], far[3]; /* index into bvh_node_t.b of the near / far plane per axis */
+    double ox, oy, oz; /* origin */
+    double ix, iy, iz; /* 1 / direction: +-inf for +-0 */
+    int nx, ny, nz;    /* index into bvh_node_t.b of the near plane per axis */
+    int fx, fy, fz;    /* ... and of the far plane */
     double tmin;
 } slab_ray_t;
 
 static void slab_setup(const ray_t *r, slab_ray_t *sr)
 {
-    double o[3] = {r->o.x, r->o.y, r->o.z}, d[3] = {r->d.x, r->d.y, r->d.z};
-    for (int k = 0; k < 3; k++) {
-        sr->o[k] = o[k];
-        sr->inv[k] = 1.0 / d[k]; /* +-inf for +-0 */
-        int neg = signbit(d[k]) ? 1 : 0;
-        sr->near[k] = k + 3 * neg;
-        sr->far[k] = k + 3 * (1 - neg);
-    }
+    sr->ox = r->o.x;
+    sr->oy = r->o.y;
+    sr->oz = r->o.z;
+    sr->ix = 1.0 / r->d.x;
+    sr->iy = 1.0 / r->d.y;
+    sr->iz = 1.0 / r->d.z;
+    /* signbit, not d < 0: -0 must take the far plane first like -inf. */
+    int sx = signbit(r->d.x) ? 1 : 0, sy = signbit(r->d.y) ? 1 : 0, sz = signbit(r->d.z) ? 1 : 0;
+    sr->nx = 3 * sx;
+    sr->fx = 3 * (1 - sx);
+    sr->ny = 1 + 3 * sy;
+    sr->fy = 1 + 3 * (1 - sy);
+    sr->nz = 2 + 3 * sz;
+    sr->fz = 2 + 3 * (1 - sz);
     sr->tmin = r->tmin;
 }
 
 /* Conservative slab test against (tmin, tfar]; *tn = entry distance. The
  * comparisons are written so that a NaN (0 * inf: a ray in a face plane)
- * leaves the interval as it is. */
+ * leaves the interval as it is: "a > t0 ? a : t0" keeps t0 for a NaN. */
 static inline bool slab(const bvh_node_t *n, const slab_ray_t *sr, double tfar, double *tn)
 {
+    const float *b = n->b;
+    double ax = ((double)b[sr->nx] - sr->ox) * sr->ix;
+    double bx = ((double)b[sr->fx] - sr->ox) * sr->ix;
+    double ay = ((double)b[sr->ny] - sr->oy) * sr->iy;
+    double by = ((double)b[sr->fy] - sr->oy) * sr->iy;
+    double az = ((double)b[sr->nz] - sr->oz) * sr->iz;
+    double bz = ((double)b[sr->fz] - sr->oz) * sr->iz;
     double t0 = sr->tmin, t1 = tfar;
-    for (int k = 0; k < 3; k++) {
-        double a = ((double)n->b[sr->near[k]] - sr->o[k]) * sr->inv[k];
-        double b = ((double)n->b[sr->far[k]] - sr->o[k]) * sr->inv[k];
-        t0 = a > t0 ? a : t0;
-        t1 = b < t1 ? b : t1;
-    }
+    t0 = ax > t0 ? ax : t0;
+    t1 = bx < t1 ? bx : t1;
+    t0 = ay > t0 ? ay : t0;
+    t1 = by < t1 ? by : t1;
+    t0 = az > t0 ? az : t0;
+    t1 = bz < t1 ? bz : t1;
     *tn = t0;
     return t0 <= t1 * BVH_GROW;
 }
@@ -474,9 +508,9 @@ static bool leaf_test(const bvh_t *b, const bvh_node_t *n, const scene_t *s, con
                       const ray_pre_t *pre, hit_t *h, counters_t *c, bool any)
 {
     for (uint32_t i = n->index, e = n->index + n->count; i < e; i++) {
-        uint32_t id = b->ids[i];
+        const bvh_slot_t *tr = &b->slots[i];
+        uint32_t id = tr->id;
         if (PRIM_KIND(id) == PRIM_TRI) {
-            const bvh_tri_t *tr = &b->tris[i];
             double t, b1, b2;
             if (c)
                 c->tests_tri++;
@@ -525,7 +559,7 @@ static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray
                 goto done;
             }
         } else {
-            uint32_t l = cur + 1, rr = n->index;
+            uint32_t l = n->index, rr = n->index + 1;
             bool hl = slab(&b->nodes[l], &sr, h->t, &tl);
             bool hr = slab(&b->nodes[rr], &sr, h->t, &tr);
             bound_tests += 2;

@@ -15,10 +15,12 @@
  * split is cut at its median (centroid, then id), which bounds the depth
  * by BVH_MAX_DEPTH.
  *
- * Layout: 32-byte nodes, depth first (left child follows its parent, the
- * node stores the right child's index). Leaves refer to a range of slots;
- * each slot holds a primitive id and, for triangles, a copy of the three
- * vertex positions (the same doubles as the scene's, so the kernel's
+ * Layout: 32-byte nodes (float box, child or slot index, slot count) in
+ * a 64-byte aligned array. The two children of a node are adjacent, so one
+ * cache line holds both boxes tested at their parent; pairs are laid out
+ * depth first (a node's subtree follows it). Leaves refer to a range of
+ * slots; each slot holds a primitive id and, for triangles, a copy of the
+ * three vertex positions (the same doubles as the scene's, so the kernel's
  * results are bit for bit those of geom_prim_update()).
  *
  * Traversal: both children's boxes are tested at their parent and the
