@@ -16,6 +16,7 @@ int cmd_wait(int argc, char **argv);     /* cli/cmd_farm.c */
 int cmd_cancel(int argc, char **argv);   /* cli/cmd_farm.c */
 int cmd_workers(int argc, char **argv);  /* cli/cmd_farm.c */
 int cmd_keygen(int argc, char **argv);   /* cli/cmd_farm.c */
+int cmd_export(int argc, char **argv);   /* cli/cmd_export.c: scene as POV-Ray SDL */
 
 /* Runs `render --workers N`: a local master and N worker processes through
  * the farm code; defined in cli/cmd_farm.c. opts are the render options

@@ -27,6 +27,7 @@ static const command_t commands[] = {
     {"workers", cmd_workers, "list the workers connected to a master"},
     {"bench", cmd_bench, "benchmarks: bench extents | bench accuracy SCENE"},
     {"keygen", cmd_keygen, "write a CURVE key pair into a directory"},
+    {"export", cmd_export, "write the scene as POV-Ray 3.7 SDL (for benchmarks)"},
 };
 
 static void usage(FILE *f)
