@@ -8,7 +8,8 @@
  * and one reused vertex buffer), so a record may be laid out on one line or
  * on several: the generators put all eight numbers of a 'c' on one line,
  * the format description on three. '#' at the start of a token comments
- * out the rest of the line. Numbers are read with strtod() in place.
+ * out the rest of the line. Numbers are read with strtod() in place (in
+ * the C locale: no rayfarm program calls setlocale()).
  *
  * Records and what they become:
  *   v            camera; keyword lines from/at/up/angle/resolution (all
@@ -126,12 +127,15 @@ static bool tok_is(nff_tok_t t, const char *word)
 
 /* Record and viewing keywords: a token that is one of these ends a record
  * that is short of numbers. */
-static const char *const nff_keywords[] = {"v",     "b",      "l",   "f",          "c",
-                                           "s",     "p",      "pp",  "from",       "at",
-                                           "up",    "angle",  "hither", "yon",     "resolution"};
+static const char *const nff_keywords[] = {
+    "v", "b", "l", "f", "c", "s", "p", "pp",
+    "from", "at", "up", "angle", "hither", "yon", "resolution",
+};
 
 static bool tok_is_keyword(nff_tok_t t)
 {
+    if (t.len == 0 || t.p[0] < 'a' || t.p[0] > 'z') /* numbers, the common case */
+        return false;
     for (size_t i = 0; i < sizeof nff_keywords / sizeof nff_keywords[0]; i++)
         if (tok_is(t, nff_keywords[i]))
             return true;
@@ -151,7 +155,7 @@ typedef struct nff {
 
     int material;          /* index of the material in use, -1 before the first primitive */
     material_t pending;    /* of the last 'f' (initially the default), not yet added */
-    bool have_pending;     /* pending differs from what `material` was made from */
+    bool have_pending;     /* pending is still to be compared with / added as `material` */
 
     /* open bounding group of consecutive polygons */
     bool group_open;
@@ -185,8 +189,21 @@ static int nff_err(nff_t *P, int line, const char *fmt, ...)
     return -1;
 }
 
-/* Quotes at most 24 characters of a token for a message. */
-static int tok_show_len(nff_tok_t t) { return t.len > 24 ? 24 : (int)t.len; }
+/* A token for a message: at most 24 characters, anything but printable
+ * ASCII shown as '?' (file bytes never reach a terminal raw). */
+typedef struct tok_text {
+    char s[25];
+} tok_text_t;
+
+static tok_text_t tok_show(nff_tok_t t)
+{
+    tok_text_t out;
+    size_t n = t.len > 24 ? 24 : t.len;
+    for (size_t i = 0; i < n; i++)
+        out.s[i] = t.p[i] >= 0x21 && t.p[i] <= 0x7e ? t.p[i] : '?';
+    out.s[n] = '\0';
+    return out;
+}
 
 /* Parses the token as a finite number: 0, or -1 with a message at its line. */
 static int tok_number(nff_t *P, nff_tok_t t, double *out)
@@ -195,9 +212,9 @@ static int tok_number(nff_t *P, nff_tok_t t, double *out)
     errno = 0;
     double v = strtod(t.p, &endp);
     if (endp != t.p + t.len)
-        return nff_err(P, t.line, "expected a number, got '%.*s'", tok_show_len(t), t.p);
+        return nff_err(P, t.line, "expected a number, got '%s'", tok_show(t).s);
     if (!isfinite(v))
-        return nff_err(P, t.line, "'%.*s' is not a finite number", tok_show_len(t), t.p);
+        return nff_err(P, t.line, "'%s' is not a finite number", tok_show(t).s);
     *out = v;
     return 0;
 }
@@ -230,11 +247,11 @@ static int read_int(nff_t *P, const char *what, int rec_line, long *out)
     errno = 0;
     long v = strtol(t.p, &endp, 10);
     if (endp != t.p + t.len)
-        return nff_err(P, t.line, "expected an integer after '%s', got '%.*s'", what,
-                       tok_show_len(t), t.p);
+        return nff_err(P, t.line, "expected an integer after '%s', got '%s'", what,
+                       tok_show(t).s);
     if (errno == ERANGE || v < -(long)INT_MAX || v > (long)INT_MAX)
-        return nff_err(P, t.line, "integer '%.*s' after '%s' is out of range", tok_show_len(t),
-                       t.p, what);
+        return nff_err(P, t.line, "integer '%s' after '%s' is out of range", tok_show(t).s,
+                       what);
     *out = v;
     return 0;
 }
@@ -638,12 +655,12 @@ static int parse_all(nff_t *P)
         else if (tok_is(t, "v"))
             rc = parse_v(P, line, &seen_v);
         else if (tok_is_keyword(t))
-            rc = nff_err(P, line, "'%.*s' outside a 'v' record", tok_show_len(t), t.p);
+            rc = nff_err(P, line, "'%s' outside a 'v' record", tok_show(t).s);
         else if (strchr("0123456789+-.", t.p[0]))
-            rc = nff_err(P, line, "unexpected number '%.*s' (too many numbers in a record?)",
-                         tok_show_len(t), t.p);
+            rc = nff_err(P, line, "unexpected number '%s' (too many numbers in a record?)",
+                         tok_show(t).s);
         else
-            rc = nff_err(P, line, "unknown record '%.*s'", tok_show_len(t), t.p);
+            rc = nff_err(P, line, "unknown record '%s'", tok_show(t).s);
         if (rc)
             return -1;
     }

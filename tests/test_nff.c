@@ -417,6 +417,7 @@ static const bad_case_t bad_cases[] = {
     /* unknown records, stray numbers, empty files */
     {"s 0 0 0 1\nq 1 2 3\n", "t.nff:2: unknown record 'q'"},
     {"tpp 3\n", "t.nff:1: unknown record 'tpp'"},
+    {"s 0 0 0 1\n\x1b[2J\x7f\n", "t.nff:2: unknown record '?[2J?'"},
     {"s 0 0 0 1 2\n", "t.nff:1: unexpected number '2' (too many numbers in a record?)"},
     {"", "t.nff: no records (empty file)"},
     {"# nothing but a comment\n\n", "t.nff: no records (empty file)"},
