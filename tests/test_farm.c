@@ -230,10 +230,12 @@ static int teardown(void **state)
     return 0;
 }
 
-static void start_master(farm_t *f, const char *heartbeat, const char *maxmsg)
+static void start_master_at(farm_t *f, const char *bind, const char *heartbeat,
+                            const char *maxmsg)
 {
     char *epfile = path_in(f, "endpoint");
-    const char *argv[12] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
+    unlink(epfile);
+    const char *argv[12] = {bin("rayfarm-master"), "--bind", bind,
                             "--endpoint-file", epfile, "--heartbeat", heartbeat};
     int n = 7;
     if (maxmsg) {
@@ -257,6 +259,11 @@ static void start_master(farm_t *f, const char *heartbeat, const char *maxmsg)
         assert_true(stats_now() < deadline);
         sleep_ms(20);
     }
+}
+
+static void start_master(farm_t *f, const char *heartbeat, const char *maxmsg)
+{
+    start_master_at(f, "tcp://127.0.0.1:*", heartbeat, maxmsg);
 }
 
 static pid_t start_worker(farm_t *f, const char *threads)
@@ -349,9 +356,9 @@ static void wait_workers(farm_t *f, int n)
 }
 
 /* Reference image: `rayfarm render --threads 1` with opts. */
-static void reference(farm_t *f, const char *out, const char *const *opts)
+static void reference_of(farm_t *f, const char *scene, const char *out, const char *const *opts)
 {
-    const char *argv[24] = {bin("rayfarm"), "render", SCENE, "-o", out, "--threads", "1", "-q"};
+    const char *argv[24] = {bin("rayfarm"), "render", scene, "-o", out, "--threads", "1", "-q"};
     int n = 8;
     for (int i = 0; opts && opts[i]; i++)
         argv[n++] = opts[i];
@@ -359,10 +366,15 @@ static void reference(farm_t *f, const char *out, const char *const *opts)
     assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
 }
 
-/* `rayfarm submit --detach` with opts; returns the job id. */
-static uint64_t submit_detached(farm_t *f, const char *const *opts)
+static void reference(farm_t *f, const char *out, const char *const *opts)
 {
-    const char *argv[24] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "--detach"};
+    reference_of(f, SCENE, out, opts);
+}
+
+/* `rayfarm submit --detach` with opts; returns the job id. */
+static uint64_t submit_scene(farm_t *f, const char *scene, const char *const *opts)
+{
+    const char *argv[24] = {bin("rayfarm"), "submit", "--master", f->ep, scene, "--detach"};
     int n = 6;
     for (int i = 0; opts && opts[i]; i++)
         argv[n++] = opts[i];
@@ -376,6 +388,11 @@ static uint64_t submit_detached(farm_t *f, const char *const *opts)
     free(b);
     assert_true(id > 0);
     return id;
+}
+
+static uint64_t submit_detached(farm_t *f, const char *const *opts)
+{
+    return submit_scene(f, SCENE, opts);
 }
 
 static void wait_cli(farm_t *f, uint64_t id, const char *out)
@@ -510,18 +527,20 @@ static void test_two_jobs(void **state)
 {
     farm_t *f = *state;
     start_master(f, "200", NULL);
-    const char *o1[] = {"--size", "200x150", NULL};
+    /* Job 1: a scene with PNG textures (a bundle of several files) and a
+     * setting that needs all 17 digits to arrive unchanged. */
+    const char *o1[] = {"--size", "200x150", "--cutoff", "0.0123456789012345678", NULL};
     const char *o2[] = {"--size", "160x120", "--aa", "grid:2", "--priority", "5", NULL};
     const char *o2ref[] = {"--size", "160x120", "--aa", "grid:2", NULL};
     /* Submitted before any worker exists: both wait in the queue. */
-    uint64_t j1 = submit_detached(f, o1);
+    uint64_t j1 = submit_scene(f, "scenes/textures.json", o1);
     uint64_t j2 = submit_detached(f, o2);
     assert_true(j1 != j2);
     start_worker(f, "1");
     start_worker(f, "1");
     wait_cli(f, j1, path_in(f, "j1.png"));
     wait_cli(f, j2, path_in(f, "j2.png"));
-    reference(f, path_in(f, "r1.png"), o1);
+    reference_of(f, "scenes/textures.json", path_in(f, "r1.png"), o1);
     reference(f, path_in(f, "r2.png"), o2ref);
     assert_same_file(path_in(f, "r1.png"), path_in(f, "j1.png"));
     assert_same_file(path_in(f, "r2.png"), path_in(f, "j2.png"));
@@ -719,6 +738,149 @@ static void test_garbage(void **state)
     assert_int_equal(stop(f, f->master), 0);
 }
 
+
+/* ---- a hand-driven worker ------------------------------------------------- */
+
+static void fake_send(net_sock_t *s, const proto_msg_t *m)
+{
+    frames_t fr;
+    assert_int_equal(proto_encode(m, &fr), 0);
+    assert_int_equal(net_send(s, &fr), 0);
+    frames_release(&fr);
+}
+
+static void fake_heartbeat(net_sock_t *s)
+{
+    proto_msg_t hb;
+    proto_msg_init(&hb, PROTO_W_HEARTBEAT);
+    fake_send(s, &hb);
+}
+
+/* Receives until a message of cmd arrives (heartbeating meanwhile). */
+static void fake_expect(net_sock_t *s, int cmd, proto_msg_t *m, frames_t *fr)
+{
+    double deadline = stats_now() + DEADLINE_S;
+    while (stats_now() < deadline) {
+        fake_heartbeat(s);
+        net_pollitem_t it = {s, -1, false};
+        if (net_poll(&it, 1, 50) <= 0)
+            continue;
+        while (net_recv(s, fr, false) == 0) {
+            char err[256];
+            if (proto_decode(fr, m, err, sizeof err) == PROTO_OK && m->cmd == cmd)
+                return;
+            proto_msg_release(m);
+            frames_release(fr);
+        }
+    }
+    fail_msg("no %s from the master", proto_cmd_name(cmd));
+}
+
+static net_sock_t *fake_worker(farm_t *f, int credit)
+{
+    char err[256];
+    net_sock_t *s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err);
+    assert_non_null(s);
+    proto_msg_t h, m;
+    frames_t fr;
+    proto_msg_init(&h, PROTO_HELLO);
+    h.hello.threads = 1;
+    h.hello.credit = credit;
+    snprintf(h.hello.name, sizeof h.hello.name, "fake:0");
+    fake_send(s, &h);
+    fake_expect(s, PROTO_WELCOME, &m, &fr);
+    frames_release(&fr);
+    return s;
+}
+
+/* (8) a worker that sits on its band: the end game gives a copy to an idle
+ * worker, the first result wins; a result for the wrong rows and a late
+ * duplicate are ignored. */
+static void test_endgame_copies(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    net_sock_t *fake = fake_worker(f, 1);
+    const char *opts[] = {"--size", "96x72", "--band-rows", "8", NULL};
+    uint64_t id = submit_detached(f, opts);
+    proto_msg_t task, bad;
+    frames_t tfr;
+    fake_expect(fake, PROTO_TASK, &task, &tfr);
+    assert_true(task.job == id);
+    assert_int_equal(task.y1 - task.y0, 8);
+    /* A result for rows that are not the band's: refused, band re-queued. */
+    static uint8_t px[96 * 3 * 4 * 8];
+    memset(px, 0x7f, sizeof px);
+    proto_msg_init(&bad, PROTO_RESULT);
+    bad.job = task.job;
+    bad.band = task.band;
+    bad.y0 = task.y0;
+    bad.y1 = task.y0 + 1;
+    bad.width = 96;
+    bad.blob = px;
+    bad.blob_len = 96 * 3 * 4;
+    fake_send(fake, &bad);
+    frames_release(&tfr);
+    /* The credit came back: the fake gets a band again and sits on it. */
+    fake_expect(fake, PROTO_TASK, &task, &tfr);
+    frames_release(&tfr);
+    start_worker(f, "1");
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *wargv[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o",
+                           path_in(f, "farm.png"), "-q", NULL};
+    pid_t w = spawn(f, wargv, NULL);
+    double deadline = stats_now() + DEADLINE_S;
+    int st;
+    while (waitpid(w, &st, WNOHANG) == 0) {
+        fake_heartbeat(fake); /* alive, but never answering */
+        assert_true(stats_now() < deadline);
+        sleep_ms(50);
+    }
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] == w)
+            f->pids[i] = 0;
+    assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    /* The late copy (wrong pixels) changes nothing. */
+    bad.y1 = task.y1;
+    bad.y0 = task.y0;
+    bad.band = task.band;
+    bad.blob_len = (size_t)(task.y1 - task.y0) * 96 * 3 * 4;
+    fake_send(fake, &bad);
+    net_sock_destroy(&fake);
+    wait_cli(f, id, path_in(f, "again.png"));
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "again.png"));
+    assert_int_equal(stop(f, f->master), 0);
+}
+
+/* (9) the master dies and comes back on the same endpoint: the worker
+ * notices the silence, reconnects with back-off and serves the new master. */
+static void test_master_restart(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    const char *argv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1",
+                          "--heartbeat", "200", NULL};
+    pid_t w = spawn(f, argv, NULL);
+    wait_workers(f, 1);
+    kill(f->master, SIGKILL);
+    assert_true(reap(f, f->master, 10) >= 0);
+    char ep[256];
+    snprintf(ep, sizeof ep, "%s", f->ep);
+    start_master_at(f, ep, "200", NULL);
+    assert_string_equal(ep, f->ep);
+    wait_workers(f, 1);
+    const char *opts[] = {"--size", "120x90", NULL};
+    uint64_t id = submit_detached(f, opts);
+    wait_cli(f, id, path_in(f, "farm.png"));
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    assert_true(worker_bands(f, w, NULL) > 0);
+    assert_int_equal(stop(f, w), 0);
+}
+
 /* The client reports a master that does not answer instead of hanging. */
 static void test_no_master(void **state)
 {
@@ -741,6 +903,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_version_mismatch, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers, setup, teardown),
         cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_endgame_copies, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
