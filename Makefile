@@ -75,7 +75,7 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
 
 # Debian packages: build (zmq, png, cjson, sodium), tests (cmocka),
 # tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
-DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev \
+DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
             valgrind iproute2
 deps:
 	apt-get update -qq
