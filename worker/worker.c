@@ -88,6 +88,7 @@ typedef struct worker {
     int wake[2];                  /* pipe: render threads -> main thread */
     int nthreads;
     bool quiet;
+    bool null_render;             /* benchmark: black bands, no scene, no tracing */
 } worker_t;
 
 static volatile sig_atomic_t stop_flag;
@@ -219,6 +220,13 @@ static void wake_main(worker_t *w)
 static void render_one(worker_t *w, task_t *t, result_t *r)
 {
     char err[512] = "";
+    if (w->null_render) {
+        r->len = (size_t)(t->y1 - t->y0) * (size_t)t->spec.rs.width * 3 * 4;
+        r->pixels = calloc(1, r->len);
+        if (!r->pixels)
+            snprintf(r->err, sizeof r->err, "out of memory for a band");
+        return;
+    }
     pthread_mutex_lock(&w->mu);
     entry_t *e = cache_find(w, t->hash);
     const scene_t *s = NULL;
@@ -673,6 +681,7 @@ static void usage(FILE *f)
                "  --master ENDPOINT   the master's endpoint (or $RAYFARM_MASTER)\n"
                "  --threads N         render threads (or $RAYFARM_THREADS; default all cores)\n"
                "  --heartbeat MS      heartbeat until the master says otherwise (1000)\n"
+               "  --null-render       benchmark the master: return black bands at once\n"
                "  -q, --quiet         no log lines\n");
 }
 
@@ -681,7 +690,7 @@ int main(int argc, char **argv)
     const char *endpoint = getenv("RAYFARM_MASTER");
     const char *threads_s = getenv("RAYFARM_THREADS");
     long hb = 1000;
-    bool quiet = false;
+    bool quiet = false, null_render = false;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         bool has = i + 1 < argc;
@@ -701,6 +710,8 @@ int main(int argc, char **argv)
             }
         } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
             quiet = true;
+        } else if (strcmp(a, "--null-render") == 0) {
+            null_render = true;
         } else {
             fprintf(stderr, "rayfarm-worker: unexpected argument '%s'\n", a);
             usage(stderr);
@@ -727,6 +738,7 @@ int main(int argc, char **argv)
     memset(&w, 0, sizeof w);
     w.nthreads = nthreads;
     w.quiet = quiet;
+    w.null_render = null_render;
     pthread_mutex_init(&w.mu, NULL);
     pthread_cond_init(&w.cv_task, NULL);
     pthread_cond_init(&w.cv_cache, NULL);

@@ -1,0 +1,76 @@
+#!/bin/sh
+# bench_farm.sh [BIN] - what the farm costs (a benchmark: prints, never asserts).
+#
+#  1. overhead: the same scene rendered in-process with 2 threads, then on a
+#     local farm of 2 workers x 1 thread (`render --workers 2 --threads 1`);
+#     the PNGs must be identical; prints both times and the overhead in %.
+#  2. dispatch capacity: one master, 32 workers in --null-render mode (they
+#     answer each band at once with black pixels, no tracing), one job cut
+#     into 1-row bands; prints bands/s and MB/s of results the master takes.
+#
+# Environment: SCENE (scenes/seed.json), OPTS (render options for part 1,
+# default "--aa grid:2"), BANDS (rows = bands of part 2, default 4096),
+# NWORKERS (32).
+set -u
+BIN=${1:-bin}
+SCENE=${SCENE:-scenes/seed.json}
+OPTS=${OPTS:---aa grid:2}
+BANDS=${BANDS:-4096}
+NWORKERS=${NWORKERS:-32}
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/rf-bench-XXXXXX")
+pids=""
+
+cleanup() {
+    for p in $pids; do kill "$p" 2>/dev/null; done
+    for p in $pids; do wait "$p" 2>/dev/null; done
+    rm -rf "$tmp"
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+now() { date +%s.%N; }
+elapsed() { echo "$1 $2" | awk '{ printf "%.3f", $2 - $1 }'; }
+
+echo "== farm overhead: $SCENE $OPTS"
+t0=$(now)
+# shellcheck disable=SC2086
+"$BIN/rayfarm" render "$SCENE" -o "$tmp/local.png" --threads 2 -q $OPTS || exit 1
+t1=$(now)
+# shellcheck disable=SC2086
+"$BIN/rayfarm" render "$SCENE" -o "$tmp/farm.png" --workers 2 --threads 1 -q $OPTS || exit 1
+t2=$(now)
+local_s=$(elapsed "$t0" "$t1")
+farm_s=$(elapsed "$t1" "$t2")
+if cmp -s "$tmp/local.png" "$tmp/farm.png"; then same="identical"; else same="DIFFERENT"; fi
+echo "in-process, 2 threads:        ${local_s} s"
+echo "farm, 2 workers x 1 thread:   ${farm_s} s (start-up, bundle, transfer included)"
+echo "$local_s $farm_s" | awk '{ printf "overhead:                     %+.1f %%\n", ($2 - $1) / $1 * 100 }'
+echo "PNG:                          $same"
+
+echo "== dispatch capacity: $NWORKERS null workers, $BANDS bands of 1 row x 64 px"
+"$BIN/rayfarm-master" --bind "tcp://127.0.0.1:*" --endpoint-file "$tmp/ep" -q &
+pids="$pids $!"
+i=0
+while [ ! -s "$tmp/ep" ] && [ $i -lt 500 ]; do sleep 0.02; i=$((i + 1)); done
+ep=$(cat "$tmp/ep")
+n=0
+while [ $n -lt "$NWORKERS" ]; do
+    "$BIN/rayfarm-worker" --master "$ep" --threads 1 --null-render -q &
+    pids="$pids $!"
+    n=$((n + 1))
+done
+# wait until every worker has said hello
+i=0
+while [ "$("$BIN/rayfarm" workers --master "$ep" | tail -n +2 | wc -l)" -lt "$NWORKERS" ] &&
+      [ $i -lt 500 ]; do
+    sleep 0.05
+    i=$((i + 1))
+done
+"$BIN/rayfarm" submit --master "$ep" "$SCENE" -o "$tmp/null.png" --size "64x$BANDS" \
+    --band-rows 1 -q --stats-json "$tmp/null.json" || exit 1
+# render_s of a farm job is the master's wall time from submission to the last band
+secs=$(sed -n 's/.*"render_s": *\([0-9.e+-]*\).*/\1/p' "$tmp/null.json" | head -1)
+echo "$secs $BANDS" | awk '{ printf "%d bands in %.3f s: %.0f bands/s, %.1f MB/s of pixels\n",
+    $2, $1, $2 / $1, $2 * 64 * 12 / $1 / 1e6 }'
+"$BIN/rayfarm" workers --master "$ep" | awk 'NR > 1 { n++; s += $5; if ($5 < min || n == 1) min = $5; if ($5 > max) max = $5 }
+    END { printf "bands per worker: min %d, max %d, mean %.0f\n", min, max, s / n }'
