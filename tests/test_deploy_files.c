@@ -380,7 +380,7 @@ static void dockerfile_parse(dockerfile_t *df, const char *path)
             int na = sscanf(in->args, "%127s %127s %127s %127s", a[0], a[1], a[2], a[3]);
             int base = starts_with(a[0], "--") ? 1 : 0;
             if (na >= base + 3 && ieq(a[base + 1], "AS"))
-                snprintf(df->stage_name[df->nstages], 64, "%s", a[base + 2]);
+                snprintf(df->stage_name[df->nstages], 64, "%.63s", a[base + 2]);
             df->nstages++;
         }
         in->stage = df->nstages - 1;
@@ -674,14 +674,14 @@ static void test_k8s(void **state)
     DIR *dir = opendir(K8S_DIR);
     assert_non_null(dir);
     struct dirent *e;
-    static char names[MAX_OBJS][256];
+    static char names[MAX_OBJS][320];
     int nnames = 0;
     while ((e = readdir(dir))) {
         size_t l = strlen(e->d_name);
         if ((l > 5 && strcmp(e->d_name + l - 5, ".yaml") == 0) ||
             (l > 4 && strcmp(e->d_name + l - 4, ".yml") == 0)) {
             assert_true(nnames < MAX_OBJS);
-            snprintf(names[nnames++], 256, "%s/%s", K8S_DIR, e->d_name);
+            snprintf(names[nnames++], sizeof names[0], "%s/%s", K8S_DIR, e->d_name);
         }
     }
     closedir(dir);
