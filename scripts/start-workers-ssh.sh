@@ -155,7 +155,8 @@ trap 'exit 1' INT TERM HUP
 i=0
 for h in $hosts; do
     i=$((i + 1))
-    cmd=$(remote_cmd "$h")
+    # run by sh whatever the remote login shell is (csh, fish, ...)
+    cmd="sh -c $(q "$(remote_cmd "$h")")"
     if [ "$dry" = 1 ]; then
         echo "$h: $ssh_cmd $h $(q "$cmd")"
         continue

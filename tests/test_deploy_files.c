@@ -759,7 +759,10 @@ static void test_k8s(void **state)
         const char *keys = yenv(d, yget(d, c, "env"), "RAYFARM_KEYS");
         assert_non_null(keys);
         assert_string_equal(keys, "/keys");
+        /* the program: in command, or in args under the image's entrypoint */
         yaml_node_t *cmd = yget(d, c, "command");
+        if (!yseq_has(d, cmd, "rayfarm-master", NULL) && !yseq_has(d, cmd, "rayfarm-worker", NULL))
+            cmd = yget(d, c, "args");
         if (yseq_has(d, cmd, "rayfarm-master", NULL))
             master_dep = i;
         if (yseq_has(d, cmd, "rayfarm-worker", NULL) || yenv(d, yget(d, c, "env"), "RAYFARM_MASTER"))
@@ -777,6 +780,8 @@ static void test_k8s(void **state)
      * and port; its target is the port the master binds. */
     yaml_node_t *mc = yitem(m->d, ypath(m->d, m->root, "spec.template.spec.containers"), 0);
     const char *bind = ycmd_bind(m->d, yget(m->d, mc, "command"));
+    if (!bind)
+        bind = ycmd_bind(m->d, yget(m->d, mc, "args"));
     assert_non_null(bind);
     int bind_port = endpoint_port(bind, NULL, 0);
     assert_true(bind_port > 0);

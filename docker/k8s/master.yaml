@@ -35,7 +35,7 @@ spec:
         - name: master
           image: rayfarm:latest
           imagePullPolicy: IfNotPresent
-          command: ["rayfarm-master", "--bind", "tcp://*:5555", "--state", "/var/lib/rayfarm"]
+          args: ["rayfarm-master", "--bind", "tcp://*:5555", "--state", "/var/lib/rayfarm"]
           env:
             - name: RAYFARM_KEYS
               value: /keys

@@ -32,7 +32,7 @@ spec:
         - name: worker
           image: rayfarm:latest
           imagePullPolicy: IfNotPresent
-          command: ["rayfarm-worker"]
+          args: ["rayfarm-worker"]       # args, not command: the image's tini stays PID 1
           env:
             - name: RAYFARM_MASTER
               value: tcp://rayfarm-master:5555
