@@ -15,6 +15,7 @@
 
 #include <cmocka.h>
 
+#include "accel.h"
 #include "mesh.h"
 
 /* ---- helpers --------------------------------------------------------------- */
@@ -257,6 +258,57 @@ static void test_teapot_transform(void **state)
     }
     scene_destroy(&s);
     scene_destroy(&ref);
+}
+
+/* Committed (BVH), the teapot is smooth and textured everywhere, and rays
+ * from inside the body out through every seam direction hit it, from the
+ * back side (no cracks between patches); the same rays reversed hit its
+ * front. */
+static void test_teapot_watertight(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    char err[256] = "";
+    material_t m = material_default();
+    assert_int_equal(scene_add_material(s, &m, err, sizeof err), 0);
+    assert_int_equal(mesh_add_teapot(s, 12, NULL, 0, err, sizeof err), 0);
+    if (scene_commit(s, ACCEL_BVH, err, sizeof err) != 0)
+        fail_msg("commit: %s", err);
+    assert_true(s->effects.smooth);
+    for (uint32_t t = 0; t < s->ntris; t++)
+        assert_true((s->tris[t].material & (TRI_SMOOTH | TRI_UV)) == (TRI_SMOOTH | TRI_UV));
+    const double PI = 3.14159265358979323846;
+    vec3 c = v3(0, 0, 1.2);
+    int rays = 0;
+    for (int ia = 0; ia < 360; ia += 3) { /* azimuths 0, 90, ... lie on seams */
+        for (int ie = -24; ie <= 24; ie += 2) {
+            double az = ia * PI / 180, el = ie * PI / 180;
+            vec3 d = v3(cos(el) * cos(az), cos(el) * sin(az), sin(el));
+            if (ia % 90 == 0)
+                d = v3(ia == 0 ? cos(el) : ia == 180 ? -cos(el) : 0, ia == 90 ? cos(el) : ia == 270 ? -cos(el) : 0,
+                       sin(el));
+            ray_t r = {c, d, 0, INFINITY};
+            hit_t h;
+            assert_true(accel_closest(s->accel, s, &r, &h, NULL));
+            assert_int_equal(PRIM_KIND(h.prim), PRIM_TRI);
+            vec3 ng = tri_normal(s, PRIM_INDEX(h.prim));
+            assert_true(v3_dot(ng, d) > 0); /* leaving through the back */
+            rays++;
+            /* and from outside, back along the same line: the front, except
+             * towards the spout, whose open end lets rays in */
+            if (ia <= 30 || ia >= 330)
+                continue;
+            vec3 far = v3_madd(c, d, 10);
+            ray_t back = {far, v3_neg(d), 0, INFINITY};
+            assert_true(accel_closest(s->accel, s, &back, &h, NULL));
+            if (!(v3_dot(tri_normal(s, PRIM_INDEX(h.prim)), back.d) < 0))
+                fail_msg("az %d el %d: back face %u (patch %u)", ia, ie, (unsigned)PRIM_INDEX(h.prim),
+                         (unsigned)(PRIM_INDEX(h.prim) / 288));
+        }
+    }
+    assert_int_equal(rays, 120 * 25);
+    scene_destroy(&s);
 }
 
 static void test_teapot_errors(void **state)
@@ -615,6 +667,7 @@ int main(void)
         cmocka_unit_test(test_teapot_bounds),     cmocka_unit_test(test_teapot_outward),
         cmocka_unit_test(test_teapot_winding),    cmocka_unit_test(test_teapot_seams),
         cmocka_unit_test(test_teapot_transform),  cmocka_unit_test(test_teapot_errors),
+        cmocka_unit_test(test_teapot_watertight),
         cmocka_unit_test(test_obj_quad),          cmocka_unit_test(test_obj_concave),
         cmocka_unit_test(test_obj_negative),      cmocka_unit_test(test_obj_normals_uvs),
         cmocka_unit_test(test_obj_sharing),       cmocka_unit_test(test_obj_syntax),
