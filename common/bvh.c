@@ -1,6 +1,7 @@
 /* bvh.c - binned SAH BVH: build and traversal. See bvh.h. */
 #include "bvh.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -53,8 +54,14 @@ typedef struct builder {
     int depth;
 } builder_t;
 
+/* Nearest float <= x (>= x for round_up); beyond the float range the
+ * largest float or an infinity, without relying on overflowing casts. */
 static float round_down(double x)
 {
+    if (x > FLT_MAX)
+        return FLT_MAX;
+    if (x < -FLT_MAX)
+        return -INFINITY;
     float f = (float)x;
     if ((double)f > x)
         f = nextafterf(f, -INFINITY);
@@ -63,6 +70,10 @@ static float round_down(double x)
 
 static float round_up(double x)
 {
+    if (x > FLT_MAX)
+        return INFINITY;
+    if (x < -FLT_MAX)
+        return -FLT_MAX;
     float f = (float)x;
     if ((double)f < x)
         f = nextafterf(f, INFINITY);
@@ -86,7 +97,7 @@ static void make_ref(const scene_t *s, uint32_t id, bref_t *r)
 }
 
 /* Half the surface area of a box (the SAH only needs ratios). */
-static double half_area(const float *lo, const float *hi)
+static inline double half_area(const float *lo, const float *hi)
 {
     double dx = (double)hi[0] - lo[0], dy = (double)hi[1] - lo[1], dz = (double)hi[2] - lo[2];
     if (!(dx >= 0 && dy >= 0 && dz >= 0))
@@ -243,18 +254,22 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
                 if (bins[k][j].n) {
                     box_grow(rlo, rhi, bins[k][j].lo, bins[k][j].hi);
                     rn += bins[k][j].n;
+                    right[j] = half_area(rlo, rhi) * rn;
+                } else {
+                    right[j] = j + 1 < BVH_BINS ? right[j + 1] : 0;
                 }
-                right[j] = rn ? half_area(rlo, rhi) * rn : 0;
             }
             float llo[3], lhi[3];
             box_empty(llo, lhi);
             uint32_t ln = 0;
             for (int j = 0; j < BVH_BINS - 1; j++) {
-                if (bins[k][j].n) {
-                    box_grow(llo, lhi, bins[k][j].lo, bins[k][j].hi);
-                    ln += bins[k][j].n;
-                }
-                if (ln == 0 || ln == n)
+                /* A split after an empty bin is the split before it: same
+                 * cost, and the earlier one wins the tie anyway. */
+                if (bins[k][j].n == 0)
+                    continue;
+                box_grow(llo, lhi, bins[k][j].lo, bins[k][j].hi);
+                ln += bins[k][j].n;
+                if (ln == n)
                     continue;
                 double cost = half_area(llo, lhi) * ln + right[j + 1];
                 if (cost < best_cost) {
