@@ -24,6 +24,7 @@
 
 #include "bundle.h"
 #include "image.h"
+#include "journal.h"
 #include "net.h"
 #include "proto.h"
 #include "report.h"
@@ -253,6 +254,25 @@ static uint32_t band_max_rows(const master_t *m, const job_t *j)
     return r ? r : 1;
 }
 
+/* Appends a band record [y0, y1) in state st. Its index, or -1 on OOM. */
+static int64_t job_add_band(job_t *j, uint32_t y0, uint32_t y1, int st)
+{
+    if (j->nbands == j->cap_bands) {
+        uint32_t cap = j->cap_bands ? 2 * j->cap_bands : 64;
+        band_t *b = realloc(j->bands, cap * sizeof *b);
+        if (!b)
+            return -1;
+        j->bands = b;
+        j->cap_bands = cap;
+    }
+    band_t *b = &j->bands[j->nbands];
+    b->y0 = y0;
+    b->y1 = y1;
+    b->state = (uint8_t)st;
+    b->copies = 0;
+    return j->nbands++;
+}
+
 /* Cuts the next band (guided: remaining / (2 * threads), at most the
  * maximum, at least one row). Returns its index or -1. */
 static int64_t job_cut_band(master_t *m, job_t *j)
@@ -269,21 +289,10 @@ static int64_t job_cut_band(master_t *m, job_t *j)
     }
     if (rows > h - j->next_row)
         rows = h - j->next_row;
-    if (j->nbands == j->cap_bands) {
-        uint32_t cap = j->cap_bands ? 2 * j->cap_bands : 64;
-        band_t *b = realloc(j->bands, cap * sizeof *b);
-        if (!b)
-            return -1;
-        j->bands = b;
-        j->cap_bands = cap;
-    }
-    band_t *b = &j->bands[j->nbands];
-    b->y0 = j->next_row;
-    b->y1 = j->next_row + rows;
-    b->state = BAND_TODO;
-    b->copies = 0;
-    j->next_row += rows;
-    return j->nbands++;
+    int64_t b = job_add_band(j, j->next_row, j->next_row + rows, BAND_TODO);
+    if (b >= 0)
+        j->next_row += rows;
+    return b;
 }
 
 static int job_rank_cmp(const job_t *a, const job_t *b)
@@ -352,15 +361,32 @@ static int encode_image(const job_t *j, uint8_t **out, size_t *len, char *err, s
     return rc;
 }
 
-/* Writes the finished image and a status line under --state DIR. */
-static void job_save(master_t *m, const job_t *j)
+/* Ends a job in state: workers forget it, its running state is freed and
+ * the end is journalled under --state. */
+static void job_recall(master_t *m, job_t *j);
+static void job_finish(master_t *m, job_t *j, int state, double now)
 {
-    if (!m->state_dir || !j->png)
-        return;
-    char path[4096], err[512];
-    snprintf(path, sizeof path, "%s/job-%llu.png", m->state_dir, (unsigned long long)j->id);
-    if (report_write_file(path, (const char *)j->png, j->png_len, err, sizeof err) < 0)
+    job_recall(m, j);
+    job_end(j, state, now);
+    char err[512];
+    if (m->state_dir && journal_job_end(m->state_dir, j->id, state, j->error, j->png, j->png_len,
+                                        err, sizeof err) < 0)
         logf_(m, "state: %s", err);
+}
+
+/* All rows are in: encode the PNG, the job is done (or failed). */
+static void job_complete(master_t *m, job_t *j, double now)
+{
+    char err[512];
+    if (encode_image(j, &j->png, &j->png_len, err, sizeof err) < 0) {
+        snprintf(j->error, sizeof j->error, "encoding the PNG: %.200s", err);
+        job_finish(m, j, JOB_FAILED, now);
+        logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
+        return;
+    }
+    job_finish(m, j, JOB_DONE, now);
+    logf_(m, "job %llu done: %u bands, %.3f s", (unsigned long long)j->id, j->bands_done,
+          j->t_end - j->t_submit);
 }
 
 /* ---- workers -------------------------------------------------------------- */
@@ -637,21 +663,13 @@ static void on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double n
     counters_add(&j->counters, &msg->counters);
     j->render_s += msg->render_s;
     w->bands_done++;
-    if (j->rows_done == (uint32_t)j->spec.rs.height) {
-        char err[512];
-        if (encode_image(j, &j->png, &j->png_len, err, sizeof err) < 0) {
-            snprintf(j->error, sizeof j->error, "encoding the PNG: %.200s", err);
-            job_recall(m, j);
-            job_end(j, JOB_FAILED, now);
-            logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
-            return;
-        }
-        job_recall(m, j);
-        job_end(j, JOB_DONE, now);
-        logf_(m, "job %llu done: %u bands, %.3f s", (unsigned long long)j->id, j->bands_done,
-              j->t_end - j->t_submit);
-        job_save(m, j);
-    }
+    char err[512];
+    if (m->state_dir && journal_band(m->state_dir, j->id, b->y0, b->y1, msg->width,
+                                     &msg->counters, msg->render_s, msg->blob, err,
+                                     sizeof err) < 0)
+        logf_(m, "state: %s", err);
+    if (j->rows_done == (uint32_t)j->spec.rs.height)
+        job_complete(m, j, now);
 }
 
 static void on_fail(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
@@ -661,8 +679,7 @@ static void on_fail(master_t *m, worker_t *w, const proto_msg_t *msg, double now
         return;
     snprintf(j->error, sizeof j->error, "worker %llu: %.200s", (unsigned long long)w->id, msg->text);
     logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
-    job_recall(m, j);
-    job_end(j, JOB_FAILED, now);
+    job_finish(m, j, JOB_FAILED, now);
 }
 
 static void on_get_bundle(master_t *m, worker_t *w, const proto_msg_t *msg)
@@ -695,6 +712,8 @@ static void forget_old_jobs(master_t *m)
                 oldest = i;
         if (oldest == m->njobs)
             break;
+        if (m->state_dir)
+            journal_job_remove(m->state_dir, m->jobs[oldest]->id);
         job_free(&m->jobs[oldest]);
         memmove(&m->jobs[oldest], &m->jobs[oldest + 1], (m->njobs - oldest - 1) * sizeof *m->jobs);
         m->njobs--;
@@ -751,6 +770,10 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
     j->state = JOB_QUEUED;
     j->t_submit = now;
     m->jobs[m->njobs++] = j;
+    char jerr[512];
+    if (m->state_dir && journal_job_add(m->state_dir, j->id, &j->spec, j->bundle, j->bundle_len,
+                                        jerr, sizeof jerr) < 0)
+        logf_(m, "state: job %llu not journalled: %s", (unsigned long long)j->id, jerr);
     char hex[2 * BUNDLE_HASH_LEN + 1];
     bundle_hash_hex(j->hash, hex);
     logf_(m, "job %llu queued: %s %dx%d, bundle %.12s (%zu bytes), priority %d",
@@ -837,9 +860,8 @@ static void on_cancel(master_t *m, const uint8_t *ident, size_t ilen, const prot
     proto_job_status_t st;
     memset(&r, 0, sizeof r);
     if (job_active(j)) {
-        job_recall(m, j);
         snprintf(j->error, sizeof j->error, "cancelled");
-        job_end(j, JOB_CANCELLED, now);
+        job_finish(m, j, JOB_CANCELLED, now);
         logf_(m, "job %llu cancelled", (unsigned long long)j->id);
         r.ok = true;
     } else {
@@ -876,6 +898,104 @@ static void on_workers(master_t *m, const uint8_t *ident, size_t ilen, double no
     r.ok = true;
     send_reply(m, ident, ilen, &r, NULL, 0);
     free(r.workers);
+}
+
+/* ---- recovery from --state ------------------------------------------------ */
+
+typedef struct recover {
+    master_t *m;
+    job_t *j;
+    uint8_t *rows;               /* 1 per row already in the image */
+} recover_t;
+
+static void recover_band(void *ctx, uint32_t y0, uint32_t y1, const counters_t *c,
+                         double render_s, const uint8_t *pixels)
+{
+    recover_t *r = ctx;
+    job_t *j = r->j;
+    for (uint32_t y = y0; y < y1; y++)
+        if (r->rows[y])
+            return; /* overlaps rows we have: not a band of this job's history */
+    if (job_add_band(j, y0, y1, BAND_DONE) < 0)
+        return;
+    size_t w = (size_t)j->spec.rs.width;
+    proto_get_floats(j->img->rgb + (size_t)y0 * w * 3, pixels, (size_t)(y1 - y0) * w * 3);
+    memset(r->rows + y0, 1, y1 - y0);
+    j->bands_done++;
+    j->rows_done += y1 - y0;
+    counters_add(&j->counters, c);
+    j->render_s += render_s;
+}
+
+static void recover_job(void *ctx, journal_job_t *jj)
+{
+    master_t *m = ctx;
+    double now = stats_now();
+    if (m->njobs == m->cap_jobs) {
+        size_t cap = m->cap_jobs ? 2 * m->cap_jobs : 16;
+        job_t **js = realloc(m->jobs, cap * sizeof *js);
+        if (!js)
+            return;
+        m->jobs = js;
+        m->cap_jobs = cap;
+    }
+    job_t *j = calloc(1, sizeof *j);
+    if (!j)
+        return;
+    j->id = jj->id;
+    j->spec = jj->spec;
+    j->state = jj->state;
+    j->t_submit = j->t_end = now;
+    snprintf(j->error, sizeof j->error, "%s", jj->error);
+    if (jj->id > m->next_job_id)
+        m->next_job_id = jj->id;
+    if (jj->state == JOB_DONE) {
+        j->png = jj->png;
+        j->png_len = jj->png_len;
+        jj->png = NULL;
+        j->rows_done = (uint32_t)j->spec.rs.height;
+    }
+    m->jobs[m->njobs++] = j;
+    if (jj->state != JOB_QUEUED)
+        return;
+    /* A job to resume: the rows in its band log are kept, the gaps become
+     * bands to render. */
+    memcpy(j->hash, jj->hash, PROTO_HASH_LEN);
+    j->bundle = jj->bundle;
+    j->bundle_len = jj->bundle_len;
+    jj->bundle = NULL;
+    uint32_t h = (uint32_t)j->spec.rs.height;
+    recover_t r = {m, j, calloc(h, 1)};
+    j->img = image_new(j->spec.rs.width, j->spec.rs.height);
+    if (!r.rows || !j->img) {
+        free(r.rows);
+        snprintf(j->error, sizeof j->error, "out of memory resuming the job");
+        job_end(j, JOB_FAILED, now);
+        return;
+    }
+    long n = journal_read_bands(m->state_dir, j->id, j->spec.rs.width, j->spec.rs.height,
+                                recover_band, &r);
+    uint32_t chunk = j->spec.band_rows > 0 ? (uint32_t)j->spec.band_rows : 16;
+    for (uint32_t y = 0; y < h;) {
+        if (r.rows[y]) {
+            y++;
+            continue;
+        }
+        uint32_t y1 = y;
+        while (y1 < h && !r.rows[y1] && y1 - y < chunk)
+            y1++;
+        int64_t b = job_add_band(j, y, y1, BAND_TODO);
+        if (b < 0 || todo_push(j, (uint32_t)b) < 0)
+            break;
+        y = y1;
+    }
+    free(r.rows);
+    j->next_row = h;
+    j->state = j->rows_done > 0 ? JOB_RUNNING : JOB_QUEUED;
+    logf_(m, "job %llu resumed from %s: %ld bands (%u of %u rows) already done",
+          (unsigned long long)j->id, m->state_dir, n, j->rows_done, h);
+    if (j->rows_done == h)
+        job_complete(m, j, now);
 }
 
 /* ---- the loop ------------------------------------------------------------- */
@@ -1106,9 +1226,13 @@ int main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
-    if (m.state_dir && mkdir(m.state_dir, 0777) < 0 && errno != EEXIST) {
-        fprintf(stderr, "rayfarm-master: %s: %s\n", m.state_dir, strerror(errno));
-        return 1;
+    char err[512];
+    if (m.state_dir) {
+        if (journal_open(m.state_dir, err, sizeof err) < 0 ||
+            journal_load(m.state_dir, recover_job, &m, err, sizeof err) < 0) {
+            fprintf(stderr, "rayfarm-master: state: %s\n", err);
+            return 1;
+        }
     }
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -1118,7 +1242,6 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     signal(SIGPIPE, SIG_IGN);
 
-    char err[512];
     int status = 1;
     m.net = net_new(err, sizeof err);
     if (!m.net) {

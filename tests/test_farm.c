@@ -153,7 +153,11 @@ static void rm_dir(const char *dir)
         if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
             continue;
         snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
-        unlink(p);
+        struct stat sb;
+        if (lstat(p, &sb) == 0 && S_ISDIR(sb.st_mode))
+            rm_dir(p);
+        else
+            unlink(p);
     }
     closedir(d);
     rmdir(dir);
@@ -230,17 +234,21 @@ static int teardown(void **state)
     return 0;
 }
 
-static void start_master_at(farm_t *f, const char *bind, const char *heartbeat,
-                            const char *maxmsg)
+static void start_master_full(farm_t *f, const char *bind, const char *heartbeat,
+                              const char *maxmsg, const char *state_dir)
 {
     char *epfile = path_in(f, "endpoint");
     unlink(epfile);
-    const char *argv[12] = {bin("rayfarm-master"), "--bind", bind,
+    const char *argv[14] = {bin("rayfarm-master"), "--bind", bind,
                             "--endpoint-file", epfile, "--heartbeat", heartbeat};
     int n = 7;
     if (maxmsg) {
         argv[n++] = "--max-msg";
         argv[n++] = maxmsg;
+    }
+    if (state_dir) {
+        argv[n++] = "--state";
+        argv[n++] = state_dir;
     }
     argv[n] = NULL;
     f->master = spawn(f, argv, NULL);
@@ -259,6 +267,12 @@ static void start_master_at(farm_t *f, const char *bind, const char *heartbeat,
         assert_true(stats_now() < deadline);
         sleep_ms(20);
     }
+}
+
+static void start_master_at(farm_t *f, const char *bind, const char *heartbeat,
+                            const char *maxmsg)
+{
+    start_master_full(f, bind, heartbeat, maxmsg, NULL);
 }
 
 static void start_master(farm_t *f, const char *heartbeat, const char *maxmsg)
@@ -881,6 +895,48 @@ static void test_master_restart(void **state)
     assert_int_equal(stop(f, w), 0);
 }
 
+/* (10) --state: a master killed mid-job resumes it after a restart without
+ * re-rendering the bands it had, and still serves finished jobs. */
+static void test_state_resume(void **state)
+{
+    farm_t *f = *state;
+    /* the state directory lives in the test's directory (removed there) */
+    char sd[600];
+    snprintf(sd, sizeof sd, "%s", path_in(f, "state"));
+    start_master_full(f, "tcp://127.0.0.1:*", "200", NULL, sd);
+    start_worker(f, "1");
+    const char *opts[] = {"--size", "240x180", "--aa", "grid:3", "--band-rows", "3", NULL};
+    uint64_t id = submit_detached(f, opts);
+    proto_job_status_t st;
+    wait_bands(f, id, 5, &st);
+    kill(f->master, SIGKILL);
+    assert_true(reap(f, f->master, 10) >= 0);
+    bool mid_job = st.state == JOB_RUNNING;
+    char ep[256];
+    snprintf(ep, sizeof ep, "%s", f->ep);
+    start_master_full(f, ep, "200", NULL, sd);
+    job_status(f, id, &st);
+    if (mid_job) {
+        assert_true(st.bands_done >= 5); /* kept, not rendered again */
+        assert_true(st.rows_done >= 15);
+    }
+    wait_cli(f, id, path_in(f, "farm.png"));
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    /* Once more: a finished job survives a restart too. */
+    assert_int_equal(stop(f, f->master), 0);
+    start_master_full(f, ep, "200", NULL, sd);
+    job_status(f, id, &st);
+    assert_int_equal(st.state, JOB_DONE);
+    wait_cli(f, id, path_in(f, "again.png"));
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "again.png"));
+    /* And new jobs get new ids. */
+    const char *small[] = {"--size", "32x24", NULL};
+    assert_true(submit_detached(f, small) > id);
+    if (!mid_job)
+        print_message("note: the job had finished before the kill\n");
+}
+
 /* The client reports a master that does not answer instead of hanging. */
 static void test_no_master(void **state)
 {
@@ -905,6 +961,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),
         cmocka_unit_test_setup_teardown(test_endgame_copies, setup, teardown),
         cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

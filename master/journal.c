@@ -1,0 +1,320 @@
+/* journal.c - the master's durable state. See journal.h. */
+#include "journal.h"
+
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "assets.h"
+#include "bundle.h"
+#include "report.h"
+
+#define REC_MAGIC "RFB1"
+#define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)
+#define MAX_FILE ((size_t)PROTO_MAX_MSG)
+
+static void put_u32(uint8_t *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++)
+        p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void put_u64(uint8_t *p, uint64_t v)
+{
+    for (int i = 0; i < 8; i++)
+        p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static uint32_t get_u32(const uint8_t *p)
+{
+    uint32_t v = 0;
+    for (int i = 3; i >= 0; i--)
+        v = (v << 8) | p[i];
+    return v;
+}
+
+static uint64_t get_u64(const uint8_t *p)
+{
+    uint64_t v = 0;
+    for (int i = 7; i >= 0; i--)
+        v = (v << 8) | p[i];
+    return v;
+}
+
+static void job_path(char *buf, size_t len, const char *dir, uint64_t id, const char *file)
+{
+    snprintf(buf, len, "%s/jobs/%llu%s%s", dir, (unsigned long long)id, file ? "/" : "",
+             file ? file : "");
+}
+
+static int mkdir_p1(const char *path, char *err, size_t errlen)
+{
+    if (mkdir(path, 0777) == 0 || errno == EEXIST)
+        return 0;
+    snprintf(err, errlen, "%s: %s", path, strerror(errno));
+    return -1;
+}
+
+int journal_open(const char *dir, char *err, size_t errlen)
+{
+    char p[4096];
+    snprintf(p, sizeof p, "%s/jobs", dir);
+    if (mkdir_p1(dir, err, errlen) < 0 || mkdir_p1(p, err, errlen) < 0)
+        return -1;
+    return 0;
+}
+
+int journal_job_add(const char *dir, uint64_t id, const proto_job_t *spec, const uint8_t *blob,
+                    size_t len, char *err, size_t errlen)
+{
+    char p[4096];
+    job_path(p, sizeof p, dir, id, NULL);
+    if (mkdir_p1(p, err, errlen) < 0)
+        return -1;
+    job_path(p, sizeof p, dir, id, "bundle");
+    if (report_write_file(p, (const char *)blob, len, err, errlen) < 0)
+        return -1;
+    char *js = proto_job_to_json(spec);
+    if (!js) {
+        snprintf(err, errlen, "out of memory");
+        return -1;
+    }
+    job_path(p, sizeof p, dir, id, "job.json");
+    int rc = report_write_file(p, js, strlen(js), err, errlen);
+    free(js);
+    return rc;
+}
+
+int journal_band(const char *dir, uint64_t id, uint32_t y0, uint32_t y1, uint32_t width,
+                 const counters_t *c, double render_s, const uint8_t *pixels, char *err,
+                 size_t errlen)
+{
+    uint8_t h[REC_HEAD_LEN];
+    uint64_t v[COUNTERS_NFIELDS];
+    memcpy(v, c, sizeof v);
+    memcpy(h, REC_MAGIC, 4);
+    put_u32(h + 4, y0);
+    put_u32(h + 8, y1);
+    put_u32(h + 12, width);
+    put_u32(h + 16, (uint32_t)COUNTERS_NFIELDS);
+    for (size_t i = 0; i < COUNTERS_NFIELDS; i++)
+        put_u64(h + 20 + 8 * i, v[i]);
+    put_u64(h + 20 + 8 * COUNTERS_NFIELDS, (uint64_t)(render_s > 0 ? render_s * 1e6 : 0));
+    size_t plen = (size_t)(y1 - y0) * width * 12;
+    char p[4096];
+    job_path(p, sizeof p, dir, id, "bands");
+    int fd = open(p, O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd < 0) {
+        snprintf(err, errlen, "%s: %s", p, strerror(errno));
+        return -1;
+    }
+    /* One write per record: an O_APPEND record is never interleaved, and
+     * a torn tail (crash) is detected by its length on replay. */
+    uint8_t *rec = malloc(sizeof h + plen);
+    int rc = -1;
+    if (rec) {
+        memcpy(rec, h, sizeof h);
+        memcpy(rec + sizeof h, pixels, plen);
+        ssize_t n = write(fd, rec, sizeof h + plen);
+        rc = n == (ssize_t)(sizeof h + plen) ? 0 : -1;
+        if (rc < 0)
+            snprintf(err, errlen, "%s: %s", p, n < 0 ? strerror(errno) : "short write");
+        free(rec);
+    } else {
+        snprintf(err, errlen, "out of memory");
+    }
+    close(fd);
+    return rc;
+}
+
+int journal_job_end(const char *dir, uint64_t id, int state, const char *error,
+                    const uint8_t *png, size_t png_len, char *err, size_t errlen)
+{
+    char p[4096], text[PROTO_MAX_TEXT + 32];
+    if (state == JOB_DONE) {
+        job_path(p, sizeof p, dir, id, "result.png");
+        if (report_write_file(p, (const char *)png, png_len, err, errlen) < 0)
+            return -1;
+        char pub[4096];
+        snprintf(pub, sizeof pub, "%s/job-%llu.png", dir, (unsigned long long)id);
+        if (report_write_file(pub, (const char *)png, png_len, err, errlen) < 0)
+            return -1;
+    }
+    int n = snprintf(text, sizeof text, "%s\n%.255s", proto_job_state_name(state),
+                     error ? error : "");
+    job_path(p, sizeof p, dir, id, "end");
+    if (report_write_file(p, text, (size_t)n, err, errlen) < 0)
+        return -1;
+    /* The bundle is not needed any more. */
+    job_path(p, sizeof p, dir, id, "bundle");
+    unlink(p);
+    return 0;
+}
+
+void journal_job_remove(const char *dir, uint64_t id)
+{
+    static const char *const files[] = {"job.json", "bundle", "bands", "end", "result.png"};
+    char p[4096];
+    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
+        job_path(p, sizeof p, dir, id, files[i]);
+        unlink(p);
+    }
+    job_path(p, sizeof p, dir, id, NULL);
+    rmdir(p);
+}
+
+/* ---- reading back ---------------------------------------------------------- */
+
+static int cmp_u64(const void *a, const void *b)
+{
+    uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* Reads one job; 0 with jj filled, -1 with err. */
+static int load_one(const char *dir, uint64_t id, journal_job_t *jj, char *err, size_t errlen)
+{
+    char p[4096];
+    size_t len;
+    memset(jj, 0, sizeof *jj);
+    jj->id = id;
+    job_path(p, sizeof p, dir, id, "job.json");
+    uint8_t *js = assets_slurp(p, &len, PROTO_MAX_JSON, err, errlen);
+    if (!js)
+        return -1;
+    int rc = proto_job_from_json((const char *)js, len, &jj->spec, err, errlen);
+    free(js);
+    if (rc < 0)
+        return -1;
+    jj->state = JOB_QUEUED;
+    job_path(p, sizeof p, dir, id, "end");
+    char e2[256];
+    uint8_t *end = assets_slurp(p, &len, 4096, e2, sizeof e2);
+    if (end) {
+        char *nl = strchr((char *)end, '\n');
+        if (nl) {
+            *nl = 0;
+            snprintf(jj->error, sizeof jj->error, "%.255s", nl + 1);
+        }
+        if (strcmp((char *)end, "done") == 0)
+            jj->state = JOB_DONE;
+        else if (strcmp((char *)end, "failed") == 0)
+            jj->state = JOB_FAILED;
+        else
+            jj->state = JOB_CANCELLED;
+        free(end);
+    }
+    if (jj->state == JOB_DONE) {
+        job_path(p, sizeof p, dir, id, "result.png");
+        jj->png = assets_slurp(p, &jj->png_len, MAX_FILE, err, errlen);
+        if (!jj->png)
+            return -1;
+    } else if (jj->state == JOB_QUEUED) {
+        job_path(p, sizeof p, dir, id, "bundle");
+        jj->bundle = assets_slurp(p, &jj->bundle_len, MAX_FILE, err, errlen);
+        if (!jj->bundle)
+            return -1;
+        char name[BUNDLE_MAX_NAME + 1];
+        if (bundle_main_name(jj->bundle, jj->bundle_len, name, sizeof name) < 0 ||
+            strcmp(name, jj->spec.scene) != 0) {
+            snprintf(err, errlen, "%.400s: not the job's bundle", p);
+            free(jj->bundle);
+            jj->bundle = NULL;
+            return -1;
+        }
+        bundle_hash(jj->bundle, jj->bundle_len, jj->hash);
+    }
+    return 0;
+}
+
+int journal_load(const char *dir, void (*on_job)(void *ctx, journal_job_t *jj), void *ctx,
+                 char *err, size_t errlen)
+{
+    char p[4096];
+    snprintf(p, sizeof p, "%s/jobs", dir);
+    DIR *d = opendir(p);
+    if (!d) {
+        snprintf(err, errlen, "%s: %s", p, strerror(errno));
+        return -1;
+    }
+    uint64_t *ids = NULL;
+    size_t n = 0, cap = 0;
+    struct dirent *e;
+    while ((e = readdir(d))) {
+        char *endp;
+        errno = 0;
+        unsigned long long v = strtoull(e->d_name, &endp, 10);
+        if (e->d_name[0] < '1' || e->d_name[0] > '9' || *endp || errno || v == 0)
+            continue;
+        if (n == cap) {
+            cap = cap ? 2 * cap : 64;
+            uint64_t *t = realloc(ids, cap * sizeof *t);
+            if (!t)
+                break;
+            ids = t;
+        }
+        ids[n++] = v;
+    }
+    closedir(d);
+    if (n)
+        qsort(ids, n, sizeof *ids, cmp_u64);
+    int count = 0;
+    for (size_t i = 0; i < n; i++) {
+        journal_job_t jj;
+        char e1[512];
+        if (load_one(dir, ids[i], &jj, e1, sizeof e1) < 0) {
+            fprintf(stderr, "rayfarm-master: state: job %llu skipped: %s\n",
+                    (unsigned long long)ids[i], e1);
+            free(jj.bundle);
+            free(jj.png);
+            continue;
+        }
+        on_job(ctx, &jj);
+        free(jj.bundle);
+        free(jj.png);
+        count++;
+    }
+    free(ids);
+    return count;
+}
+
+long journal_read_bands(const char *dir, uint64_t id, int width, int height, journal_band_fn fn,
+                        void *ctx)
+{
+    char p[4096], err[256];
+    size_t len;
+    job_path(p, sizeof p, dir, id, "bands");
+    uint8_t *b = assets_slurp(p, &len, SIZE_MAX / 2, err, sizeof err);
+    if (!b)
+        return 0;
+    long n = 0;
+    size_t o = 0;
+    while (len - o >= REC_HEAD_LEN) {
+        const uint8_t *h = b + o;
+        if (memcmp(h, REC_MAGIC, 4) != 0)
+            break;
+        uint32_t y0 = get_u32(h + 4), y1 = get_u32(h + 8), w = get_u32(h + 12);
+        if (get_u32(h + 16) != COUNTERS_NFIELDS || y0 >= y1 || y1 > (uint32_t)height ||
+            w != (uint32_t)width)
+            break;
+        size_t plen = (size_t)(y1 - y0) * w * 12;
+        if (len - o - REC_HEAD_LEN < plen)
+            break; /* torn tail */
+        uint64_t v[COUNTERS_NFIELDS];
+        for (size_t i = 0; i < COUNTERS_NFIELDS; i++)
+            v[i] = get_u64(h + 20 + 8 * i);
+        counters_t c;
+        memcpy(&c, v, sizeof c);
+        double rs = (double)get_u64(h + 20 + 8 * COUNTERS_NFIELDS) * 1e-6;
+        fn(ctx, y0, y1, &c, rs, h + REC_HEAD_LEN);
+        n++;
+        o += REC_HEAD_LEN + plen;
+    }
+    free(b);
+    return n;
+}

@@ -1,0 +1,78 @@
+/*
+ * journal.h - the master's durable state under --state DIR.
+ *
+ * Each accepted job gets a directory DIR/jobs/ID/ holding
+ *   job.json   the job as it travels (proto_job_to_json) - written atomically
+ *   bundle     the scene bundle (its hash is checked when it is read back)
+ *   bands      an append-only log of finished bands, one record each:
+ *              "RFB1", y0 u32, y1 u32, width u32, ncounters u32,
+ *              counters u64 x ncounters, render time u64 (us),
+ *              pixels (y1 - y0) * width * 3 float32 (little-endian, as on the wire)
+ *   end        "done", "failed\nREASON" or "cancelled" once the job ended
+ *   result.png the image of a done job
+ * and a finished image is also copied to DIR/job-ID.png for people.
+ *
+ * A restarted master reads the directory back (journal_load): finished jobs
+ * are served again, running ones resume with only the rows not in their
+ * band log left to render. A torn last record (the master died while
+ * appending) is ignored; records that do not fit the job are skipped.
+ * Everything read back is validated like a message from the network.
+ */
+#ifndef RF_JOURNAL_H
+#define RF_JOURNAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "proto.h"
+#include "stats.h"
+
+/* Creates DIR and DIR/jobs if needed. 0 / -1 with err. */
+int journal_open(const char *dir, char *err, size_t errlen);
+
+/* Records an accepted job (its settings and bundle). 0 / -1 with err. */
+int journal_job_add(const char *dir, uint64_t id, const proto_job_t *spec, const uint8_t *blob,
+                    size_t len, char *err, size_t errlen);
+
+/* Appends a finished band (pixels in wire format). 0 / -1 with err. */
+int journal_band(const char *dir, uint64_t id, uint32_t y0, uint32_t y1, uint32_t width,
+                 const counters_t *c, double render_s, const uint8_t *pixels, char *err,
+                 size_t errlen);
+
+/* Records the end of a job: state JOB_DONE (png required), JOB_FAILED or
+ * JOB_CANCELLED. 0 / -1 with err. */
+int journal_job_end(const char *dir, uint64_t id, int state, const char *error,
+                    const uint8_t *png, size_t png_len, char *err, size_t errlen);
+
+/* Forgets a job (its directory). */
+void journal_job_remove(const char *dir, uint64_t id);
+
+/* A job read back. Buffers are malloc'd and owned by the callback's caller
+ * (journal_load frees what the callback leaves in place). */
+typedef struct journal_job {
+    uint64_t id;
+    proto_job_t spec;
+    uint8_t hash[PROTO_HASH_LEN];
+    uint8_t *bundle;      /* NULL once the job ended (not needed) */
+    size_t bundle_len;
+    int state;            /* JOB_QUEUED (still to render), JOB_DONE, JOB_FAILED, JOB_CANCELLED */
+    char error[PROTO_MAX_TEXT + 1];
+    uint8_t *png;         /* JOB_DONE */
+    size_t png_len;
+} journal_job_t;
+
+/* Calls on_job for every valid job under DIR, in increasing id order;
+ * jobs that cannot be read back are reported on stderr and skipped. The
+ * callback may take bundle/png (setting the pointers to NULL). Returns the
+ * number of jobs, -1 with err when DIR cannot be read. */
+int journal_load(const char *dir, void (*on_job)(void *ctx, journal_job_t *jj), void *ctx,
+                 char *err, size_t errlen);
+
+/* Replays the band log of job id (width x height): fn gets each valid
+ * record. Returns the number of records replayed. */
+typedef void (*journal_band_fn)(void *ctx, uint32_t y0, uint32_t y1, const counters_t *c,
+                                double render_s, const uint8_t *pixels);
+long journal_read_bands(const char *dir, uint64_t id, int width, int height, journal_band_fn fn,
+                        void *ctx);
+
+#endif
