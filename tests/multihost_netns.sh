@@ -119,6 +119,26 @@ T=$(mktemp -d) || fail "mktemp -d"
 
 # ---- the network -------------------------------------------------------------
 
+# Namespaces left by an earlier run of this script that was killed before
+# its trap ran (rfPID-[hmab] whose PID is gone): remove them and what runs
+# in them.
+for ns in $(ip netns list 2>/dev/null | awk '{print $1}'); do
+    case "$ns" in
+    rf*-[hmab]) ;;
+    *) continue ;;
+    esac
+    pid=${ns#rf}
+    pid=${pid%-?}
+    case "$pid" in
+    "" | *[!0-9]*) continue ;;
+    esac
+    kill -0 "$pid" 2>/dev/null && continue
+    for p in $(ip netns pids "$ns" 2>/dev/null); do
+        kill -KILL "$p" 2>/dev/null
+    done
+    ip netns del "$ns" 2>/dev/null && say "removed stale namespace $ns"
+done
+
 ip netns add "$NS_H" 2>"$T/netns.log" ||
     skip "cannot create network namespaces here: $(cat "$T/netns.log")"
 NS_MADE="$NS_H"
