@@ -8,6 +8,7 @@
  */
 #include "geom.h"
 
+#include <assert.h>
 #include <math.h>
 
 #include "stats.h"
@@ -355,6 +356,7 @@ static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surfa
 
 void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
 {
+    assert(h->prim != PRIM_NONE); /* only hits have surfaces */
     switch (PRIM_KIND(h->prim)) {
     case PRIM_TRI:
         surface_tri(s, h, sf);
