@@ -1,11 +1,15 @@
 /* net.c - thin libzmq layer. See net.h. */
 #include "net.h"
 
+#include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
 #include <zmq.h>
 
 struct net {
@@ -64,12 +68,37 @@ static net_sock_t *sock_new(net_t *n, int type, size_t maxmsg, char *err, size_t
     return s;
 }
 
+static int set_curve(net_sock_t *s, const net_keys_t *k, bool server, char *err, size_t errlen)
+{
+    int one = 1;
+    if ((server && zmq_setsockopt(s->z, ZMQ_CURVE_SERVER, &one, sizeof one) != 0) ||
+        (!server && zmq_setsockopt(s->z, ZMQ_CURVE_SERVERKEY, k->server, NET_KEY_LEN) != 0) ||
+        zmq_setsockopt(s->z, ZMQ_CURVE_PUBLICKEY, k->pub, NET_KEY_LEN) != 0 ||
+        zmq_setsockopt(s->z, ZMQ_CURVE_SECRETKEY, k->sec, NET_KEY_LEN) != 0) {
+        snprintf(err, errlen, "CURVE: %s", zmq_strerror(zmq_errno()));
+        return -1;
+    }
+    if (server)
+        zmq_setsockopt(s->z, ZMQ_ZAP_DOMAIN, "rayfarm", 7);
+    return 0;
+}
+
 net_sock_t *net_router_bind(net_t *n, const char *endpoint, size_t maxmsg, char *err,
                             size_t errlen)
+{
+    return net_router_bind_keys(n, endpoint, maxmsg, NULL, err, errlen);
+}
+
+net_sock_t *net_router_bind_keys(net_t *n, const char *endpoint, size_t maxmsg,
+                                 const net_keys_t *keys, char *err, size_t errlen)
 {
     net_sock_t *s = sock_new(n, ZMQ_ROUTER, maxmsg, err, errlen);
     if (!s)
         return NULL;
+    if (keys && set_curve(s, keys, true, err, errlen) < 0) {
+        net_sock_destroy(&s);
+        return NULL;
+    }
     /* Unroutable replies fail instead of vanishing silently. */
     int mandatory = 1;
     zmq_setsockopt(s->z, ZMQ_ROUTER_MANDATORY, &mandatory, sizeof mandatory);
@@ -84,9 +113,19 @@ net_sock_t *net_router_bind(net_t *n, const char *endpoint, size_t maxmsg, char 
 net_sock_t *net_dealer_connect(net_t *n, const char *endpoint, size_t maxmsg, char *err,
                                size_t errlen)
 {
+    return net_dealer_connect_keys(n, endpoint, maxmsg, NULL, err, errlen);
+}
+
+net_sock_t *net_dealer_connect_keys(net_t *n, const char *endpoint, size_t maxmsg,
+                                    const net_keys_t *keys, char *err, size_t errlen)
+{
     net_sock_t *s = sock_new(n, ZMQ_DEALER, maxmsg, err, errlen);
     if (!s)
         return NULL;
+    if (keys && set_curve(s, keys, false, err, errlen) < 0) {
+        net_sock_destroy(&s);
+        return NULL;
+    }
     if (zmq_connect(s->z, endpoint) != 0) {
         snprintf(err, errlen, "%s: %s", endpoint, zmq_strerror(zmq_errno()));
         net_sock_destroy(&s);
@@ -195,4 +234,234 @@ const char *net_version(void)
     zmq_version(&a, &b, &c);
     snprintf(buf, sizeof buf, "%d.%d.%d", a, b, c);
     return buf;
+}
+
+/* ---- CURVE keys ----------------------------------------------------------- */
+
+bool net_has_curve(void)
+{
+    return zmq_has("curve") != 0;
+}
+
+int net_keygen(char pub[NET_KEY_LEN + 1], char sec[NET_KEY_LEN + 1])
+{
+    return zmq_curve_keypair(pub, sec) == 0 ? 0 : -1;
+}
+
+/* Reads a Z85 key file: 40 characters, an optional newline, nothing else. */
+static int read_key(const char *path, char out[NET_KEY_LEN + 1], char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    char buf[NET_KEY_LEN + 8];
+    size_t n = fread(buf, 1, sizeof buf, f);
+    fclose(f);
+    while (n > 0 && (buf[n - 1] == '\n' || buf[n - 1] == '\r'))
+        n--;
+    uint8_t bin[32];
+    if (n != NET_KEY_LEN) {
+        snprintf(err, errlen, "%s: not a Z85 CURVE key (40 characters)", path);
+        return -1;
+    }
+    memcpy(out, buf, NET_KEY_LEN);
+    out[NET_KEY_LEN] = 0;
+    if (!zmq_z85_decode(bin, out)) {
+        snprintf(err, errlen, "%s: not a Z85 CURVE key", path);
+        return -1;
+    }
+    return 0;
+}
+
+int net_keys_load(net_keys_t *k, const char *dir, const char *name, char *err, size_t errlen)
+{
+    char p[4096];
+    memset(k, 0, sizeof *k);
+    if (!net_has_curve()) {
+        snprintf(err, errlen, "this libzmq has no CURVE support");
+        return -1;
+    }
+    snprintf(p, sizeof p, "%s/%s.pub", dir, name);
+    if (read_key(p, k->pub, err, errlen) < 0)
+        return -1;
+    snprintf(p, sizeof p, "%s/%s.key", dir, name);
+    if (read_key(p, k->sec, err, errlen) < 0)
+        return -1;
+    if (strcmp(name, "master") != 0) {
+        snprintf(p, sizeof p, "%s/master.pub", dir);
+        if (read_key(p, k->server, err, errlen) < 0)
+            return -1;
+    }
+    return 0;
+}
+
+int net_keys_member(net_keys_t *k, const char *dir, bool *use, char *err, size_t errlen)
+{
+    *use = false;
+    const char *d = dir && *dir ? dir : getenv("RAYFARM_KEYS");
+    if (!d || !*d)
+        return 0;
+    if (!dir || !*dir) {
+        char p[4096];
+        snprintf(p, sizeof p, "%s/master.pub", d);
+        if (access(p, R_OK) != 0)
+            return 0;
+    }
+    const char *name = getenv("RAYFARM_KEY_NAME");
+    if (net_keys_load(k, d, name && *name ? name : "client", err, errlen) < 0)
+        return -1;
+    *use = true;
+    return 0;
+}
+
+static int write_new(const char *path, const char *text, mode_t mode, char *err, size_t errlen)
+{
+    int fd = open(path, O_WRONLY | O_CREAT | O_EXCL, mode);
+    if (fd < 0) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    size_t n = strlen(text);
+    ssize_t w = write(fd, text, n);
+    int rc = w == (ssize_t)n && fsync(fd) == 0 ? 0 : -1;
+    if (close(fd) != 0)
+        rc = -1;
+    if (rc < 0) {
+        snprintf(err, errlen, "%s: write failed", path);
+        unlink(path);
+    }
+    return rc;
+}
+
+int net_keys_create(const char *dir, const char *name, char pub_out[NET_KEY_LEN + 1], char *err,
+                    size_t errlen)
+{
+    char pub[NET_KEY_LEN + 1], sec[NET_KEY_LEN + 1], p[4096], line[NET_KEY_LEN + 2];
+    if (!net_has_curve() || net_keygen(pub, sec) < 0) {
+        snprintf(err, errlen, "this libzmq cannot make CURVE keys");
+        return -1;
+    }
+    snprintf(p, sizeof p, "%s/%s.key", dir, name);
+    snprintf(line, sizeof line, "%s\n", sec);
+    if (write_new(p, line, 0600, err, errlen) < 0)
+        return -1;
+    snprintf(p, sizeof p, "%s/%s.pub", dir, name);
+    snprintf(line, sizeof line, "%s\n", pub);
+    if (write_new(p, line, 0644, err, errlen) < 0) {
+        snprintf(p, sizeof p, "%s/%s.key", dir, name);
+        unlink(p);
+        return -1;
+    }
+    if (pub_out)
+        memcpy(pub_out, pub, NET_KEY_LEN + 1);
+    return 0;
+}
+
+/* ---- ZAP allowlist ---------------------------------------------------------- */
+
+struct net_zap {
+    net_sock_t sock;
+    uint8_t (*keys)[32];
+    size_t nkeys;
+};
+
+net_zap_t *net_zap_new(net_t *n, const char *dir, char *err, size_t errlen)
+{
+    net_zap_t *z = calloc(1, sizeof *z);
+    if (!z) {
+        snprintf(err, errlen, "out of memory");
+        return NULL;
+    }
+    DIR *d = opendir(dir);
+    if (!d) {
+        snprintf(err, errlen, "%s: %s", dir, strerror(errno));
+        free(z);
+        return NULL;
+    }
+    struct dirent *e;
+    size_t cap = 0;
+    while ((e = readdir(d))) {
+        size_t len = strlen(e->d_name);
+        if (len < 5 || strcmp(e->d_name + len - 4, ".pub") != 0 ||
+            strcmp(e->d_name, "master.pub") == 0)
+            continue;
+        char p[4096], key[NET_KEY_LEN + 1], e2[256];
+        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+        if (read_key(p, key, e2, sizeof e2) < 0)
+            continue;
+        if (z->nkeys == cap) {
+            cap = cap ? 2 * cap : 16;
+            uint8_t(*k)[32] = realloc(z->keys, cap * sizeof *k);
+            if (!k)
+                break;
+            z->keys = k;
+        }
+        zmq_z85_decode(z->keys[z->nkeys++], key);
+    }
+    closedir(d);
+    z->sock.z = zmq_socket(n->ctx, ZMQ_REP);
+    int linger = 0;
+    if (!z->sock.z || zmq_setsockopt(z->sock.z, ZMQ_LINGER, &linger, sizeof linger) != 0 ||
+        zmq_bind(z->sock.z, "inproc://zeromq.zap.01") != 0) {
+        snprintf(err, errlen, "ZAP handler: %s", zmq_strerror(zmq_errno()));
+        if (z->sock.z)
+            zmq_close(z->sock.z);
+        free(z->keys);
+        free(z);
+        return NULL;
+    }
+    return z;
+}
+
+net_sock_t *net_zap_sock(net_zap_t *z)
+{
+    return &z->sock;
+}
+
+size_t net_zap_count(const net_zap_t *z)
+{
+    return z->nkeys;
+}
+
+int net_zap_handle(net_zap_t *z)
+{
+    /* Request (RFC 27): version, request id, domain, address, identity,
+     * mechanism, credentials...; reply: version, request id, status
+     * code, status text, user id, metadata. */
+    frames_t req;
+    if (net_recv(&z->sock, &req, false) != 0)
+        return -1;
+    bool ok = false;
+    if (req.n >= 7 && req.f[0].len == 3 && memcmp(req.f[0].data, "1.0", 3) == 0 &&
+        req.f[5].len == 5 && memcmp(req.f[5].data, "CURVE", 5) == 0 && req.f[6].len == 32) {
+        for (size_t i = 0; i < z->nkeys && !ok; i++)
+            ok = memcmp(z->keys[i], req.f[6].data, 32) == 0;
+    }
+    frames_t rep;
+    frames_init(&rep);
+    frames_add(&rep, "1.0", 3);
+    if (req.n >= 2)
+        frames_add(&rep, req.f[1].data, req.f[1].len);
+    else
+        frames_add(&rep, "", 0);
+    frames_add(&rep, ok ? "200" : "400", 3);
+    frames_add(&rep, ok ? "OK" : "key not allowed", ok ? 2 : 15);
+    frames_add(&rep, ok ? "member" : "", ok ? 6 : 0);
+    frames_add(&rep, "", 0);
+    net_send(&z->sock, &rep);
+    frames_release(&rep);
+    frames_release(&req);
+    return ok ? 1 : 0;
+}
+
+void net_zap_destroy(net_zap_t **z)
+{
+    if (!z || !*z)
+        return;
+    zmq_close((*z)->sock.z);
+    free((*z)->keys);
+    free(*z);
+    *z = NULL;
 }

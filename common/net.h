@@ -65,4 +65,63 @@ int net_poll(net_pollitem_t *items, int n, long timeout_ms);
 /* libzmq version string, for --version. */
 const char *net_version(void);
 
+/* ---- CURVE (encryption and an allowlist of keys) ---------------------------
+ *
+ * A key directory (`rayfarm keygen DIR`) holds Z85 text files, 40
+ * characters and a newline each:
+ *   master.pub, master.key   the master's key pair
+ *   NAME.pub, NAME.key       members (workers and clients; "client" by default)
+ * The master (--keys DIR) encrypts with its pair and admits only the
+ * members whose NAME.pub is in DIR; members use master.pub to reach it and
+ * their own pair to be admitted. Secret key files are created mode 0600.
+ */
+#define NET_KEY_LEN 40 /* Z85 text of a 32-byte key */
+
+typedef struct net_keys {
+    char pub[NET_KEY_LEN + 1];        /* own public key */
+    char sec[NET_KEY_LEN + 1];        /* own secret key */
+    char server[NET_KEY_LEN + 1];     /* members: the master's public key */
+} net_keys_t;
+
+/* Whether libzmq was built with CURVE. */
+bool net_has_curve(void);
+
+/* New key pair in Z85. 0 / -1. */
+int net_keygen(char pub[NET_KEY_LEN + 1], char sec[NET_KEY_LEN + 1]);
+
+/* Loads DIR/NAME.pub and DIR/NAME.key (and DIR/master.pub into server
+ * unless NAME is "master"). 0 / -1 with "PATH: reason" in err. */
+int net_keys_load(net_keys_t *k, const char *dir, const char *name, char *err, size_t errlen);
+
+/* The keys of a member (worker or client): from dir when given (then they
+ * must load), else from $RAYFARM_KEYS when that directory already holds
+ * master.pub (a directory not set up yet is ignored). The pair is
+ * $RAYFARM_KEY_NAME or "client". *use tells whether CURVE is on.
+ * 0 / -1 with err. */
+int net_keys_member(net_keys_t *k, const char *dir, bool *use, char *err, size_t errlen);
+
+/* Writes DIR/NAME.pub and DIR/NAME.key (0600) for a new pair, refusing to
+ * overwrite. 0 / -1 with err. */
+int net_keys_create(const char *dir, const char *name, char pub_out[NET_KEY_LEN + 1], char *err,
+                    size_t errlen);
+
+/* As net_router_bind / net_dealer_connect, with CURVE when keys is not
+ * NULL (server: own pair; member: own pair and keys->server). */
+net_sock_t *net_router_bind_keys(net_t *n, const char *endpoint, size_t maxmsg,
+                                 const net_keys_t *keys, char *err, size_t errlen);
+net_sock_t *net_dealer_connect_keys(net_t *n, const char *endpoint, size_t maxmsg,
+                                    const net_keys_t *keys, char *err, size_t errlen);
+
+/* The allowlist: a ZAP handler in the context of n admitting the CURVE
+ * public keys of DIR/ *.pub except master.pub. Start it before binding the
+ * server socket; poll net_zap_sock() and call net_zap_handle() when it is
+ * readable; destroy it (it is a socket) before net_destroy(). */
+typedef struct net_zap net_zap_t;
+net_zap_t *net_zap_new(net_t *n, const char *dir, char *err, size_t errlen);
+net_sock_t *net_zap_sock(net_zap_t *z);
+/* Answers one pending request; returns 1 admitted, 0 refused, -1 none. */
+int net_zap_handle(net_zap_t *z);
+size_t net_zap_count(const net_zap_t *z);
+void net_zap_destroy(net_zap_t **z);
+
 #endif
