@@ -64,7 +64,7 @@ NS_MADE=""
 fail() {
     say "FAIL: $*"
     if [ -n "$T" ]; then
-        for f in "$T"/*.log; do
+        for f in "$T"/*.log "$T"/home/.rayfarm/*.log; do
             [ -f "$f" ] || continue
             echo "---- $(basename "$f") (last 40 lines)"
             tail -n 40 "$f"
@@ -209,15 +209,26 @@ master_up() {
 }
 until_ok 30 "the master to listen" master_up
 
-ip netns exec "$NS_A" "$BIN/rayfarm-worker" --master "$EP" --threads 1 --heartbeat $HB \
-    >"$T/w1.log" 2>&1 &
-W1PID=$!
-ip netns exec "$NS_B" "$BIN/rayfarm-worker" --master "$EP" --threads 1 --heartbeat $HB \
-    >"$T/w2.log" 2>&1 &
-W2PID=$!
+# The workers are started the way a user starts them on real machines:
+# scripts/start-workers-ssh.sh, with an ssh stand-in for which a "host" is
+# a network namespace (the remote command runs there, HOME = $T/home).
+# The script leaves each worker's pid in ~/.rayfarm/worker-HOST.pid.
+cat >"$T/netns-ssh.sh" <<EOF
+#!/bin/sh
+ns=\$1
+shift
+HOME='$T/home' exec ip netns exec "\$ns" sh -c "\$1"
+EOF
+mkdir -p "$T/home"
+BINABS=$(cd "$BIN" && pwd) || fail "cd $BIN"
+sh scripts/start-workers-ssh.sh --ssh "sh $T/netns-ssh.sh" --bin "$BINABS" --threads 1 \
+    --master "$EP" "$NS_A" "$NS_B" >"$T/start-workers.log" 2>&1 ||
+    fail "scripts/start-workers-ssh.sh: $(cat "$T/start-workers.log")"
+W1PID=$(cat "$T/home/.rayfarm/worker-$NS_A.pid")
+W2PID=$(cat "$T/home/.rayfarm/worker-$NS_B.pid")
+[ -n "$W1PID" ] && [ -n "$W2PID" ] || fail "no worker pid files"
 
-# `ip netns exec` execs the program, so $! is the worker itself and its
-# name on the master is HOST:PID.
+# A worker's name on the master is HOST:PID.
 w1_line() { workers_out | grep ":$W1PID " | head -n 1; }
 w2_line() { workers_out | grep ":$W2PID " | head -n 1; }
 # The BANDS column of a `rayfarm workers` line.
@@ -229,7 +240,7 @@ both_joined() {
     [ -n "$(w1_line)" ] && [ -n "$(w2_line)" ]
 }
 until_ok 30 "both workers to join across the bridge" both_joined
-say "master 10.77.0.1, workers w1 (pid $W1PID, 10.77.0.2) and w2 (pid $W2PID, 10.77.0.3) joined"
+say "master 10.77.0.1; start-workers-ssh.sh started w1 (pid $W1PID, 10.77.0.2) and w2 (pid $W2PID, 10.77.0.3); both joined"
 
 # ---- job 1: cut w1 while it renders ----------------------------------------
 
