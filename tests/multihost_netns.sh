@@ -10,8 +10,9 @@
 #     rfNNN-a (w1,     10.77.0.2) --+-- bridge br0 in rfNNN-h (hub)
 #     rfNNN-b (w2,     10.77.0.3) --+
 #
-# starts rayfarm-master in m and one rayfarm-worker (1 thread) in a and b,
-# submits a job from m, takes w1's link down (ip link set eth0 down) while
+# starts rayfarm-master in m and one rayfarm-worker (1 thread) in a and b
+# with scripts/start-workers-ssh.sh (its ssh replaced by `ip netns exec`:
+# the namespaces are the hosts), submits a job from m, takes w1's link down (ip link set eth0 down) while
 # w1 holds bands, and checks that:
 #   1. the job still completes, with a PNG byte-identical to
 #      `rayfarm render --threads 1` of the same scene and options;
@@ -162,9 +163,6 @@ host() {
 host "$NS_M" 10.77.0.1
 host "$NS_A" 10.77.0.2
 host "$NS_B" 10.77.0.3
-
-# ping-free reachability check: bounded wait for a TCP-free path is not
-# needed; the master's endpoint is polled below.
 
 t0=$(date +%s)
 elapsed() { echo $(($(date +%s) - t0)); }
