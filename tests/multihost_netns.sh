@@ -12,8 +12,8 @@
 #
 # starts rayfarm-master in m and one rayfarm-worker (1 thread) in a and b
 # with scripts/start-workers-ssh.sh (its ssh replaced by `ip netns exec`:
-# the namespaces are the hosts), submits a job from m, takes w1's link down (ip link set eth0 down) while
-# w1 holds bands, and checks that:
+# the namespaces are the hosts), submits a job from m, takes w1's link
+# down (ip link set eth0 down) while w1 holds bands, and checks that:
 #   1. the job still completes, with a PNG byte-identical to
 #      `rayfarm render --threads 1` of the same scene and options;
 #   2. the master drops w1 (its bands go back to the queue);
