@@ -224,6 +224,11 @@ int scene_add_polygon(scene_t *s, const vec3 *p, const vec3 *n, int count, uint3
         seterr(err, errlen, "polygon needs at least 3 vertices, got %d", count);
         return -1;
     }
+    if (count > SCENE_MAX_POLYGON) {
+        /* ear clipping is quadratic: one hostile record must not stall a worker */
+        seterr(err, errlen, "polygon has %d vertices, the limit is %d", count, SCENE_MAX_POLYGON);
+        return -1;
+    }
     int(*tris)[3] = malloc(sizeof(*tris) * (size_t)(count - 2));
     if (!tris) {
         seterr(err, errlen, "out of memory");

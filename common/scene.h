@@ -202,9 +202,13 @@ int scene_add_cone(scene_t *s, vec3 base, double rb, vec3 apex, double ra, uint3
 int scene_add_vertex(scene_t *s, vec3 p, const vec3 *n, const vec2 *uv, char *err, size_t errlen);
 int scene_add_tri(scene_t *s, uint32_t v0, uint32_t v1, uint32_t v2, uint32_t material,
                   char *err, size_t errlen);
-/* Planar polygon of n >= 3 vertices (convex or concave, either winding;
- * normals may be NULL), triangulated by ear clipping into scene_add_tri()s.
- * Degenerate polygons (zero area) add nothing and succeed. */
+/* Most vertices of one polygon (ear clipping is quadratic in it). */
+#define SCENE_MAX_POLYGON 8192
+
+/* Planar polygon of 3..SCENE_MAX_POLYGON vertices (convex or concave,
+ * either winding; normals may be NULL), triangulated by ear clipping into
+ * scene_add_tri()s. Degenerate polygons (zero area) add nothing and
+ * succeed. */
 int scene_add_polygon(scene_t *s, const vec3 *p, const vec3 *n, int count, uint32_t material,
                       char *err, size_t errlen);
 /* Marks triangles [first_tri, ntris) as one mesh object with bounding
