@@ -35,6 +35,11 @@
 
 static volatile sig_atomic_t interrupted;
 
+/* CURVE: --keys DIR of the command (else $RAYFARM_KEYS, see net.h), or
+ * none at all for the local farm of `render --workers`. */
+static const char *keys_dir;
+static bool no_keys;
+
 static void on_interrupt(int sig)
 {
     (void)sig;
@@ -73,12 +78,19 @@ static int client_open(client_t *cl, const char *endpoint, double timeout_s)
     memset(cl, 0, sizeof *cl);
     cl->endpoint = endpoint;
     cl->timeout_s = timeout_s;
+    net_keys_t keys;
+    bool use = false;
+    if (!no_keys && net_keys_member(&keys, keys_dir, &use, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm: keys: %s\n", err);
+        return -1;
+    }
     cl->net = net_new(err, sizeof err);
     if (!cl->net) {
         fprintf(stderr, "rayfarm: %s\n", err);
         return -1;
     }
-    cl->sock = net_dealer_connect(cl->net, endpoint, PROTO_MAX_MSG, err, sizeof err);
+    cl->sock = net_dealer_connect_keys(cl->net, endpoint, PROTO_MAX_MSG, use ? &keys : NULL, err,
+                                       sizeof err);
     if (!cl->sock) {
         fprintf(stderr, "rayfarm: connect %s\n", err);
         net_destroy(&cl->net);
@@ -466,7 +478,8 @@ static void submit_usage(FILE *f)
             "  --detach               print the job id and return at once\n"
             "  --preview FILE         keep a partial PNG updated while bands arrive\n"
             "  --priority N           higher runs first (-1000..1000, default 0)\n"
-            "  --timeout SEC          give up when the master does not answer (30)\n\n"
+            "  --timeout SEC          give up when the master does not answer (30)\n"
+            "  --keys DIR             CURVE keys (or $RAYFARM_KEYS once it holds master.pub)\n\n"
             "render options:\n%s",
             render_opts_usage);
 }
@@ -484,6 +497,8 @@ int cmd_submit(int argc, char **argv)
             return 0;
         } else if (strcmp(a, "--master") == 0 && has) {
             so.endpoint = argv[++i];
+        } else if (strcmp(a, "--keys") == 0 && has) {
+            keys_dir = argv[++i];
         } else if (strcmp(a, "--detach") == 0) {
             so.detach = true;
         } else if (strcmp(a, "--preview") == 0 && has) {
@@ -546,6 +561,8 @@ static int parse_simple(int argc, char **argv, const char *usage, const char **e
         } else if (strcmp(a, "--timeout") == 0 && i + 1 < argc) {
             if (parse_timeout(argv[++i], timeout_s) < 0)
                 return -1;
+        } else if (strcmp(a, "--keys") == 0 && i + 1 < argc) {
+            keys_dir = argv[++i];
         } else if (a[0] != '-' && !*pos) {
             *pos = a;
         } else {
@@ -628,6 +645,8 @@ int cmd_wait(int argc, char **argv)
             preview = argv[++i];
         } else if (strcmp(a, "--stats-json") == 0 && has) {
             stats = argv[++i];
+        } else if (strcmp(a, "--keys") == 0 && has) {
+            keys_dir = argv[++i];
         } else if (strcmp(a, "--timeout") == 0 && has) {
             if (parse_timeout(argv[++i], &timeout) < 0)
                 return 2;
@@ -730,11 +749,54 @@ int cmd_workers(int argc, char **argv)
 
 int cmd_keygen(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    fprintf(stderr, "rayfarm keygen: CURVE encryption is not wired into the farm yet; "
-                    "bind the master to a trusted network (see docs/protocol.md)\n");
-    return 1;
+    const char *usage = "rayfarm keygen DIR [NAME...]\n"
+                        "  makes DIR/master.{pub,key} (unless DIR/master.pub exists) and a member\n"
+                        "  pair DIR/NAME.{pub,key} per NAME (default: client). Start the master\n"
+                        "  with --keys DIR; workers and clients use --keys DIR or $RAYFARM_KEYS.";
+    if (argc < 2 || argv[1][0] == '-') {
+        bool help = argc >= 2 && (strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0);
+        fprintf(help ? stdout : stderr, "usage: %s\n", usage);
+        return help ? 0 : 2;
+    }
+    const char *dir = argv[1];
+    if (!net_has_curve()) {
+        fprintf(stderr, "rayfarm keygen: this libzmq has no CURVE support\n");
+        return 1;
+    }
+    if (mkdir(dir, 0700) < 0 && errno != EEXIST) {
+        fprintf(stderr, "rayfarm keygen: %s: %s\n", dir, strerror(errno));
+        return 1;
+    }
+    char err[512], pub[NET_KEY_LEN + 1], p[4200];
+    snprintf(p, sizeof p, "%s/master.pub", dir);
+    if (access(p, F_OK) != 0) {
+        if (net_keys_create(dir, "master", pub, err, sizeof err) < 0) {
+            fprintf(stderr, "rayfarm keygen: %s\n", err);
+            return 1;
+        }
+        printf("%s/master.pub %s\n", dir, pub);
+    }
+    const char *def[] = {"client"};
+    char **names = argc > 2 ? argv + 2 : (char **)def;
+    int n = argc > 2 ? argc - 2 : 1;
+    for (int i = 0; i < n; i++) {
+        const char *name = names[i];
+        if (!*name || strchr(name, '/') || strcmp(name, "master") == 0 || name[0] == '.') {
+            fprintf(stderr, "rayfarm keygen: bad key name '%s'\n", name);
+            return 2;
+        }
+        snprintf(p, sizeof p, "%s/%s.pub", dir, name);
+        if (access(p, F_OK) == 0) {
+            fprintf(stderr, "rayfarm keygen: %s exists; kept\n", p);
+            continue;
+        }
+        if (net_keys_create(dir, name, pub, err, sizeof err) < 0) {
+            fprintf(stderr, "rayfarm keygen: %s\n", err);
+            return 1;
+        }
+        printf("%s/%s.pub %s\n", dir, name, pub);
+    }
+    return 0;
 }
 
 /* ---- render --workers N: a farm on this machine ---------------------------- */
@@ -759,6 +821,7 @@ static pid_t spawn(char *const argv[])
     signal(SIGINT, SIG_DFL);
     signal(SIGTERM, SIG_DFL);
     signal(SIGPIPE, SIG_DFL);
+    unsetenv("RAYFARM_KEYS"); /* the local farm talks over a private ipc path, in clear */
     execv(argv[0], argv);
     fprintf(stderr, "rayfarm: exec %s: %s\n", argv[0], strerror(errno));
     _exit(127);
@@ -858,6 +921,7 @@ int farm_render_local(const struct render_opts *o)
     snprintf(f.sock_path, sizeof f.sock_path, "%s/master.ipc", f.dir);
     char endpoint[700];
     snprintf(endpoint, sizeof endpoint, "ipc://%s", f.sock_path);
+    no_keys = true;
     catch_signals();
 
     char threads[16];

@@ -87,6 +87,8 @@ typedef struct worker {
 typedef struct master {
     net_t *net;
     net_sock_t *sock;
+    net_zap_t *zap;              /* --keys: the allowlist of member keys */
+    uint64_t refused;            /* connections refused by the allowlist */
     int heartbeat_ms, liveness;
     const char *state_dir;
     bool quiet;
@@ -1110,10 +1112,21 @@ static int run(master_t *m)
         long timeout = (long)((next_hb - now) * 1000.0) + 1;
         if (timeout < 0)
             timeout = 0;
-        net_pollitem_t it = {m->sock, -1, false};
-        if (net_poll(&it, 1, timeout) < 0) {
+        net_pollitem_t items[2] = {{m->sock, -1, false}, {NULL, -1, false}};
+        if (m->zap)
+            items[1].sock = net_zap_sock(m->zap);
+        if (net_poll(items, m->zap ? 2 : 1, timeout) < 0) {
             fprintf(stderr, "rayfarm-master: poll failed\n");
             return -1;
+        }
+        net_pollitem_t it = items[0];
+        if (m->zap && items[1].readable) {
+            int z;
+            while ((z = net_zap_handle(m->zap)) >= 0) {
+                if (z == 0 && (++m->refused <= 20 || m->refused % 1000 == 0))
+                    logf_(m, "refused a connection: key not in the allowlist (%llu so far)",
+                          (unsigned long long)m->refused);
+            }
         }
         /* Every pending message, but bounded so heartbeats keep flowing. */
         for (int k = 0; it.readable && k < 10000 && !stop_flag; k++) {
@@ -1149,7 +1162,9 @@ static void usage(FILE *f)
                "  --bind ENDPOINT        e.g. tcp://*:5555, tcp://127.0.0.1:* (free port), ipc://PATH\n"
                "  --heartbeat MS         heartbeat interval (1000)\n"
                "  --liveness N           missed heartbeats before a worker is dropped (3)\n"
-               "  --state DIR            keep finished images under DIR\n"
+               "  --state DIR            journal jobs and bands under DIR; resume after a restart\n"
+               "  --keys DIR             CURVE: encrypt, admit only the member keys in DIR\n"
+               "                         (rayfarm keygen DIR)\n"
                "  --endpoint-file FILE   write the bound endpoint to FILE\n"
                "  --max-msg BYTES        largest message accepted (%u)\n"
                "  -q, --quiet            no log lines\n",
@@ -1186,7 +1201,7 @@ int main(int argc, char **argv)
     memset(&m, 0, sizeof m);
     m.heartbeat_ms = 1000;
     m.liveness = 3;
-    const char *bind = NULL, *epfile = NULL;
+    const char *bind = NULL, *epfile = NULL, *keys_dir = NULL;
     long maxmsg = PROTO_MAX_MSG, v;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -1200,6 +1215,8 @@ int main(int argc, char **argv)
             bind = argv[++i];
         } else if (strcmp(a, "--state") == 0 && has) {
             m.state_dir = argv[++i];
+        } else if (strcmp(a, "--keys") == 0 && has) {
+            keys_dir = argv[++i];
         } else if (strcmp(a, "--endpoint-file") == 0 && has) {
             epfile = argv[++i];
         } else if (strcmp(a, "--heartbeat") == 0 && has) {
@@ -1248,7 +1265,22 @@ int main(int argc, char **argv)
         fprintf(stderr, "rayfarm-master: %s\n", err);
         return 1;
     }
-    m.sock = net_router_bind(m.net, bind, (size_t)maxmsg, err, sizeof err);
+    net_keys_t keys;
+    if (keys_dir) {
+        if (net_keys_load(&keys, keys_dir, "master", err, sizeof err) < 0) {
+            fprintf(stderr, "rayfarm-master: keys: %s\n", err);
+            goto out_net;
+        }
+        /* The ZAP handler must exist before the socket binds. */
+        m.zap = net_zap_new(m.net, keys_dir, err, sizeof err);
+        if (!m.zap) {
+            fprintf(stderr, "rayfarm-master: keys: %s\n", err);
+            goto out_net;
+        }
+        logf_(&m, "CURVE on: %zu member keys admitted from %s", net_zap_count(m.zap), keys_dir);
+    }
+    m.sock = net_router_bind_keys(m.net, bind, (size_t)maxmsg, keys_dir ? &keys : NULL, err,
+                                  sizeof err);
     if (!m.sock) {
         fprintf(stderr, "rayfarm-master: bind %s\n", err);
         goto out_net;
@@ -1267,6 +1299,7 @@ int main(int argc, char **argv)
 out_sock:
     net_sock_destroy(&m.sock);
 out_net:
+    net_zap_destroy(&m.zap);
     net_destroy(&m.net);
     while (m.nworkers > 0) {
         worker_t *w = m.workers[--m.nworkers];

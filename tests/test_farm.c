@@ -937,6 +937,96 @@ static void test_state_resume(void **state)
         print_message("note: the job had finished before the kill\n");
 }
 
+/* (11) an idle worker stays registered: it takes the master's heartbeat
+ * interval from WELCOME (200 ms here, its own default is 1000 ms). */
+static void test_idle_liveness(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    start_worker(f, "1");
+    wait_workers(f, 1);
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_WORKERS);
+    uint64_t first = 0;
+    double end = stats_now() + 2.0; /* a dozen liveness windows */
+    while (stats_now() < end) {
+        assert_int_equal(call(f, &req, &fr, &rep), 0);
+        assert_int_equal(rep.reply.nworkers, 1);
+        if (!first)
+            first = rep.reply.workers[0].id;
+        assert_true(rep.reply.workers[0].id == first); /* never dropped and re-admitted */
+        proto_msg_release(&rep);
+        frames_release(&fr);
+        sleep_ms(100);
+    }
+}
+
+/* (12) CURVE: with --keys the farm works for members and refuses anyone
+ * else (no keys, or a key that is not in the allowlist). */
+static void test_curve(void **state)
+{
+    farm_t *f = *state;
+    char keys[600], other[600];
+    snprintf(keys, sizeof keys, "%s", path_in(f, "keys"));
+    snprintf(other, sizeof other, "%s", path_in(f, "other"));
+    const char *kg[] = {bin("rayfarm"), "keygen", keys, NULL};
+    assert_int_equal(run(f, kg, NULL, DEADLINE_S), 0);
+    struct stat sb;
+    assert_int_equal(stat(path_in(f, "keys/client.key"), &sb), 0);
+    assert_int_equal(sb.st_mode & 077, 0); /* secret keys are private */
+    char *epfile = path_in(f, "endpoint");
+    const char *margv[] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
+                           "--endpoint-file", epfile, "--heartbeat", "200", "--keys", keys, NULL};
+    f->master = spawn(f, margv, NULL);
+    double deadline = stats_now() + DEADLINE_S;
+    size_t len;
+    uint8_t *b;
+    while (!(b = slurp(epfile, &len)) || len < 7 || b[len - 1] != '\n') {
+        free(b);
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+    b[len - 1] = 0;
+    snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
+    free(b);
+    const char *wargv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1", "--keys",
+                           keys, NULL};
+    spawn(f, wargv, NULL);
+    const char *opts[] = {"--size", "120x90", NULL};
+    const char *sargv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                           path_in(f, "farm.png"), "--size", "120x90", "-q", "--keys", keys,
+                           NULL};
+    assert_int_equal(run(f, sargv, NULL, DEADLINE_S), 0);
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    /* Without keys: no answer (the handshake never completes). */
+    const char *plain[] = {bin("rayfarm"), "status", "--master", f->ep, "--timeout", "2", NULL};
+    assert_int_equal(run(f, plain, NULL, DEADLINE_S), 1);
+    /* With the master's public key but a member key it does not know. */
+    assert_int_equal(mkdir(other, 0700), 0);
+    char src[700], dst[700];
+    snprintf(src, sizeof src, "%s/master.pub", keys);
+    snprintf(dst, sizeof dst, "%s/master.pub", other);
+    size_t kl;
+    uint8_t *k = slurp(src, &kl);
+    assert_non_null(k);
+    FILE *fp = fopen(dst, "wb");
+    assert_non_null(fp);
+    assert_int_equal(fwrite(k, 1, kl, fp), kl);
+    fclose(fp);
+    free(k);
+    const char *kg2[] = {bin("rayfarm"), "keygen", other, "client", NULL};
+    assert_int_equal(run(f, kg2, NULL, DEADLINE_S), 0);
+    const char *intruder[] = {bin("rayfarm"), "status", "--master", f->ep, "--timeout", "2",
+                              "--keys", other, NULL};
+    assert_int_equal(run(f, intruder, NULL, DEADLINE_S), 1);
+    /* A member still gets answers. */
+    const char *member[] = {bin("rayfarm"), "status", "--master", f->ep, "--keys", keys, NULL};
+    assert_int_equal(run(f, member, NULL, DEADLINE_S), 0);
+    assert_int_equal(stop(f, f->master), 0);
+}
+
 /* The client reports a master that does not answer instead of hanging. */
 static void test_no_master(void **state)
 {
@@ -962,6 +1052,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_endgame_copies, setup, teardown),
         cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),
         cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_idle_liveness, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_curve, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -318,7 +318,9 @@ typedef struct conn {
     uint8_t asked[8][PROTO_HASH_LEN]; /* bundles requested, not yet received */
     int nasked;
     int heartbeat_ms, liveness;
+    const net_keys_t *keys;       /* CURVE member keys, or NULL */
     double expiry;                /* master presumed dead after this */
+    double next_hb;               /* when our next heartbeat is due */
     bool welcomed;
     bool fatal;                   /* refused by the master: do not retry */
 } conn_t;
@@ -566,6 +568,9 @@ static void on_message(conn_t *c, frames_t *fr, double now)
         c->heartbeat_ms = m.welcome.heartbeat_ms;
         c->liveness = m.welcome.liveness;
         c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
+        /* The master's interval from now on (ours may have been longer). */
+        if (c->next_hb > now + c->heartbeat_ms / 1000.0)
+            c->next_hb = now + c->heartbeat_ms / 1000.0;
         if (!c->welcomed)
             logf_(c->w, "connected: heartbeat %d ms, credit %d", c->heartbeat_ms,
                   m.welcome.credit);
@@ -599,7 +604,7 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
 {
     worker_t *w = c->w;
     char err[512];
-    c->sock = net_dealer_connect(c->net, endpoint, PROTO_MAX_MSG, err, sizeof err);
+    c->sock = net_dealer_connect_keys(c->net, endpoint, PROTO_MAX_MSG, c->keys, err, sizeof err);
     if (!c->sock) {
         fprintf(stderr, "rayfarm-worker: connect %s\n", err);
         return -1;
@@ -617,11 +622,11 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
     send_msg(c, &h);
     double now = stats_now();
     c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
-    double next_hb = now + c->heartbeat_ms / 1000.0;
+    c->next_hb = now + c->heartbeat_ms / 1000.0;
     int rc = 0;
     while (!stop_flag && !c->fatal) {
         now = stats_now();
-        long timeout = (long)((next_hb - now) * 1000.0) + 1;
+        long timeout = (long)((c->next_hb - now) * 1000.0) + 1;
         if (timeout < 0)
             timeout = 0;
         net_pollitem_t it[2] = {{c->sock, -1, false}, {NULL, w->wake[0], false}};
@@ -643,11 +648,11 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
         }
         flush_results(c);
         now = stats_now();
-        if (now >= next_hb) {
+        if (now >= c->next_hb) {
             proto_msg_t hb;
             proto_msg_init(&hb, PROTO_W_HEARTBEAT);
             send_msg(c, &hb);
-            next_hb = now + c->heartbeat_ms / 1000.0;
+            c->next_hb = now + c->heartbeat_ms / 1000.0;
         }
         if (now > c->expiry) {
             logf_(w, "master silent for %d heartbeats", c->liveness);
@@ -681,6 +686,7 @@ static void usage(FILE *f)
                "  --master ENDPOINT   the master's endpoint (or $RAYFARM_MASTER)\n"
                "  --threads N         render threads (or $RAYFARM_THREADS; default all cores)\n"
                "  --heartbeat MS      heartbeat until the master says otherwise (1000)\n"
+               "  --keys DIR          CURVE keys (or $RAYFARM_KEYS once it holds master.pub)\n"
                "  --null-render       benchmark the master: return black bands at once\n"
                "  -q, --quiet         no log lines\n");
 }
@@ -689,6 +695,7 @@ int main(int argc, char **argv)
 {
     const char *endpoint = getenv("RAYFARM_MASTER");
     const char *threads_s = getenv("RAYFARM_THREADS");
+    const char *keys_dir = NULL;
     long hb = 1000;
     bool quiet = false, null_render = false;
     for (int i = 1; i < argc; i++) {
@@ -710,6 +717,8 @@ int main(int argc, char **argv)
             }
         } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
             quiet = true;
+        } else if (strcmp(a, "--keys") == 0 && has) {
+            keys_dir = argv[++i];
         } else if (strcmp(a, "--null-render") == 0) {
             null_render = true;
         } else {
@@ -721,6 +730,13 @@ int main(int argc, char **argv)
     if (!endpoint || !*endpoint) {
         fprintf(stderr, "rayfarm-worker: --master ENDPOINT (or RAYFARM_MASTER) is required\n");
         return 2;
+    }
+    static net_keys_t keys;
+    bool use_keys;
+    char kerr[512];
+    if (net_keys_member(&keys, keys_dir, &use_keys, kerr, sizeof kerr) < 0) {
+        fprintf(stderr, "rayfarm-worker: keys: %s\n", kerr);
+        return 1;
     }
     int nthreads = render_ncpus();
     if (threads_s && *threads_s) {
@@ -779,6 +795,7 @@ int main(int argc, char **argv)
     conn_t c;
     memset(&c, 0, sizeof c);
     c.w = &w;
+    c.keys = use_keys ? &keys : NULL;
     c.net = net_new(err, sizeof err);
     if (!c.net) {
         fprintf(stderr, "rayfarm-worker: %s\n", err);
