@@ -400,20 +400,34 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     t->nleaves = b.nleaves;
     t->depth = b.depth;
     t->nslots = n;
-    t->nodes = nodes_alloc(b.nnodes);
-    t->slots = calloc(n, sizeof *t->slots);
-    if (!t->nodes || !t->slots)
-        goto oom_build;
-    memcpy(t->nodes, b.nodes, (size_t)b.nnodes * sizeof *b.nodes);
-    free(b.nodes);
+    /* Shrink to the nodes used: realloc usually keeps the block (and its
+     * alignment) in place; copy to a new aligned block when it did not. */
+    size_t used = (size_t)b.nnodes * sizeof *b.nodes;
+    bvh_node_t *shrunk = realloc(b.nodes, (used + 63) & ~(size_t)63);
+    if (shrunk)
+        b.nodes = shrunk;
+    if (((uintptr_t)b.nodes & 63) == 0) {
+        t->nodes = b.nodes;
+    } else {
+        t->nodes = nodes_alloc(b.nnodes);
+        if (!t->nodes)
+            goto oom_build;
+        memcpy(t->nodes, b.nodes, used);
+        free(b.nodes);
+    }
     b.nodes = NULL;
+    t->slots = malloc((size_t)n * sizeof *t->slots);
+    if (!t->slots)
+        goto oom_build;
     for (uint32_t i = 0; i < n; i++) {
         uint32_t id = b.refs[i].id;
-        t->slots[i].id = id;
+        bvh_slot_t *sl = &t->slots[i];
+        memset(sl, 0, sizeof *sl);
+        sl->id = id;
         if (PRIM_KIND(id) == PRIM_TRI) {
             const tri_t *tr = &s->tris[PRIM_INDEX(id)];
             for (int j = 0; j < 3; j++)
-                t->slots[i].p[j] = s->pos[tr->v[j]];
+                sl->p[j] = s->pos[tr->v[j]];
         }
     }
     free(b.refs);
