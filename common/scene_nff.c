@@ -595,6 +595,9 @@ static int parse_polygon(nff_t *P, int line, bool smooth)
         return -1;
     if (n < 3)
         return nff_err(P, t.line, "polygon needs at least 3 vertices, got %ld", n);
+    if (n > SCENE_MAX_POLYGON) /* refused before its numbers are read */
+        return nff_err(P, t.line, "polygon has %ld vertices, the limit is %d", n,
+                       SCENE_MAX_POLYGON);
     char what[32];
     snprintf(what, sizeof what, "%s %ld", kw, n);
     if (n > most)

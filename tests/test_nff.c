@@ -256,6 +256,38 @@ static void test_polygon_concave(void **state)
     scene_destroy(&s);
 }
 
+static void test_polygon_large(void **state)
+{
+    (void)state;
+    /* a regular 1000-gon as 'pp' (the reader's buffers grow), then a
+     * triangle as 'p' (they are reused) */
+    enum { N = 1000 };
+    size_t cap = 64 * N + 256, len = 0;
+    char *text = malloc(cap);
+    assert_non_null(text);
+    len += (size_t)snprintf(text + len, cap - len, "pp %d\n", N);
+    const double pi = 3.14159265358979323846;
+    for (int i = 0; i < N; i++) {
+        double a = 2.0 * pi * i / N;
+        len += (size_t)snprintf(text + len, cap - len, "%.17g %.17g 0 0 0 1\n", 2.0 * cos(a),
+                                2.0 * sin(a));
+    }
+    len += (size_t)snprintf(text + len, cap - len, "p 3\n0 0 1\n1 0 1\n0 1 1\n");
+    assert_true(len < cap);
+    scene_t *s = load_ok(text);
+    free(text);
+    assert_int_equal(s->ntris, N - 2 + 1);
+    double area = 0;
+    for (uint32_t i = 0; i < (uint32_t)(N - 2); i++) {
+        assert_true(tri_has_normals(s, i));
+        area += tri_area(s, i);
+    }
+    assert_near(area, 0.5 * N * 4.0 * sin(2.0 * pi / N), 1e-9);
+    assert_false(tri_has_normals(s, N - 2));
+    assert_near(tri_area(s, N - 2), 0.5, 1e-15);
+    scene_destroy(&s);
+}
+
 static void test_polygon_patch_smooth(void **state)
 {
     (void)state;
@@ -382,7 +414,8 @@ static const bad_case_t bad_cases[] = {
     {"p 4.5\n", "t.nff:1: expected an integer after 'p', got '4.5'"},
     {"p 99999999999999999999\n",
      "t.nff:1: integer '99999999999999999999' after 'p' is out of range"},
-    {"p 1000000\n0 0 0\n", "t.nff:1: expected 3000000 numbers after 'p 1000000', the file is too short"},
+    {"p 5000\n0 0 0\n", "t.nff:1: expected 15000 numbers after 'p 5000', the file is too short"},
+    {"\np 8193\n0 0 0\n", "t.nff:2: polygon has 8193 vertices, the limit is 8192"},
     /* non-numbers, NaN, infinities */
     {"s 1 2 x 4\n", "t.nff:1: expected a number, got 'x'"},
     {"s 1 2 3\n1.5.2\n", "t.nff:2: expected a number, got '1.5.2'"},
@@ -584,6 +617,7 @@ int main(void)
         cmocka_unit_test(test_cone_layouts),
         cmocka_unit_test(test_polygon_square),
         cmocka_unit_test(test_polygon_concave),
+        cmocka_unit_test(test_polygon_large),
         cmocka_unit_test(test_polygon_patch_smooth),
         cmocka_unit_test(test_lights),
         cmocka_unit_test(test_groups),
