@@ -398,6 +398,11 @@ void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi)
         vec3 eb = v3_scale(e, c->rb), ea = v3_scale(e, c->ra);
         *lo = v3_min(v3_sub(c->base, eb), v3_sub(c->apex, ea));
         *hi = v3_max(v3_add(c->base, eb), v3_add(c->apex, ea));
+        /* The square roots and products round: widen by far more than
+         * their error so the box is conservative. */
+        double pad = 0x1p-40 * (fmax(v3_maxabs(*lo), v3_maxabs(*hi)) + fmax(c->rb, c->ra));
+        *lo = v3_sub(*lo, v3(pad, pad, pad));
+        *hi = v3_add(*hi, v3(pad, pad, pad));
         break;
     }
     case PRIM_TRI: {
