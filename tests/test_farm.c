@@ -29,6 +29,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "image.h"
 #include "net.h"
 #include "proto.h"
 #include "stats.h"
@@ -516,6 +517,29 @@ static void test_worker_joins(void **state)
     proto_job_status_t st;
     wait_bands(f, id, 1, &st);
     assert_int_equal(st.state, JOB_RUNNING);
+    /* A partial image: the first band is in, the last row still black. */
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_FETCH);
+    req.job = id;
+    req.flags = PROTO_FETCH_PARTIAL;
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    assert_true(rep.reply.ok);
+    char err[256];
+    image_t *img = image_decode_png(rep.blob, rep.blob_len, err, sizeof err);
+    assert_non_null(img);
+    assert_int_equal(img->w, 640);
+    assert_int_equal(img->h, 480);
+    double some = 0, last = 0;
+    for (size_t x = 0; x < (size_t)img->w * img->h * 3; x++)
+        some += img->rgb[x];
+    for (int x = 0; x < img->w * 3; x++)
+        last += img->rgb[(size_t)(img->h - 1) * img->w * 3 + x];
+    assert_true(some > 0);
+    assert_true(last == 0);
+    image_destroy(&img);
+    proto_msg_release(&rep);
+    frames_release(&fr);
     pid_t b = start_worker(f, "1");
     double deadline = stats_now() + DEADLINE_S;
     while (worker_bands(f, b, NULL) < 1) {
@@ -650,6 +674,85 @@ static void send_raw(farm_t *f, net_sock_t *s, int nframes, const void *const *d
             break;
     net_send(s, &fr);
     frames_release(&fr);
+}
+
+/* Children of pid (from /proc/PID/stat), up to max. */
+static int children_of(pid_t pid, pid_t *out, int max)
+{
+    DIR *d = opendir("/proc");
+    if (!d)
+        return 0;
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(d)) && n < max) {
+        if (e->d_name[0] < '1' || e->d_name[0] > '9')
+            continue;
+        char p[300], buf[512];
+        snprintf(p, sizeof p, "/proc/%s/stat", e->d_name);
+        FILE *fp = fopen(p, "r");
+        if (!fp)
+            continue;
+        size_t len = fread(buf, 1, sizeof buf - 1, fp);
+        fclose(fp);
+        buf[len] = 0;
+        char *rp = strrchr(buf, ')'); /* the name may hold spaces */
+        int ppid = 0;
+        char st;
+        if (rp && sscanf(rp + 1, " %c %d", &st, &ppid) == 2 && ppid == pid)
+            out[n++] = (pid_t)atoi(e->d_name);
+    }
+    closedir(d);
+    return n;
+}
+
+static int count_entries(const char *dir)
+{
+    DIR *d = opendir(dir);
+    if (!d)
+        return -1;
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(d)))
+        n += strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0;
+    closedir(d);
+    return n;
+}
+
+/* (6b) `render --workers 2` stopped by SIGTERM mid-render leaves no process
+ * and no temporary file behind. */
+static void test_render_workers_sigterm(void **state)
+{
+    farm_t *f = *state;
+    char tmp[600];
+    snprintf(tmp, sizeof tmp, "%s", path_in(f, "tmp"));
+    assert_int_equal(mkdir(tmp, 0700), 0);
+    const char *old = getenv("TMPDIR");
+    char saved[600] = "";
+    if (old)
+        snprintf(saved, sizeof saved, "%s", old);
+    setenv("TMPDIR", tmp, 1);
+    const char *argv[] = {bin("rayfarm"), "render", SCENE, "-o", path_in(f, "never.png"),
+                          "--workers", "2", "--aa", "grid:8", "-q", NULL};
+    pid_t r = spawn(f, argv, NULL);
+    if (old)
+        setenv("TMPDIR", saved, 1);
+    else
+        unsetenv("TMPDIR");
+    pid_t kids[8];
+    int nk = 0;
+    double deadline = stats_now() + DEADLINE_S;
+    while ((nk = children_of(r, kids, 8)) < 3 || count_entries(tmp) < 1) {
+        assert_true(stats_now() < deadline);
+        assert_int_equal(waitpid(r, NULL, WNOHANG), 0); /* still rendering */
+        sleep_ms(20);
+    }
+    kill(r, SIGTERM);
+    assert_int_equal(reap(f, r, DEADLINE_S), 1);
+    for (int i = 0; i < nk; i++)
+        assert_true(kill(kids[i], 0) < 0 && errno == ESRCH);
+    assert_int_equal(count_entries(tmp), 0);
+    struct stat sb;
+    assert_true(stat(path_in(f, "never.png"), &sb) < 0);
 }
 
 /* (7) garbage leaves the master serving. */
@@ -1048,6 +1151,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_two_jobs, setup, teardown),
         cmocka_unit_test_setup_teardown(test_version_mismatch, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_render_workers_sigterm, setup, teardown),
         cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),
         cmocka_unit_test_setup_teardown(test_endgame_copies, setup, teardown),
         cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),

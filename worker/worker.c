@@ -392,8 +392,12 @@ static void on_task(conn_t *c, const proto_msg_t *m)
         enqueue(w, t);
         return;
     }
-    t->next = c->waiting;
-    c->waiting = t;
+    /* Parked in arrival order, so bands still render top to bottom. */
+    t->next = NULL;
+    task_t **pp = &c->waiting;
+    while (*pp)
+        pp = &(*pp)->next;
+    *pp = t;
     if (!asked_for(c, t->hash) && c->nasked < 8) {
         proto_msg_t g;
         proto_msg_init(&g, PROTO_GET_BUNDLE);
