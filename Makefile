@@ -6,6 +6,7 @@
 #   make test       unit + integration tests, then again under ASan/UBSan
 #   make check      the tests once, in this build (no sanitizer pass)
 #   make bench      benchmarks (timings are printed, never asserted)
+#   make bench-deps POV-Ray and gnuplot, the peers and plots of the benchmarks
 #
 # Variables: BUILD (object dir), BIN (binary dir), SAN=1 (sanitizers),
 # OPT (optimisation flags).
@@ -47,7 +48,7 @@ TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 TEST_SUPPORT := $(wildcard tests/support/*.c)
 TEST_SUPPORT_OBJ := $(TEST_SUPPORT:%.c=$(BUILD)/%.o)
 
-.PHONY: all deps demo test check bench clean
+.PHONY: all deps bench-deps demo test check bench clean
 all: $(PROGS)
 
 $(BUILD)/%.o: %.c
@@ -82,6 +83,11 @@ deps:
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)
 
 DEMO_FLAGS ?= --workers 2 --aa whitted --stats-json out/seed-stats.json
+# Optional, for `make bench` and `rayfarm bench accuracy`: the peers and plots.
+bench-deps:
+	apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends povray gnuplot-nox
+
 demo: all
 	@mkdir -p out
 	$(BIN)/rayfarm render scenes/seed.json -o out/seed.png $(DEMO_FLAGS)

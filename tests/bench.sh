@@ -1,0 +1,120 @@
+#!/bin/sh
+# make bench: the benchmark set. Prints, per scene, load / build / render
+# time, rays per second, peak memory, and POV-Ray's time on the same scene
+# (exported with `rayfarm export`) when povray is installed; then the
+# seed's bounding-volume table, thread scaling, and the farm's overhead.
+# Writes docs/performance.md. Timings are measurements, never assertions.
+#
+#   sh tests/bench.sh [BIN]      BENCH_SIZE=WxH (default 1024x1024)
+set -u
+BIN=${1:-bin}
+SIZE=${BENCH_SIZE:-1024x1024}
+OUT=out/bench
+DOC=${BENCH_DOC:-docs/performance.md}
+SPD=../shared/spd
+mkdir -p "$OUT"
+RF="$BIN/rayfarm"
+
+num() { # num FILE KEY: first number after "KEY":
+    grep -o "\"$2\": [-0-9.e+]*" "$1" | head -n 1 | sed 's/.*: //'
+}
+
+now() { date +%s.%N; }
+
+TABLE="$OUT/table.md"
+: > "$TABLE"
+printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace |\n' >> "$TABLE"
+printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
+
+# bench NAME SCENE [render options]: one row of the table
+bench() {
+    name=$1; scene=$2; shift 2
+    json="$OUT/$name.json"
+    if ! "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$json" "$@"; then
+        echo "bench: $name failed" >&2
+        return
+    fi
+    load=$(num "$json" load_s); build=$(num "$json" build_s); render=$(num "$json" render_s)
+    rays=$(num "$json" total); prim=$(num "$json" primary); tris=$(num "$json" triangles)
+    rss=$(num "$json" peak_rss_bytes); bpt=$(num "$json" bytes_per_triangle)
+    mrays=$(awk "BEGIN{printf \"%.2f\", $rays / $render / 1e6}")
+    mprim=$(awk "BEGIN{printf \"%.2f\", $prim / $render / 1e6}")
+    mb=$(awk "BEGIN{printf \"%.0f\", $rss / 1048576}")
+    pov="-"; ratio="-"; povt="-"; tratio="-"
+    skip_pov=${BENCH_NO_POV:-}
+    case "$name" in teapot-1m) [ -z "${BENCH_POV_1M:-}" ] && skip_pov=1;; esac
+    if command -v povray >/dev/null 2>&1 && [ -z "$skip_pov" ]; then
+        w=${SIZE%x*}; h=${SIZE#*x}
+        case " $* " in *" --aa "*) povaa="+A0.1 +AM2 +R3";; *) povaa="-A";; esac
+        if "$RF" export "$scene" -o "$OUT/$name.pov" --size "$SIZE" "$@" 2>/dev/null; then
+            t0=$(now)
+            povray +I"$OUT/$name.pov" +O"$OUT/$name-pov.png" +W"$w" +H"$h" $povaa -D +WT2 \
+                File_Gamma=1.0 >"$OUT/$name-pov.log" 2>&1
+            t1=$(now)
+            pov=$(awk "BEGIN{printf \"%.3f\", $t1 - $t0}")
+            ratio=$(awk "BEGIN{printf \"%.3f\", ($load + $build + $render) / $pov}")
+            povt=$(sed -n 's/.*Trace Time:.*(\([0-9.]*\) seconds).*/\1/p' "$OUT/$name-pov.log" | head -n 1)
+            [ -n "$povt" ] && tratio=$(awk "BEGIN{printf \"%.3f\", $render / $povt}")
+        fi
+    fi
+    printf '| %s | %s | %.3f | %.3f | %.3f | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" \
+        "$tris" "$load" "$build" "$render" "$mrays" "$mprim" "$mb" "$bpt" "$pov" "$povt" "$ratio" \
+        "$tratio" >> "$TABLE"
+    tail -n 1 "$TABLE"
+}
+
+echo "== rayfarm benchmarks at $SIZE ($(nproc) cores)"
+bench seed scenes/seed.json --size "$SIZE"
+[ -f "$SPD/balls.nff" ] && bench spd-balls "$SPD/balls.nff" --size "$SIZE"
+[ -f "$SPD/teapot-s12.nff" ] && bench spd-teapot "$SPD/teapot-s12.nff" --size "$SIZE"
+bench teapot-1m scenes/teapot-1m.json --size "$SIZE"
+bench seed-aa scenes/seed.json --size "$SIZE" --aa whitted
+
+# thread scaling on the SPD teapot
+scal=""
+if [ -f "$SPD/teapot-s12.nff" ]; then
+    "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s1.png" --size "$SIZE" --threads 1 -q --stats-json "$OUT/s1.json"
+    "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s2.png" --size "$SIZE" --threads 2 -q --stats-json "$OUT/s2.json"
+    r1=$(num "$OUT/s1.json" render_s); r2=$(num "$OUT/s2.json" render_s)
+    scal=$(awk "BEGIN{printf \"1 thread %.3f s, 2 threads %.3f s: %.2fx\", $r1, $r2, $r1 / $r2}")
+    echo "thread scaling (spd-teapot): $scal"
+fi
+
+echo "== bounding volumes (the seed's table)"
+"$RF" bench extents --md "$OUT/bounding-volumes.md" | tail -n 8
+
+farm=""
+if [ -f tests/bench_farm.sh ]; then
+    echo "== farm overhead"
+    farm=$(sh tests/bench_farm.sh "$BIN" 2>&1 | tail -n 20)
+    echo "$farm"
+fi
+
+cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
+{
+    echo "# Performance"
+    echo
+    echo "Measured by \`make bench\` on $(date -u +%Y-%m-%d): $cpu, $(nproc) cores,"
+    echo "$(free -g | awk '/Mem:/ {print $2}') GiB, $(uname -sr). Image size $SIZE, no anti-aliasing"
+    echo "unless the row says so. POV-Ray renders the same scene exported by"
+    echo "\`rayfarm export\`, with 2 threads (+WT2): its wall time of the whole run (parse +"
+    echo "bounding + trace) beside rayfarm's load + build + render, and its own trace time"
+    echo "beside rayfarm's render time. POV-Ray is skipped on the 1M-triangle scene (parsing"
+    echo "its 280 MB export alone takes minutes; BENCH_POV_1M=1 includes it)."
+    echo
+    cat "$TABLE"
+    echo
+    [ -n "$scal" ] && echo "Thread scaling on the SPD teapot: $scal." && echo
+    echo "## Bounding volumes"
+    echo
+    sed -n '/^|/p' "$OUT/bounding-volumes.md"
+    if [ -n "$farm" ]; then
+        echo
+        echo "## Farm overhead"
+        echo
+        echo '```'
+        echo "$farm"
+        echo '```'
+    fi
+} > "$DOC"
+echo "wrote $DOC"
