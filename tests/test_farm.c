@@ -29,6 +29,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "assets.h"
+#include "bundle.h"
 #include "image.h"
 #include "net.h"
 #include "proto.h"
@@ -1130,6 +1132,84 @@ static void test_curve(void **state)
     assert_int_equal(stop(f, f->master), 0);
 }
 
+/* Submits a one-file bundle holding text as NAME; returns the job id. */
+static uint64_t submit_raw_scene(farm_t *f, const char *name, const char *text)
+{
+    assets_t a;
+    assets_init_bundle(&a);
+    assert_int_equal(assets_add(&a, name, (const uint8_t *)text, strlen(text)), 0);
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_SUBMIT);
+    char err[256];
+    uint8_t *blob;
+    size_t len;
+    assert_int_equal(bundle_pack(&a, &blob, &len, req.hash, err, sizeof err), 0);
+    assets_release(&a);
+    req.blob = blob;
+    req.blob_len = len;
+    req.jobspec.rs.width = 32;
+    req.jobspec.rs.height = 24;
+    snprintf(req.jobspec.scene, sizeof req.jobspec.scene, "%s", name);
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    free(blob);
+    assert_true(rep.reply.ok);
+    uint64_t id = rep.reply.job;
+    proto_msg_release(&rep);
+    frames_release(&fr);
+    return id;
+}
+
+static void wait_failed(farm_t *f, uint64_t id, proto_job_status_t *st)
+{
+    double deadline = stats_now() + DEADLINE_S;
+    for (;;) {
+        job_status(f, id, st);
+        if (st->state == JOB_FAILED)
+            return;
+        assert_true(st->state == JOB_QUEUED || st->state == JOB_RUNNING);
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+}
+
+/* (13) a scene the worker cannot load fails the job with the reason; and a
+ * scene naming a file that is not in its bundle fails too, although the
+ * file exists on the worker's disk: workers read bundles only. */
+static void test_scene_failures(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    start_worker(f, "1");
+    proto_job_status_t st;
+    uint64_t id = submit_raw_scene(f, "broken.json", "{\"camera\": [");
+    wait_failed(f, id, &st);
+    assert_non_null(strstr(st.error, "broken.json"));
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *wargv[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o",
+                           path_in(f, "x.png"), "-q", NULL};
+    assert_int_equal(run(f, wargv, NULL, DEADLINE_S), 1);
+    struct stat sb;
+    assert_int_equal(stat("scenes/assets/grid.png", &sb), 0); /* there, on disk */
+    const char *js =
+        "{\"camera\": {\"eye\": [0, -5, 1], \"look_at\": [0, 0, 0], \"up\": [0, 0, 1],"
+        " \"fov\": 40, \"width\": 32, \"height\": 24},"
+        " \"materials\": {\"m\": {\"texture\": {\"type\": \"image\","
+        " \"file\": \"scenes/assets/grid.png\"}}},"
+        " \"objects\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 1,"
+        " \"material\": \"m\"}]}";
+    id = submit_raw_scene(f, "sneaky.json", js);
+    wait_failed(f, id, &st);
+    assert_non_null(strstr(st.error, "grid.png"));
+    /* The worker is still there and serves good jobs. */
+    const char *opts[] = {"--size", "64x48", NULL};
+    id = submit_detached(f, opts);
+    wait_cli(f, id, path_in(f, "farm.png"));
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+}
+
 /* The client reports a master that does not answer instead of hanging. */
 static void test_no_master(void **state)
 {
@@ -1158,6 +1238,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
         cmocka_unit_test_setup_teardown(test_idle_liveness, setup, teardown),
         cmocka_unit_test_setup_teardown(test_curve, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_scene_failures, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
