@@ -32,6 +32,7 @@
 
 #define MAX_COPIES 2          /* workers rendering the same band at once */
 #define MAX_JOBS_KEPT 256     /* finished jobs kept for clients; oldest forgotten */
+#define MAX_ACTIVE_JOBS 64    /* queued + running jobs (each holds its image) */
 #define MAX_WORKERS 4096
 #define MAX_IDENT 255
 
@@ -743,6 +744,14 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
         return;
     }
     forget_old_jobs(m);
+    size_t active = 0;
+    for (size_t i = 0; i < m->njobs; i++)
+        active += job_active(m->jobs[i]);
+    if (active >= MAX_ACTIVE_JOBS) {
+        reply_error(m, ident, ilen, "master: %d jobs already queued or running; try later",
+                    MAX_ACTIVE_JOBS);
+        return;
+    }
     if (m->njobs == m->cap_jobs) {
         size_t cap = m->cap_jobs ? 2 * m->cap_jobs : 16;
         job_t **js = realloc(m->jobs, cap * sizeof *js);
