@@ -1043,11 +1043,27 @@ static void test_state_resume(void **state)
 }
 
 /* (11) an idle worker stays registered: it takes the master's heartbeat
- * interval from WELCOME (200 ms here, its own default is 1000 ms). */
+ * interval from WELCOME at once (150 ms here; its own default is 1000 ms,
+ * longer than the master's 6 x 150 ms deadline). */
 static void test_idle_liveness(void **state)
 {
     farm_t *f = *state;
-    start_master(f, "200", NULL);
+    char *epfile = path_in(f, "endpoint");
+    const char *margv[] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
+                           "--endpoint-file", epfile, "--heartbeat", "150", "--liveness", "6",
+                           NULL};
+    f->master = spawn(f, margv, NULL);
+    double deadline = stats_now() + DEADLINE_S;
+    size_t len;
+    uint8_t *b;
+    while (!(b = slurp(epfile, &len)) || len < 7 || b[len - 1] != '\n') {
+        free(b);
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+    b[len - 1] = 0;
+    snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
+    free(b);
     start_worker(f, "1");
     wait_workers(f, 1);
     proto_msg_t req, rep;
