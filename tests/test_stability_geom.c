@@ -330,6 +330,63 @@ static void test_bvh_far_from_origin(void **state)
     scene_destroy(&s);
 }
 
+/* Tiny triangles (1e-20) next to huge spheres (radius 1e30) in one tree:
+ * boxes padded relative to their own magnitude keep both exact. A fixed
+ * absolute epsilon in the slab test (say 1e-9) would swallow the tiny
+ * geometry whole and still be too small for the huge one. */
+static void test_bvh_extreme_scales(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    material_t m = material_default();
+    assert_int_equal(scene_add_material(s, &m, NULL, 0), 0);
+    uint64_t seed = 8;
+    for (int i = 0; i < 500; i++) {
+        vec3 c = v3_scale(rng_dir(&seed), 1e-18 * rng_unit(&seed));
+        int v0 = scene_add_vertex(s, v3_madd(c, rng_dir(&seed), 1e-20), NULL, NULL, NULL, 0);
+        int v1 = scene_add_vertex(s, v3_madd(c, rng_dir(&seed), 1e-20), NULL, NULL, NULL, 0);
+        int v2 = scene_add_vertex(s, v3_madd(c, rng_dir(&seed), 1e-20), NULL, NULL, NULL, 0);
+        assert_true(scene_add_tri(s, (uint32_t)v0, (uint32_t)v1, (uint32_t)v2, 0, NULL, 0) >= 0);
+    }
+    for (int i = 0; i < 50; i++) {
+        vec3 c = v3_scale(rng_dir(&seed), 1e31 * (1 + rng_unit(&seed)));
+        assert_true(scene_add_sphere(s, c, 1e30 * (0.1 + rng_unit(&seed)), 0, NULL, 0) >= 0);
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    accel_t *none = accel_build(s, ACCEL_NONE, err, sizeof err);
+    accel_t *bvh = accel_build(s, ACCEL_BVH, err, sizeof err);
+    assert_non_null(none);
+    assert_non_null(bvh);
+    long mismatches = 0, tiny = 0, huge = 0;
+    for (int i = 0; i < 40000; i++) {
+        ray_t r;
+        if (i % 2) { /* from near the tiny cluster, aimed into it */
+            r.o = v3_scale(rng_dir(&seed), 3e-18);
+            r.d = v3_norm(v3_sub(v3_scale(rng_dir(&seed), 1e-18 * rng_unit(&seed)), r.o));
+        } else { /* from the origin outwards */
+            r.o = v3(0, 0, 0);
+            r.d = rng_dir(&seed);
+        }
+        r.tmin = 0;
+        r.tmax = INFINITY;
+        hit_t a, b;
+        bool x = accel_closest(none, s, &r, &a, NULL);
+        bool y = accel_closest(bvh, s, &r, &b, NULL);
+        mismatches += x != y || a.prim != b.prim || (x && (a.t != b.t || a.b1 != b.b1));
+        if (x && PRIM_KIND(a.prim) == PRIM_TRI)
+            tiny++;
+        if (x && PRIM_KIND(a.prim) == PRIM_SPHERE)
+            huge++;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(tiny > 1000 && huge > 100);
+    accel_destroy(&none);
+    accel_destroy(&bvh);
+    scene_destroy(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -339,6 +396,7 @@ int main(void)
         cmocka_unit_test(test_plane_far),
         cmocka_unit_test(test_cone_far),
         cmocka_unit_test(test_bvh_far_from_origin),
+        cmocka_unit_test(test_bvh_extreme_scales),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
