@@ -10,9 +10,10 @@
 # cores of the container) sets each worker's render threads.
 #
 # The "keys" volume is mounted read-only at /keys with RAYFARM_KEYS=/keys
-# for CURVE keys (`rayfarm keygen`); it takes effect once the master is
-# started with --keys. Until then bind the published port to a trusted
-# network only (RAYFARM_PORT=127.0.0.1:5555). See docs/deploy.md.
+# for CURVE keys (`rayfarm keygen /keys worker client`; workers use the pair
+# "worker"); it takes effect once the master is started with --keys. Until
+# then bind the published port to a trusted network only
+# (RAYFARM_PORT=127.0.0.1:5555). See docs/deploy.md.
 name: rayfarm
 
 services:
@@ -48,6 +49,7 @@ services:
       RAYFARM_MASTER: tcp://master:5555
       RAYFARM_THREADS: ${RAYFARM_THREADS:-}
       RAYFARM_KEYS: /keys
+      RAYFARM_KEY_NAME: worker
     volumes:
       - keys:/keys:ro
     depends_on:

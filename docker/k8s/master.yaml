@@ -74,6 +74,8 @@ spec:
         - name: keys
           secret:
             secretName: rayfarm-keys
+            optional: true          # starts while the Secret is still empty
+            defaultMode: 0440       # group 10001 (fsGroup) reads the keys
         - name: state
           emptyDir: {}          # a PersistentVolumeClaim keeps finished images across restarts
 ---

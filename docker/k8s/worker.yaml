@@ -27,6 +27,7 @@ spec:
         runAsNonRoot: true
         runAsUser: 10001
         runAsGroup: 10001
+        fsGroup: 10001            # the keys in the Secret volume belong to this group
       terminationGracePeriodSeconds: 10
       containers:
         - name: worker
@@ -43,6 +44,8 @@ spec:
                   divisor: "1"
             - name: RAYFARM_KEYS
               value: /keys
+            - name: RAYFARM_KEY_NAME     # the pair worker.pub / worker.key
+              value: worker
           # Ready = the master lists this pod's worker (its name is HOST:PID).
           readinessProbe:
             exec:
@@ -70,6 +73,14 @@ spec:
               mountPath: /keys
               readOnly: true
       volumes:
+        # Only the worker's own pair and the master's public key: the
+        # master's secret key and the other members' keys stay out of worker
+        # pods. optional: the pods start while the Secret is still empty.
         - name: keys
           secret:
             secretName: rayfarm-keys
+            optional: true
+            items:
+              - {key: master.pub, path: master.pub}
+              - {key: worker.pub, path: worker.pub}
+              - {key: worker.key, path: worker.key, mode: 0440}
