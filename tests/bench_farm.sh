@@ -49,7 +49,8 @@ echo "PNG:                          $same"
 
 echo "== dispatch capacity: $NWORKERS null workers, $BANDS bands of 1 row x 64 px"
 "$BIN/rayfarm-master" --bind "tcp://127.0.0.1:*" --endpoint-file "$tmp/ep" -q &
-pids="$pids $!"
+mpid=$!
+pids="$pids $mpid"
 i=0
 while [ ! -s "$tmp/ep" ] && [ $i -lt 500 ]; do sleep 0.02; i=$((i + 1)); done
 ep=$(cat "$tmp/ep")
@@ -72,5 +73,11 @@ done
 secs=$(sed -n 's/.*"render_s": *\([0-9.e+-]*\).*/\1/p' "$tmp/null.json" | head -1)
 echo "$secs $BANDS" | awk '{ printf "%d bands in %.3f s: %.0f bands/s, %.1f MB/s of pixels\n",
     $2, $1, $2 / $1, $2 * 64 * 12 / $1 / 1e6 }'
+# the master's own CPU time (utime + stime, clock ticks) per band: its capacity
+# when it has a core to itself, whatever the 32 workers cost this machine
+tck=$(getconf CLK_TCK 2>/dev/null || echo 100)
+awk -v n="$BANDS" -v t="$tck" '{ cpu = ($14 + $15) / t; rate = 0; if (cpu > 0) rate = n / cpu;
+    printf "master CPU: %.3f s = %.1f us per band (about %.0f bands/s on one core)\n",
+    cpu, cpu / n * 1e6, rate }' "/proc/$mpid/stat"
 "$BIN/rayfarm" workers --master "$ep" | awk 'NR > 1 { n++; s += $5; if ($5 < min || n == 1) min = $5; if ($5 > max) max = $5 }
     END { printf "bands per worker: min %d, max %d, mean %.0f\n", min, max, s / n }'
