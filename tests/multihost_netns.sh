@@ -46,7 +46,7 @@ SIZE=${MULTIHOST_SIZE:-480x360}
 AA=${MULTIHOST_AA:-grid:4}
 OPTS="--size $SIZE --aa $AA"
 HB=200     # heartbeat interval, ms (master and workers)
-LIVE=5     # missed heartbeats before the master drops a worker
+LIVE=10    # missed heartbeats before the master drops a worker (2 s)
 PORT=5555
 EP=tcp://10.77.0.1:$PORT
 
@@ -232,6 +232,7 @@ w2_line() { workers_out | grep ":$W2PID " | head -n 1; }
 # The BANDS column of a `rayfarm workers` line.
 bands_of() { echo "$1" | awk '{print $(NF-1)}'; }
 joins_of() { grep -c ":$1) joined" "$T/master.log"; }
+drops_of() { grep ":$1) " "$T/master.log" | grep -c "re-queued"; }
 both_joined() {
     kill -0 "$W1PID" 2>/dev/null || fail "w1 exited"
     kill -0 "$W2PID" 2>/dev/null || fail "w2 exited"
@@ -257,6 +258,10 @@ w1_busy() {
     [ -n "$l" ] && [ "$(bands_of "$l")" -ge 1 ] && [ "$(echo "$l" | awk '{print $(NF-2)}')" -ge 1 ]
 }
 until_ok 60 "w1 to render its first band" w1_busy
+# (a loaded machine may have made the master drop and re-admit w1 already:
+# count from here)
+drops0=$(drops_of "$W1PID")
+joins0=$(joins_of "$W1PID")
 ip -n "$NS_A" link set eth0 down || fail "ip link set eth0 down in $NS_A"
 l=$(w1_line)
 say "w1's link is down at $(elapsed) s (w1 had done $(bands_of "$l") bands, holding $(echo "$l" | awk '{print $(NF-2)}'))"
@@ -265,9 +270,9 @@ st=$(job_state)
     fail "job 1 is '$st' right after the cut: not mid-job (make MULTIHOST_SIZE larger)"
 
 # The master drops w1 after $LIVE silent heartbeats and re-queues its bands.
-w1_dropped() { grep ":$W1PID) " "$T/master.log" | grep -q "re-queued"; }
+w1_dropped() { [ "$(drops_of "$W1PID")" -gt "$drops0" ]; }
 until_ok 60 "the master to drop w1" w1_dropped
-say "master: $(grep ":$W1PID) " "$T/master.log" | grep "re-queued" | head -n 1 | sed 's/^rayfarm-master: //')"
+say "master: $(grep ":$W1PID) " "$T/master.log" | grep "re-queued" | tail -n 1 | sed 's/^rayfarm-master: //')"
 
 # The job completes on w2 alone.
 submit_over() { ! kill -0 "$SPID" 2>/dev/null; }
@@ -286,7 +291,7 @@ kill -0 "$W1PID" 2>/dev/null || fail "w1 exited while its link was down"
 ip -n "$NS_A" link set eth0 up || fail "ip link set eth0 up in $NS_A"
 rejoined() {
     kill -0 "$W1PID" 2>/dev/null || fail "w1 exited"
-    [ "$(joins_of "$W1PID")" -ge 2 ] && [ -n "$(w1_line)" ]
+    [ "$(joins_of "$W1PID")" -gt "$joins0" ] && [ -n "$(w1_line)" ]
 }
 until_ok 90 "w1 to rejoin after the link came back" rejoined
 say "w1 rejoined at $(elapsed) s: $(w1_line)"
