@@ -527,6 +527,21 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
     return slab(&n, &sr, tfar, tn);
 }
 
+/* Asks for the line of a node's children (or its first slots) while the
+ * current pair is still being tested. */
+#if defined(__GNUC__)
+#define PREFETCH_KIDS(b, i)                                                                 \
+    do {                                                                                    \
+        const bvh_node_t *pf_ = &(b)->nodes[i];                                             \
+        if (pf_->count)                                                                     \
+            __builtin_prefetch(&(b)->slots[pf_->index]);                                    \
+        else                                                                                \
+            __builtin_prefetch(&(b)->nodes[pf_->index]);                                    \
+    } while (0)
+#else
+#define PREFETCH_KIDS(b, i) ((void)0)
+#endif
+
 typedef struct stack_entry {
     uint32_t node;
     double tn;
@@ -593,6 +608,8 @@ static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray
             bool hr = slab(&b->nodes[rr], &sr, h->t, &tr);
             bound_tests += 2;
             if (hl && hr) {
+                PREFETCH_KIDS(b, l);
+                PREFETCH_KIDS(b, rr);
                 if (tr < tl) {
                     stack[sp].node = l;
                     stack[sp].tn = tl;
@@ -607,6 +624,7 @@ static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray
             }
             if (hl || hr) {
                 cur = hl ? l : rr;
+                PREFETCH_KIDS(b, cur);
                 continue;
             }
         }
