@@ -170,6 +170,17 @@ accel_t *accel_build(const scene_t *s, enum accel_kind kind, char *err, size_t e
         seterr(err, errlen, "accel: unknown acceleration kind");
         return NULL;
     }
+    /* scene_commit() validates the scene first; a direct caller may not
+     * have, and the builds index vertex arrays with these. */
+    for (uint32_t i = 0; i < s->ntris; i++) {
+        const tri_t *t = &s->tris[i];
+        if (t->v[0] >= s->nverts || t->v[1] >= s->nverts || t->v[2] >= s->nverts) {
+            if (err && errlen)
+                snprintf(err, errlen, "accel: triangle %u: vertex index out of range",
+                         (unsigned)i);
+            return NULL;
+        }
+    }
     accel_t *a = calloc(1, sizeof *a);
     if (!a) {
         seterr(err, errlen, "accel: out of memory");

@@ -495,6 +495,14 @@ static void test_edge_cases(void **state)
     }
     assert_null(accel_build(s, (enum accel_kind)17, err, sizeof err));
     assert_true(strlen(err) > 0);
+    /* A triangle with a bad vertex index (not committed): refused. */
+    scene_t *bad = scene_new();
+    assert_non_null(bad);
+    assert_true(scene_add_tri(bad, 0, 1, 7, 0, NULL, 0) >= 0);
+    err[0] = 0;
+    assert_null(accel_build(bad, ACCEL_BVH, err, sizeof err));
+    assert_non_null(strstr(err, "triangle 0"));
+    scene_destroy(&bad);
     assert_true(scene_add_plane(s, v3(0, 0, -1), v3(0, 0, 1), m, NULL, 0) >= 0);
     for (int k = 0; k < 4; k++) {
         accel_t *a = build(s, kinds[k]);
