@@ -462,6 +462,52 @@ static void test_dockerfile(void **state)
     int final = df.nstages - 1;
     assert_int_not_equal(build, final);
 
+    /* The build stage copies every source directory the Makefile compiles
+     * (each "$(wildcard DIR/...)" outside tests/), so `make` there builds
+     * what it builds in the repository. */
+    char *mk = slurp("Makefile");
+    int ndirs = 0;
+    for (const char *p = strstr(mk, "$(wildcard "); p; p = strstr(p + 1, "$(wildcard ")) {
+        const char *d = p + strlen("$(wildcard ");
+        size_t n = strcspn(d, "/)$ ");
+        if (d[n] != '/' || n == 0 || n >= 64 || strncmp(d, "tests", n) == 0)
+            continue;
+        char dir[64];
+        snprintf(dir, sizeof dir, "%.*s", (int)n, d);
+        bool copied = false;
+        for (int i = 0; i < df.n; i++) {
+            instr_t *in = &df.in[i];
+            if (in->stage != build || strcmp(in->op, "COPY") != 0 || strstr(in->args, "--from="))
+                continue;
+            char *args = strdup(in->args);
+            assert_non_null(args);
+            /* COPY [--opt...] SRC... DEST: the sources are all words but the last */
+            char *words[32];
+            int nw = 0;
+            char *save = NULL;
+            for (char *w = strtok_r(args, " ", &save); w && nw < 32; w = strtok_r(NULL, " ", &save))
+                if (strncmp(w, "--", 2) != 0)
+                    words[nw++] = w;
+            for (int k = 0; k + 1 < nw; k++) {
+                char *w = words[k];
+                size_t l = strlen(w);
+                while (l > 1 && w[l - 1] == '/')
+                    w[--l] = '\0';
+                if (strncmp(w, "./", 2) == 0 && l > 2)
+                    w += 2;
+                if (strcmp(w, dir) == 0 || strcmp(w, ".") == 0)
+                    copied = true;
+            }
+            free(args);
+        }
+        if (!copied)
+            fail_msg("%s: the build stage does not COPY %s/, which the Makefile compiles",
+                     DOCKERFILE, dir);
+        ndirs++;
+    }
+    free(mk);
+    assert_true(ndirs >= 2);
+
     int made = MAKE_NONE, order = 0;
     const char *final_user = NULL;
     bool copies_bins = false, exposes = false, has_cmd = false;
