@@ -59,7 +59,7 @@ int fuzz_bundle_input(const uint8_t *data, size_t len, char *err, size_t errlen)
 
 /* ---- helpers (tests/fuzz/fuzz_common.c) ---------------------------------- */
 
-/* Load limits small enough for fast executions (20000 primitives, 64K
+/* Load limits small enough for fast executions (5000 primitives, 64K
  * texels, 4096 pixels a side). */
 void fuzz_limits(load_limits_t *lim);
 

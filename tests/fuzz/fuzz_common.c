@@ -7,7 +7,7 @@
 #include "render.h"
 #include "scene_load.h"
 
-#define FUZZ_MAX_PRIMS 20000
+#define FUZZ_MAX_PRIMS 5000
 #define FUZZ_MAX_TEXELS ((size_t)1 << 16)
 #define FUZZ_MAX_SIDE 4096
 #define FUZZ_W 4

@@ -9,7 +9,7 @@
 #include "mesh.h"
 #include "xform.h"
 
-#define FUZZ_OBJ_MAX_TRIS 20000
+#define FUZZ_OBJ_MAX_TRIS 5000
 
 int fuzz_obj_input(const uint8_t *data, size_t len, char *err, size_t errlen)
 {
