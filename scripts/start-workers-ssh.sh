@@ -30,6 +30,10 @@ options:
   --hosts FILE       read hosts from FILE too: one per line, '#' starts a comment
   --dir DIR          remote directory for pid and log files (default .rayfarm,
                      relative to the remote home)
+  --keys DIR         CURVE key directory on the hosts (sets RAYFARM_KEYS; used
+                     once the master runs with --keys)
+  --key-name NAME    key pair the workers use (RAYFARM_KEY_NAME); %h stands
+                     for the host name, e.g. --key-name %h
   --ssh CMD          the ssh command (default $RAYFARM_SSH, else
                      "ssh -o BatchMode=yes -o ConnectTimeout=10"); it is run
                      as: CMD HOST REMOTE-COMMAND
@@ -55,6 +59,8 @@ bindir=""
 rdir=.rayfarm
 ssh_cmd=${RAYFARM_SSH:-"ssh -o BatchMode=yes -o ConnectTimeout=10"}
 dry=0
+keys=""
+key_name=""
 hosts=""
 
 add_host() {
@@ -76,6 +82,8 @@ while [ $# -gt 0 ]; do
     --bin) [ $# -ge 2 ] || die "--bin needs a value"; bindir=$2; shift 2 ;;
     --dir) [ $# -ge 2 ] || die "--dir needs a value"; rdir=$2; shift 2 ;;
     --ssh) [ $# -ge 2 ] || die "--ssh needs a value"; ssh_cmd=$2; shift 2 ;;
+    --keys) [ $# -ge 2 ] || die "--keys needs a value"; keys=$2; shift 2 ;;
+    --key-name) [ $# -ge 2 ] || die "--key-name needs a value"; key_name=$2; shift 2 ;;
     --hosts)
         [ $# -ge 2 ] || die "--hosts needs a file"
         [ -r "$2" ] || die "$2: cannot read"
@@ -126,6 +134,11 @@ remote_cmd() {
     start)
         env="RAYFARM_MASTER=$(q "$master")"
         [ -n "$threads" ] && env="$env RAYFARM_THREADS=$(q "$threads")"
+        [ -n "$keys" ] && env="$env RAYFARM_KEYS=$(q "$keys")"
+        if [ -n "$key_name" ]; then
+            kn=$(printf '%s' "$key_name" | sed "s/%h/$(printf '%s' "$name" | sed 's/[&/\\]/\\&/g')/g")
+            env="$env RAYFARM_KEY_NAME=$(q "$kn")"
+        fi
         printf '%s' "$common" \
             "if [ -n \"\$p\" ] && kill -0 \"\$p\" 2>/dev/null; then echo \"already running, pid \$p\"; exit 0; fi;" \
             " command -v $(q "$worker") >/dev/null 2>&1 || { echo \"$(q "$worker"): not found\"; exit 1; };" \

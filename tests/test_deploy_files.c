@@ -1097,10 +1097,25 @@ static void test_ssh_script(void **state)
     char cmd[4096];
     const char *common = "sh " SSH_SCRIPT " --ssh";
     /* start on two hosts (the loopback warning goes to /dev/null) */
-    snprintf(cmd, sizeof cmd, "%s 'sh %s' --bin '%s' --threads 1 --master '%s' hostA hostB 2>/dev/null",
-             common, fake, bin, ep);
+    /* an empty key directory: ignored by workers until it holds master.pub */
+    char keys[700];
+    snprintf(keys, sizeof keys, "%s/keys", tmpdir);
+    assert_int_equal(mkdir(keys, 0700), 0);
+    snprintf(cmd, sizeof cmd,
+             "%s 'sh %s' --bin '%s' --threads 1 --keys '%s' --key-name 'w-%%h' "
+             "--master '%s' hostA hostB 2>/dev/null",
+             common, fake, bin, keys, ep);
     assert_int_equal(sh(cmd), 0);
     assert_int_equal(wait_workers(bin, ep, 2), 2);
+    /* the worker on hostA got its settings through the environment */
+    char check[2048];
+    snprintf(check, sizeof check,
+             "p=$(cat '%s/homes/hostA/.rayfarm/worker-hostA.pid') && tr '\\0' '\\n' "
+             "</proc/$p/environ | grep -qx 'RAYFARM_KEY_NAME=w-hostA' && tr '\\0' '\\n' "
+             "</proc/$p/environ | grep -qx 'RAYFARM_THREADS=1' && tr '\\0' '\\n' "
+             "</proc/$p/environ | grep -qx 'RAYFARM_KEYS=%s'",
+             tmpdir, keys);
+    assert_int_equal(sh(check), 0);
     /* starting again leaves the running workers alone */
     assert_int_equal(sh(cmd), 0);
     sleep_ms(300);
