@@ -490,8 +490,15 @@ static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
             best = j;
     }
     if (best) {
+        /* Skip queue entries that were finished meanwhile (a result for a
+         * re-queued band can still arrive and win). */
+        while (best->todo_head < best->todo_tail &&
+               best->bands[best->todo[best->todo_head]].state != BAND_TODO)
+            best->todo_head++;
         if (best->todo_head < best->todo_tail) {
             *bo = best->todo[best->todo_head++];
+        } else if (best->next_row >= (uint32_t)best->spec.rs.height) {
+            return false; /* only stale entries: the next pass finds the end game */
         } else {
             int64_t b = job_cut_band(m, best);
             if (b < 0)

@@ -974,6 +974,91 @@ static void test_endgame_copies(void **state)
     assert_int_equal(stop(f, f->master), 0);
 }
 
+/* (8b) a band re-queued and then finished by a late result is not handed
+ * out again: every other band of the image is still rendered. */
+static void test_requeued_then_late(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    net_sock_t *f1 = fake_worker(f, 1);
+    const char *opts[] = {"--size", "96x72", "--band-rows", "8", NULL};
+    uint64_t id = submit_detached(f, opts);
+    proto_msg_t tx, ty;
+    frames_t fx, fy;
+    fake_expect(f1, PROTO_TASK, &tx, &fx);
+    net_sock_t *f2 = fake_worker(f, 1);
+    fake_expect(f2, PROTO_TASK, &ty, &fy); /* f2 sits on band Y */
+    assert_true(tx.band != ty.band);
+    /* f1 vanishes without a word: once dropped, its band X is re-queued. */
+    net_sock_destroy(&f1);
+    double deadline = stats_now() + DEADLINE_S;
+    int n = 2;
+    while (worker_bands(f, 0, &n), n != 1) {
+        fake_heartbeat(f2);
+        assert_true(stats_now() < deadline);
+        sleep_ms(50);
+    }
+    /* f2 sends X's pixels (black) although it does not hold X: they win. */
+    static uint8_t px[96 * 3 * 4 * 8];
+    proto_msg_t r;
+    proto_msg_init(&r, PROTO_RESULT);
+    r.job = tx.job;
+    r.band = tx.band;
+    r.y0 = tx.y0;
+    r.y1 = tx.y1;
+    r.width = 96;
+    r.blob = px;
+    r.blob_len = sizeof px;
+    fake_send(f2, &r);
+    uint32_t y0 = tx.y0, y1 = tx.y1;
+    frames_release(&fx);
+    frames_release(&fy);
+    /* A real worker renders the rest (Y through the end game). */
+    start_worker(f, "1");
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *wargv[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o",
+                           path_in(f, "farm.png"), "-q", NULL};
+    pid_t w = spawn(f, wargv, NULL);
+    int st;
+    while (waitpid(w, &st, WNOHANG) == 0) {
+        fake_heartbeat(f2);
+        assert_true(stats_now() < deadline);
+        sleep_ms(50);
+    }
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] == w)
+            f->pids[i] = 0;
+    assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    net_sock_destroy(&f2);
+    reference(f, path_in(f, "ref.png"), opts);
+    size_t la, lb;
+    uint8_t *a = slurp(path_in(f, "ref.png"), &la), *b = slurp(path_in(f, "farm.png"), &lb);
+    char err[256];
+    image_t *ia = image_decode_png(a, la, err, sizeof err);
+    image_t *ib = image_decode_png(b, lb, err, sizeof err);
+    assert_non_null(ia);
+    assert_non_null(ib);
+    size_t row = (size_t)ia->w * 3;
+    for (int y = 0; y < ia->h; y++) {
+        const float *ra = ia->rgb + row * (size_t)y, *rb = ib->rgb + row * (size_t)y;
+        if ((uint32_t)y >= y0 && (uint32_t)y < y1) {
+            for (size_t x = 0; x < row; x++)
+                assert_true(rb[x] == 0); /* the black band that won */
+        } else {
+            assert_memory_equal(ra, rb, row * sizeof *ra);
+        }
+    }
+    image_destroy(&ia);
+    image_destroy(&ib);
+    free(a);
+    free(b);
+    proto_job_status_t js;
+    job_status(f, id, &js);
+    assert_int_equal(js.rows_done, 72);
+    assert_int_equal(js.bands_done, 9);
+}
+
 /* (9) the master dies and comes back on the same endpoint: the worker
  * notices the silence, reconnects with back-off and serves the new master. */
 static void test_master_restart(void **state)
@@ -1250,6 +1335,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_render_workers_sigterm, setup, teardown),
         cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),
         cmocka_unit_test_setup_teardown(test_endgame_copies, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_requeued_then_late, setup, teardown),
         cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),
         cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
         cmocka_unit_test_setup_teardown(test_idle_liveness, setup, teardown),
