@@ -227,14 +227,37 @@ static int setup(void **state)
     return f->net ? 0 : -1;
 }
 
+/* Sanitizer reports in any process's log fail the test (children of the
+ * ASan/UBSan build report there, not to us). */
+static int logs_clean(const farm_t *f)
+{
+    int bad = 0;
+    for (int i = 0; i < MAX_PIDS; i++) {
+        char p[600];
+        snprintf(p, sizeof p, "%s/log-%d.txt", f->dir, i);
+        size_t len;
+        uint8_t *b = slurp(p, &len);
+        if (!b)
+            continue;
+        const char *t = (const char *)b;
+        if (strstr(t, "Sanitizer") || strstr(t, "runtime error:")) {
+            fprintf(stderr, "sanitizer report in %s:\n%s\n", p, t);
+            bad = 1;
+        }
+        free(b);
+    }
+    return bad;
+}
+
 static int teardown(void **state)
 {
     farm_t *f = *state;
     kill_all(f);
+    int bad = logs_clean(f);
     net_destroy(&f->net);
     rm_dir(f->dir);
     free(f);
-    return 0;
+    return bad ? -1 : 0;
 }
 
 static void start_master_full(farm_t *f, const char *bind, const char *heartbeat,
