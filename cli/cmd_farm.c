@@ -209,6 +209,27 @@ static int parse_timeout(const char *s, double *t)
     return 0;
 }
 
+/* Fails early (before a long render) when path's directory is not
+ * writable. NULL passes. 0 / -1 with a message printed. */
+static int check_writable(const char *path)
+{
+    if (!path)
+        return 0;
+    char dir[4096];
+    const char *slash = strrchr(path, '/');
+    if (!slash)
+        snprintf(dir, sizeof dir, ".");
+    else if (slash == path)
+        snprintf(dir, sizeof dir, "/");
+    else
+        snprintf(dir, sizeof dir, "%.*s", (int)(slash - path), path);
+    if (access(dir, W_OK | X_OK) != 0) {
+        fprintf(stderr, "rayfarm: %s: cannot write in %s: %s\n", path, dir, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
 /* ---- progress ------------------------------------------------------------- */
 
 typedef struct progress {
@@ -393,6 +414,9 @@ static int submit_run(const submit_opts_t *so)
     const render_opts_t *o = so->o;
     char err[1024];
     render_times_t t = {0};
+    if (check_writable(o->out) < 0 || check_writable(so->preview) < 0 ||
+        check_writable(o->stats_json) < 0)
+        return 1;
     assets_t assets;
     /* Load here with a recording reader: validates the scene and collects
      * every file it reads into the bundle. */
@@ -666,6 +690,8 @@ int cmd_wait(int argc, char **argv)
     }
     if (parse_job_id(job, &id) < 0)
         return 2;
+    if (check_writable(out) < 0 || check_writable(preview) < 0 || check_writable(stats) < 0)
+        return 1;
     catch_signals();
     client_t cl;
     if (client_open(&cl, ep, timeout) < 0)
