@@ -609,6 +609,34 @@ static void test_two_jobs(void **state)
     assert_same_file(path_in(f, "r2.png"), path_in(f, "j2.png"));
 }
 
+/* (4b) more scenes than the worker's cache holds (4 bundles), one scene
+ * under two acceleration kinds, NFF and JSON, all queued at once on one
+ * worker: every image is right. */
+static void test_many_scenes(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    static const char *const scenes[] = {"scenes/seed.json",     "scenes/textures.json",
+                                         "scenes/glass.json",    "scenes/mirrors.json",
+                                         "scenes/aa-pattern.json", "scenes/nff-sampler.nff",
+                                         "scenes/seed.json"};
+    enum { N = sizeof scenes / sizeof scenes[0] };
+    const char *opts[] = {"--size", "64x48", NULL};
+    const char *spheres[] = {"--size", "64x48", "--accel", "spheres", NULL};
+    uint64_t ids[N];
+    for (int i = 0; i < N; i++)
+        ids[i] = submit_scene(f, scenes[i], i == N - 1 ? spheres : opts);
+    start_worker(f, "2");
+    for (int i = 0; i < N; i++) {
+        char a[32], b[32];
+        snprintf(a, sizeof a, "farm-%d.png", i);
+        snprintf(b, sizeof b, "ref-%d.png", i);
+        wait_cli(f, ids[i], path_in(f, a));
+        reference_of(f, scenes[i], path_in(f, b), i == N - 1 ? spheres : opts);
+        assert_same_file(path_in(f, b), path_in(f, a));
+    }
+}
+
 /* (5) a wrong protocol version is refused with a readable reason. */
 static void test_version_mismatch(void **state)
 {
@@ -1353,6 +1381,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_worker_killed, setup, teardown),
         cmocka_unit_test_setup_teardown(test_worker_joins, setup, teardown),
         cmocka_unit_test_setup_teardown(test_two_jobs, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_many_scenes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_version_mismatch, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers_sigterm, setup, teardown),
