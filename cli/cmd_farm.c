@@ -31,7 +31,7 @@
 #include "stats.h"
 
 #define DEFAULT_TIMEOUT_S 30.0 /* per request */
-#define POLL_MS 100            /* status polling while waiting */
+#define POLL_MS 20             /* status polling while waiting */
 
 static volatile sig_atomic_t interrupted;
 
