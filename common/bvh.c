@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <xmmintrin.h> /* SSE: the x86-64 baseline */
 
 #define BVH_BINS 16
 #define BVH_LEAF_MAX 4
@@ -28,15 +29,27 @@ typedef struct bvh_slot {
     uint32_t pad;
 } bvh_slot_t;
 
+/* A node of the 4-wide tree that traversal uses: the boxes of its (up
+ * to) four children as float lanes, b[axis][child] lower bounds and
+ * b[3 + axis][child] upper bounds, so that one SSE operation tests a
+ * plane of all four. 128 bytes: two cache lines. An empty lane has the
+ * box (+inf, -inf), which no ray enters. */
+typedef struct bvh4_node {
+    float b[6][4];      /* lo x, y, z, hi x, y, z; one lane per child */
+    uint32_t child[4];  /* interior child: node index; leaf child: first slot */
+    uint32_t count[4];  /* leaf child: number of slots; 0 for an interior child */
+} bvh4_node_t;
+
 struct bvh {
-    bvh_node_t *nodes; /* 64-byte aligned: a pair of siblings shares a line */
-    uint32_t nnodes;   /* slots used in nodes (a padding node included) */
-    uint32_t nreal;    /* real nodes */
+    bvh4_node_t *n4;   /* 64-byte aligned, depth first (a node precedes its subtree) */
+    uint32_t nn4;      /* 4-wide nodes */
+    uint32_t nreal;    /* nodes of the binary SAH tree (reported by bvh_info) */
     uint32_t nleaves;
     bvh_slot_t *slots; /* in tree order */
     uint32_t nslots;
-    int depth;
-    double sah_cost;
+    int depth;         /* depth of the binary tree */
+    double sah_cost;   /* SAH cost of the binary tree */
+    float root[6];     /* box of the root */
 };
 
 /* ---- build -------------------------------------------------------------- */
@@ -54,9 +67,22 @@ typedef struct builder {
     int depth;
 } builder_t;
 
+/* The float next to f towards +inf (up) or -inf; f finite. Bit steps
+ * instead of nextafterf(): the traversal rounds a few values per ray. */
+static inline float float_step(float f, bool up)
+{
+    if (f == 0)
+        return up ? FLT_TRUE_MIN : -FLT_TRUE_MIN;
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    u = (f > 0) == up ? u + 1 : u - 1;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
 /* Nearest float <= x (>= x for round_up); beyond the float range the
  * largest float or an infinity, without relying on overflowing casts. */
-static float round_down(double x)
+static inline float round_down(double x)
 {
     if (x > FLT_MAX)
         return FLT_MAX;
@@ -64,11 +90,11 @@ static float round_down(double x)
         return -INFINITY;
     float f = (float)x;
     if ((double)f > x)
-        f = nextafterf(f, -INFINITY);
+        f = float_step(f, false);
     return f;
 }
 
-static float round_up(double x)
+static inline float round_up(double x)
 {
     if (x > FLT_MAX)
         return INFINITY;
@@ -76,7 +102,7 @@ static float round_up(double x)
         return -FLT_MAX;
     float f = (float)x;
     if ((double)f < x)
-        f = nextafterf(f, INFINITY);
+        f = float_step(f, true);
     return f;
 }
 
@@ -335,29 +361,99 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
     build_rec(b, kids + 1, mid, end, depth + 1);
 }
 
-static double sah_cost(const bvh_t *t)
+static double sah_cost(const bvh_node_t *nodes, uint32_t nnodes)
 {
-    if (t->nnodes == 0)
+    if (nnodes == 0)
         return 0;
-    double root = half_area(t->nodes[0].b, t->nodes[0].b + 3);
+    double root = half_area(nodes[0].b, nodes[0].b + 3);
     if (!(root > 0))
         return 0;
     double cost = 0;
-    for (uint32_t i = 0; i < t->nnodes; i++) {
+    for (uint32_t i = 0; i < nnodes; i++) {
         if (i == 1)
             continue; /* padding */
-        const bvh_node_t *n = &t->nodes[i];
+        const bvh_node_t *n = &nodes[i];
         double a = half_area(n->b, n->b + 3) / root;
         cost += n->count ? a * n->count * BVH_COST_PRIM : a * BVH_COST_TRAV;
     }
     return cost;
 }
 
-/* n nodes, 64-byte aligned (NULL on OOM). */
-static bvh_node_t *nodes_alloc(size_t n)
+/* n nodes of size bytes each, 64-byte aligned (NULL on OOM). */
+static void *nodes_alloc(size_t n, size_t size)
 {
-    size_t bytes = (n * sizeof(bvh_node_t) + 63) & ~(size_t)63;
+    size_t bytes = (n * size + 63) & ~(size_t)63;
     return aligned_alloc(64, bytes ? bytes : 64);
+}
+
+/* ---- collapse to the 4-wide tree ---------------------------------------- */
+
+typedef struct collapser {
+    const bvh_node_t *bin; /* the binary tree */
+    bvh4_node_t *n4;
+    uint32_t nn4;
+} collapser_t;
+
+/* Makes a 4-wide node of binary interior node bi: its children, then
+ * repeatedly the interior child of largest area replaced by its two
+ * children (ties: the first), until four or only leaves. The choice
+ * depends only on the binary tree, so the result is as deterministic. */
+static uint32_t collapse(collapser_t *c, uint32_t bi)
+{
+    uint32_t me = c->nn4++;
+    uint32_t kid[4];
+    int nk = 2;
+    kid[0] = c->bin[bi].index;
+    kid[1] = c->bin[bi].index + 1;
+    while (nk < 4) {
+        int best = -1;
+        double best_a = -1;
+        for (int k = 0; k < nk; k++) {
+            const bvh_node_t *n = &c->bin[kid[k]];
+            if (n->count)
+                continue;
+            double a = half_area(n->b, n->b + 3);
+            if (a > best_a) {
+                best_a = a;
+                best = k;
+            }
+        }
+        if (best < 0)
+            break;
+        uint32_t first = c->bin[kid[best]].index;
+        /* keep the spatial order: the two children take the slot of their
+         * parent and the next one */
+        for (int k = nk; k > best + 1; k--)
+            kid[k] = kid[k - 1];
+        kid[best] = first;
+        kid[best + 1] = first + 1;
+        nk++;
+    }
+    for (int k = 0; k < 4; k++) {
+        bvh4_node_t *o = &c->n4[me];
+        if (k >= nk) {
+            for (int a = 0; a < 3; a++) {
+                o->b[a][k] = INFINITY;
+                o->b[3 + a][k] = -INFINITY;
+            }
+            o->child[k] = 0;
+            o->count[k] = 0;
+            continue;
+        }
+        const bvh_node_t *n = &c->bin[kid[k]];
+        for (int a = 0; a < 6; a++)
+            o->b[a][k] = n->b[a];
+        o->count[k] = n->count;
+        o->child[k] = n->count ? n->index : 0;
+    }
+    for (int k = 0; k < nk; k++) {
+        const bvh_node_t *n = &c->bin[kid[k]];
+        if (!n->count) {
+            uint32_t ci = collapse(c, kid[k]);
+            c->n4[me].child[k] = ci;
+        }
+    }
+    return me;
 }
 
 bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
@@ -380,7 +476,7 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     b.refs = malloc((size_t)n * sizeof *b.refs);
     /* Root, a padding node so that sibling pairs start at even indices
      * (one 64-byte line each), and at most n - 1 pairs. */
-    b.nodes = nodes_alloc(2 * (size_t)n);
+    b.nodes = nodes_alloc(2 * (size_t)n, sizeof *b.nodes);
     if (!b.refs || !b.nodes)
         goto oom_build;
     memset(b.nodes, 0, 2 * sizeof *b.nodes);
@@ -395,27 +491,38 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     b.nnodes = 2;
     build_rec(&b, 0, 0, n, 1);
 
-    t->nnodes = b.nnodes;
     t->nreal = b.nnodes - 1;
     t->nleaves = b.nleaves;
     t->depth = b.depth;
     t->nslots = n;
-    /* Shrink to the nodes used: realloc usually keeps the block (and its
-     * alignment) in place; copy to a new aligned block when it did not. */
-    size_t used = (size_t)b.nnodes * sizeof *b.nodes;
-    bvh_node_t *shrunk = realloc(b.nodes, (used + 63) & ~(size_t)63);
-    if (shrunk)
-        b.nodes = shrunk;
-    if (((uintptr_t)b.nodes & 63) == 0) {
-        t->nodes = b.nodes;
+    t->sah_cost = sah_cost(b.nodes, b.nnodes);
+    memcpy(t->root, b.nodes[0].b, sizeof t->root);
+
+    /* The 4-wide tree: at most one node per binary interior node; a
+     * single-leaf tree gets one node with one lane. */
+    uint32_t interior = t->nreal - t->nleaves;
+    t->n4 = nodes_alloc(interior ? interior : 1, sizeof *t->n4);
+    if (!t->n4)
+        goto oom_build;
+    if (interior == 0) {
+        bvh4_node_t *o = &t->n4[0];
+        for (int j = 0; j < 4; j++) {
+            for (int a = 0; a < 3; a++) {
+                o->b[a][j] = j ? INFINITY : b.nodes[0].b[a];
+                o->b[3 + a][j] = j ? -INFINITY : b.nodes[0].b[3 + a];
+            }
+            o->child[j] = j ? 0 : b.nodes[0].index;
+            o->count[j] = j ? 0 : b.nodes[0].count;
+        }
+        t->nn4 = 1;
     } else {
-        t->nodes = nodes_alloc(b.nnodes);
-        if (!t->nodes)
-            goto oom_build;
-        memcpy(t->nodes, b.nodes, used);
-        free(b.nodes);
+        collapser_t c = {b.nodes, t->n4, 0};
+        collapse(&c, 0);
+        t->nn4 = c.nn4;
     }
+    free(b.nodes);
     b.nodes = NULL;
+
     t->slots = malloc((size_t)n * sizeof *t->slots);
     if (!t->slots)
         goto oom_build;
@@ -431,7 +538,6 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
         }
     }
     free(b.refs);
-    t->sah_cost = sah_cost(t);
     return t;
 
 oom_build:
@@ -448,7 +554,7 @@ void bvh_destroy(bvh_t **b)
 {
     if (!b || !*b)
         return;
-    free((*b)->nodes);
+    free((*b)->n4);
     free((*b)->slots);
     free(*b);
     *b = NULL;
@@ -461,7 +567,7 @@ void bvh_info(const bvh_t *b, accel_info_t *info)
     if (b->depth > info->depth)
         info->depth = b->depth;
     info->sah_cost += b->sah_cost;
-    info->bytes += sizeof *b + (size_t)b->nnodes * sizeof *b->nodes +
+    info->bytes += sizeof *b + (size_t)b->nn4 * sizeof *b->n4 +
                    (size_t)b->nslots * sizeof *b->slots;
 }
 
@@ -527,31 +633,118 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
     return slab(&n, &sr, tfar, tn);
 }
 
-/* Asks for the line of a node's children (or its first slots) while the
- * current pair is still being tested. */
+/* ---- 4-wide traversal ---------------------------------------------------- */
+
+/* The float box test. Each plane distance is (plane - o) * (1 / d) in
+ * float, with the origin rounded to float in the direction that makes the
+ * entry distance no larger and the exit distance no smaller than with the
+ * exact origin: for an entry plane o is rounded up when d >= 0 (down when
+ * d < 0), for an exit plane the other way. The subtraction, 1 / d and the
+ * product then add at most 3 float roundings (relative 3 * 2^-24, the
+ * sign is kept), so for a hit at t* > 0 inside the box the computed entry
+ * is <= t* (1 + 3u) and the computed exit >= t* (1 - 3u). The test
+ * compares entry <= exit * (1 + 2^-20) + FLT_MIN: a relative margin
+ * well above 6u, and an absolute one for subnormal distances. The best t
+ * enters as a float rounded up, tmin as a float rounded down. NaN (0 * inf:
+ * a ray in a plane with d = 0) loses in maxps / minps (which return their
+ * second operand then), so it keeps the interval. The fast path needs
+ * tmin >= 0, |o| <= 2^64 and every |d| either 0 or >= 2^-64 (so that
+ * nothing overflows to a wrong infinity); other rays take the double slab
+ * test above on the same boxes. */
+#define BVH4_GROW (1.0f + 0x1p-20f)
+
+typedef struct trav {
+    bool fast;           /* the float SSE test applies */
+    __m128 on[3], of[3]; /* origin for entry / exit planes, per axis */
+    __m128 inv[3];       /* 1 / d per axis, float */
+    int near[3], far[3]; /* index into bvh4_node_t.b of entry / exit plane */
+    __m128 tmin;
+    slab_ray_t sr;       /* the double test (fallback) */
+} trav_t;
+
+static void trav_setup(const ray_t *r, trav_t *tv)
+{
+    slab_setup(r, &tv->sr);
+    double o[3] = {r->o.x, r->o.y, r->o.z}, d[3] = {r->d.x, r->d.y, r->d.z};
+    tv->fast = r->tmin >= 0;
+    for (int a = 0; a < 3; a++) {
+        if (!(fabs(o[a]) <= 0x1p64) || (d[a] != 0 && !(fabs(d[a]) >= 0x1p-64)))
+            tv->fast = false;
+        int neg = signbit(d[a]) ? 1 : 0;
+        tv->near[a] = a + 3 * neg;
+        tv->far[a] = a + 3 * (1 - neg);
+        float up = round_up(o[a]), dn = round_down(o[a]);
+        tv->on[a] = _mm_set1_ps(neg ? dn : up);
+        tv->of[a] = _mm_set1_ps(neg ? up : dn);
+        tv->inv[a] = _mm_set1_ps((float)(1.0 / d[a]));
+    }
+    tv->tmin = _mm_set1_ps(round_down(r->tmin));
+}
+
+/* The limit an entry distance is compared with, for best t tbest (a float
+ * rounded up). */
+static inline float trav_limit(float tbest) { return tbest * BVH4_GROW + FLT_MIN; }
+
+/* Tests the four child boxes of n against (tmin, best]; returns the mask
+ * of lanes hit and their entry distances in tn (floats, never above the
+ * exact entry distance plus the margin). */
+static inline int box4(const bvh4_node_t *n, const trav_t *tv, float tbest, double tbest_d,
+                       float tn[4])
+{
+    if (tv->fast) {
+        __m128 t0 = tv->tmin, t1 = _mm_set1_ps(tbest);
+        __m128 nx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->near[0]]), tv->on[0]), tv->inv[0]);
+        __m128 fx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->far[0]]), tv->of[0]), tv->inv[0]);
+        __m128 ny = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->near[1]]), tv->on[1]), tv->inv[1]);
+        __m128 fy = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->far[1]]), tv->of[1]), tv->inv[1]);
+        __m128 nz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->near[2]]), tv->on[2]), tv->inv[2]);
+        __m128 fz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->far[2]]), tv->of[2]), tv->inv[2]);
+        t0 = _mm_max_ps(nx, t0);
+        t1 = _mm_min_ps(fx, t1);
+        t0 = _mm_max_ps(ny, t0);
+        t1 = _mm_min_ps(fy, t1);
+        t0 = _mm_max_ps(nz, t0);
+        t1 = _mm_min_ps(fz, t1);
+        t1 = _mm_add_ps(_mm_mul_ps(t1, _mm_set1_ps(BVH4_GROW)), _mm_set1_ps(FLT_MIN));
+        _mm_storeu_ps(tn, t0);
+        return _mm_movemask_ps(_mm_cmple_ps(t0, t1));
+    }
+    int mask = 0;
+    for (int k = 0; k < 4; k++) {
+        bvh_node_t one;
+        for (int a = 0; a < 6; a++)
+            one.b[a] = n->b[a][k];
+        double t;
+        if (slab(&one, &tv->sr, tbest_d, &t)) {
+            mask |= 1 << k;
+            tn[k] = round_down(t);
+        }
+    }
+    return mask;
+}
+
 #if defined(__GNUC__)
-#define PREFETCH_KIDS(b, i)                                                                 \
+#define PREFETCH_NODE(p)                                                                    \
     do {                                                                                    \
-        const bvh_node_t *pf_ = &(b)->nodes[i];                                             \
-        if (pf_->count)                                                                     \
-            __builtin_prefetch(&(b)->slots[pf_->index]);                                    \
-        else                                                                                \
-            __builtin_prefetch(&(b)->nodes[pf_->index]);                                    \
+        __builtin_prefetch((const char *)(p));                                              \
+        __builtin_prefetch((const char *)(p) + 64);                                         \
     } while (0)
 #else
-#define PREFETCH_KIDS(b, i) ((void)0)
+#define PREFETCH_NODE(p) ((void)0)
 #endif
 
 typedef struct stack_entry {
-    uint32_t node;
-    double tn;
+    uint32_t child; /* node index or first slot */
+    uint32_t count; /* slots of a leaf; 0 for a node */
+    float tn;       /* entry distance */
 } stack_entry_t;
 
-/* Tests the slots of a leaf; for any-hit returns true at the first hit. */
-static bool leaf_test(const bvh_t *b, const bvh_node_t *n, const scene_t *s, const ray_t *r,
-                      const ray_pre_t *pre, hit_t *h, counters_t *c, bool any)
+/* Tests slots [first, first + count); for any-hit returns true at the
+ * first hit. */
+static bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
+                      const ray_t *r, const ray_pre_t *pre, hit_t *h, counters_t *c, bool any)
 {
-    for (uint32_t i = n->index, e = n->index + n->count; i < e; i++) {
+    for (uint32_t i = first, e = first + count; i < e; i++) {
         const bvh_slot_t *tr = &b->slots[i];
         uint32_t id = tr->id;
         if (PRIM_KIND(id) == PRIM_TRI) {
@@ -580,61 +773,75 @@ static bool leaf_test(const bvh_t *b, const bvh_node_t *n, const scene_t *s, con
     return false;
 }
 
+/* Ordered for closest hit (the nearest hit child next, the others pushed
+ * farthest first); in the order of the lanes for any hit. */
 static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
                      hit_t *h, counters_t *c, bool any)
 {
-    if (b->nnodes == 0)
+    if (b->nn4 == 0)
         return false;
-    slab_ray_t sr;
-    slab_setup(r, &sr);
-    stack_entry_t stack[BVH_MAX_DEPTH + 1];
+    trav_t tv;
+    trav_setup(r, &tv);
+    stack_entry_t stack[3 * BVH_MAX_DEPTH + 4];
     int sp = 0;
-    uint64_t bound_tests = 1;
-    double tn, tl, tr;
+    uint64_t bound_tests = 0;
     bool found = false;
-    uint32_t cur = 0;
-    if (!slab(&b->nodes[0], &sr, h->t, &tn))
-        goto done;
+    float tbest = round_up(h->t), tlim = trav_limit(tbest);
+    stack_entry_t cur = {0, 0, 0};
     for (;;) {
-        const bvh_node_t *n = &b->nodes[cur];
-        if (n->count) {
-            if (leaf_test(b, n, s, r, pre, h, c, any)) {
+        if (cur.count == 0) {
+            const bvh4_node_t *n = &b->n4[cur.child];
+            float tn[4];
+            int mask = box4(n, &tv, tbest, h->t, tn);
+            bound_tests += 4;
+            if (mask) {
+                stack_entry_t e[4];
+                int ne = 0;
+                for (int k = 0; k < 4; k++) {
+                    if (!(mask & (1 << k)))
+                        continue;
+                    e[ne].child = n->child[k];
+                    e[ne].count = n->count[k];
+                    e[ne].tn = tn[k];
+                    if (!e[ne].count)
+                        PREFETCH_NODE(&b->n4[e[ne].child]);
+                    ne++;
+                }
+                if (!any && ne > 1) {
+                    /* farthest first */
+                    for (int i = 1; i < ne; i++) {
+                        stack_entry_t x = e[i];
+                        int j = i;
+                        while (j > 0 && e[j - 1].tn < x.tn) {
+                            e[j] = e[j - 1];
+                            j--;
+                        }
+                        e[j] = x;
+                    }
+                }
+                for (int i = 0; i < ne - 1; i++)
+                    stack[sp++] = e[i];
+                cur = e[ne - 1];
+                continue;
+            }
+        } else {
+            double before = h->t;
+            if (leaf_test(b, cur.child, cur.count, s, r, pre, h, c, any)) {
                 found = true;
                 goto done;
             }
-        } else {
-            uint32_t l = n->index, rr = n->index + 1;
-            bool hl = slab(&b->nodes[l], &sr, h->t, &tl);
-            bool hr = slab(&b->nodes[rr], &sr, h->t, &tr);
-            bound_tests += 2;
-            if (hl && hr) {
-                PREFETCH_KIDS(b, l);
-                PREFETCH_KIDS(b, rr);
-                if (tr < tl) {
-                    stack[sp].node = l;
-                    stack[sp].tn = tl;
-                    cur = rr;
-                } else {
-                    stack[sp].node = rr;
-                    stack[sp].tn = tr;
-                    cur = l;
-                }
-                sp++;
-                continue;
-            }
-            if (hl || hr) {
-                cur = hl ? l : rr;
-                PREFETCH_KIDS(b, cur);
-                continue;
+            if (h->t != before) {
+                tbest = round_up(h->t);
+                tlim = trav_limit(tbest);
             }
         }
-        /* Pop the nearest pending node still in reach. */
+        /* Pop the nearest pending entry still in reach. */
         for (;;) {
             if (sp == 0)
                 goto done;
             sp--;
-            if (stack[sp].tn <= h->t * BVH_GROW) {
-                cur = stack[sp].node;
+            if (stack[sp].tn <= tlim) {
+                cur = stack[sp];
                 break;
             }
         }

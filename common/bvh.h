@@ -15,22 +15,29 @@
  * split is cut at its median (centroid, then id), which bounds the depth
  * by BVH_MAX_DEPTH.
  *
- * Layout: 32-byte nodes (float box, child or slot index, slot count) in
- * a 64-byte aligned array. The two children of a node are adjacent, so one
- * cache line holds both boxes tested at their parent; pairs are laid out
- * depth first (a node's subtree follows it). Leaves refer to a range of
- * slots; each slot holds a primitive id and, for triangles, a copy of the
- * three vertex positions (the same doubles as the scene's, so the kernel's
- * results are bit for bit those of geom_prim_update()).
+ * Layout: the binary SAH tree is collapsed into a 4-wide tree (each
+ * node takes the children of its binary node and opens the largest
+ * interior one until it has four): 128-byte nodes holding the four child
+ * boxes as float lanes (SoA) and the children's indices, 64-byte aligned,
+ * depth first. accel_info() reports the binary tree (nodes, leaves,
+ * depth, SAH cost) and the memory of the 4-wide one. Leaves refer to a
+ * range of slots; each slot holds a primitive id and, for triangles, a
+ * copy of the three vertex positions (the same doubles as the scene's, so
+ * the kernel's results are bit for bit those of geom_prim_update()).
  *
- * Traversal: both children's boxes are tested at their parent and the
- * nearer is visited first; the farther waits on a fixed stack with its
- * entry distance. A node is skipped only when its entry distance is beyond
- * the current best t (by a relative margin of 2^-40 on top of the padding,
- * so the slab test is conservative and ties reach the shared tie-break).
- * Zero and -0 direction components give IEEE infinities; the NaN of 0 * inf
- * (a ray lying in a box face) is ignored by the min/max ordering, which
- * keeps such boxes.
+ * Traversal: the four boxes of a node are tested at once with SSE in
+ * float, conservatively (directed rounding of the origin, a relative
+ * margin of 2^-20 and an absolute FLT_MIN; the proof is in bvh.c); rays
+ * the float test cannot bound (tmin < 0, |o| > 2^64, a direction
+ * component below 2^-64 in magnitude) take the double slab test on the
+ * same boxes. Closest hit visits the nearest hit child next and stacks the
+ * others farthest first with their entry distances; a stacked entry is
+ * skipped only when its entry distance is beyond the current best t by
+ * more than the margin, so ties reach the shared tie-break. Any hit
+ * visits in lane order and stops at the first hit. Zero and -0 direction
+ * components give IEEE infinities; the NaN of 0 * inf (a ray lying in a
+ * box face) is ignored by the min/max ordering, which keeps such boxes.
+ * Box tests are counted 4 per 4-wide node visited.
  */
 #ifndef RF_BVH_H
 #define RF_BVH_H
@@ -66,7 +73,7 @@ void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre
 bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
              counters_t *c);
 
-/* The slab test of the traversal on one box (lo x, y, z, hi x, y, z):
+/* The double slab test (the traversal's fallback) on one box (lo x, y, z, hi x, y, z):
  * true when the ray's interval (r->tmin, tfar] meets the box, with *tn the
  * entry distance. Exposed for tests. */
 bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn);
