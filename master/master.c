@@ -508,8 +508,12 @@ static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
         *jo = best;
         return true;
     }
-    /* End game: in the best-ranked job that has one, the outstanding band
-     * with the fewest copies that w does not hold already. */
+    /* End game, for a worker with an idle thread only (a copy queued behind
+     * its own bands would mostly duplicate work): in the best-ranked job
+     * that has one, the outstanding band with the fewest copies that w
+     * does not hold already. */
+    if (w->nout >= w->threads)
+        return false;
     job_t *cj = NULL;
     uint32_t cb = 0;
     for (size_t i = 0; i < m->njobs; i++) {
