@@ -10,10 +10,11 @@
 # cores of the container) sets each worker's render threads.
 #
 # The "keys" volume is mounted read-only at /keys with RAYFARM_KEYS=/keys
-# for CURVE keys (`rayfarm keygen /keys worker client`; workers use the pair
-# "worker"); it takes effect once the master is started with --keys. Until
-# then bind the published port to a trusted network only
-# (RAYFARM_PORT=127.0.0.1:5555). See docs/deploy.md.
+# for CURVE keys: `rayfarm keygen /keys worker client` (docs/deploy.md).
+# It takes effect once the master is started with --keys, which the master
+# service does as soon as /keys/master.pub exists; workers use the pair
+# "worker", the health checks the pair "client". Without keys, publish the
+# port on a trusted network only (RAYFARM_PORT=127.0.0.1:5555).
 name: rayfarm
 
 services:
@@ -22,7 +23,14 @@ services:
       context: ..
       dockerfile: docker/Dockerfile
     image: rayfarm:latest
-    command: ["rayfarm-master", "--bind", "tcp://*:5555", "--state", "/var/lib/rayfarm"]
+    # CURVE is on (--keys /keys) as soon as the keys volume holds master.pub.
+    command:
+      - sh
+      - -c
+      - |
+        set -- --bind 'tcp://*:5555' --state /var/lib/rayfarm
+        if [ -f /keys/master.pub ]; then set -- "$$@" --keys /keys; fi
+        exec rayfarm-master "$$@"
     environment:
       RAYFARM_KEYS: /keys
     ports:

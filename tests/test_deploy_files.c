@@ -300,15 +300,38 @@ static bool yseq_has(yaml_document_t *d, yaml_node_t *n, const char *s, const ch
     return false;
 }
 
-/* The value after "--bind" in a command sequence, or NULL. */
+/* The value after "--bind" in a command sequence (an item of its own, or
+ * a word of a `sh -c` script, quotes removed), or NULL. */
 static const char *ycmd_bind(yaml_document_t *d, yaml_node_t *cmd)
 {
-    for (int i = 0; i + 1 < ylen(cmd); i++) {
+    static char buf[256];
+    for (int i = 0; i < ylen(cmd); i++) {
         const char *v = ystr(yitem(d, cmd, i));
         if (v && strcmp(v, "--bind") == 0)
             return ystr(yitem(d, cmd, i + 1));
+        const char *b = v ? strstr(v, "--bind ") : NULL;
+        if (b) {
+            b += strlen("--bind ");
+            while (*b == ' ')
+                b++;
+            size_t n = 0;
+            for (; *b && *b != ' ' && *b != '\n' && n + 1 < sizeof buf; b++)
+                if (*b != '\'' && *b != '"')
+                    buf[n++] = *b;
+            buf[n] = '\0';
+            return n ? buf : NULL;
+        }
     }
     return NULL;
+}
+
+/* True when the command sequence runs prog: an item equal to it, or a
+ * `sh -c` script that execs it. */
+static bool ycmd_runs(yaml_document_t *d, yaml_node_t *cmd, const char *prog)
+{
+    char exec_prog[64];
+    snprintf(exec_prog, sizeof exec_prog, "exec %s", prog);
+    return yseq_has(d, cmd, prog, NULL) || yseq_has(d, cmd, NULL, exec_prog);
 }
 
 /* ---- Dockerfile ------------------------------------------------------------------ */
@@ -654,6 +677,11 @@ static void test_compose(void **state)
         assert_string_equal(keys, "/keys");
     }
 
+    if (!ycmd_runs(d, yget(d, master, "command"), "rayfarm-master"))
+        fail_msg("%s: service master does not run rayfarm-master", COMPOSE);
+    if (!ycmd_runs(d, yget(d, worker, "command"), "rayfarm-worker"))
+        fail_msg("%s: service worker does not run rayfarm-worker", COMPOSE);
+
     /* The worker reaches the master by service name, on the bound port. */
     const char *bind = ycmd_bind(d, yget(d, master, "command"));
     if (!bind)
@@ -807,11 +835,11 @@ static void test_k8s(void **state)
         assert_string_equal(keys, "/keys");
         /* the program: in command, or in args under the image's entrypoint */
         yaml_node_t *cmd = yget(d, c, "command");
-        if (!yseq_has(d, cmd, "rayfarm-master", NULL) && !yseq_has(d, cmd, "rayfarm-worker", NULL))
+        if (!ycmd_runs(d, cmd, "rayfarm-master") && !ycmd_runs(d, cmd, "rayfarm-worker"))
             cmd = yget(d, c, "args");
-        if (yseq_has(d, cmd, "rayfarm-master", NULL))
+        if (ycmd_runs(d, cmd, "rayfarm-master"))
             master_dep = i;
-        if (yseq_has(d, cmd, "rayfarm-worker", NULL) || yenv(d, yget(d, c, "env"), "RAYFARM_MASTER"))
+        if (ycmd_runs(d, cmd, "rayfarm-worker") || yenv(d, yget(d, c, "env"), "RAYFARM_MASTER"))
             worker_dep = i;
     }
     if (master_dep < 0 || worker_dep < 0 || master_dep == worker_dep)

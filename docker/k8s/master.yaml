@@ -35,7 +35,14 @@ spec:
         - name: master
           image: rayfarm:latest
           imagePullPolicy: IfNotPresent
-          args: ["rayfarm-master", "--bind", "tcp://*:5555", "--state", "/var/lib/rayfarm"]
+          # CURVE is on (--keys /keys) as soon as the Secret holds master.pub.
+          args:
+            - sh
+            - -c
+            - |
+              set -- --bind 'tcp://*:5555' --state /var/lib/rayfarm
+              if [ -f /keys/master.pub ]; then set -- "$@" --keys /keys; fi
+              exec rayfarm-master "$@"
           env:
             - name: RAYFARM_KEYS
               value: /keys
