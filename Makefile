@@ -26,6 +26,13 @@ endif
 CFLAGS += $(CFLAGS_BASE) $(OPT) $(SANFLAGS) -MMD -MP
 LDFLAGS += $(SANFLAGS)
 LDLIBS := -lzmq -lsodium -lpng -lcjson -lpthread -lm
+# Optional Embree 3 backend (--accel embree, rayfarm bench rays): used when
+# libembree-dev is installed; HAVE_EMBREE= builds without it.
+HAVE_EMBREE ?= $(shell test -f /usr/include/embree3/rtcore.h && echo 1)
+ifeq ($(HAVE_EMBREE),1)
+  CFLAGS += -DRF_HAVE_EMBREE
+  LDLIBS += -lembree3
+endif
 
 COMMON_SRC := $(wildcard common/*.c)
 COMMON_OBJ := $(COMMON_SRC:%.c=$(BUILD)/%.o)

@@ -10,6 +10,7 @@
 
 int cmd_render(int argc, char **argv);   /* cli/cmd_render.c */
 int cmd_bench(int argc, char **argv);    /* cli/cmd_bench.c: bench extents|accuracy */
+int bench_rays(int argc, char **argv);   /* cli/bench_rays.c: bench rays (argv[0] = "rays") */
 int cmd_submit(int argc, char **argv);   /* cli/cmd_farm.c */
 int cmd_status(int argc, char **argv);   /* cli/cmd_farm.c */
 int cmd_wait(int argc, char **argv);     /* cli/cmd_farm.c */

@@ -409,6 +409,8 @@ int cmd_bench(int argc, char **argv)
         return bench_extents(argc - 1, argv + 1);
     if (argc >= 2 && strcmp(argv[1], "accuracy") == 0)
         return bench_accuracy(argc - 1, argv + 1);
+    if (argc >= 2 && strcmp(argv[1], "rays") == 0)
+        return bench_rays(argc - 1, argv + 1);
     fprintf(stderr, "usage: rayfarm bench extents [SCENE] [--size WxH] [--threads N] [--md FILE]\n"
                     "       rayfarm bench accuracy SCENE [--size WxH] [--threads N] [--csv F] "
                     "[--plot F.png] [--heatmap F.png] [--md F]\n");

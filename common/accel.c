@@ -34,6 +34,7 @@ typedef struct bsph {
 struct accel {
     accel_info_t info;
     bvh_t *bvh;      /* ACCEL_BVH */
+    embree_accel_t *emb; /* ACCEL_EMBREE */
     bsph_t *objs;    /* ACCEL_SPHERE(S): one per object */
     uint32_t nobjs;
     bsph_t *groups;  /* ACCEL_SPHERES: groups of all objects */
@@ -166,7 +167,7 @@ accel_t *accel_build(const scene_t *s, enum accel_kind kind, char *err, size_t e
         return NULL;
     }
     if (kind != ACCEL_NONE && kind != ACCEL_SPHERE && kind != ACCEL_SPHERES &&
-        kind != ACCEL_BVH) {
+        kind != ACCEL_BVH && kind != ACCEL_EMBREE) {
         seterr(err, errlen, "accel: unknown acceleration kind");
         return NULL;
     }
@@ -194,6 +195,12 @@ accel_t *accel_build(const scene_t *s, enum accel_kind kind, char *err, size_t e
             bvh_info(a->bvh, &a->info);
         else
             rc = -1;
+    } else if (kind == ACCEL_EMBREE) {
+        a->emb = embree_build(s, err, errlen);
+        if (a->emb)
+            a->info.bytes += embree_bytes(a->emb);
+        else
+            rc = -1;
     } else if (kind == ACCEL_SPHERE || kind == ACCEL_SPHERES) {
         rc = build_spheres(a, s, kind == ACCEL_SPHERES, err, errlen);
     }
@@ -211,6 +218,7 @@ void accel_destroy(accel_t **a)
     if (!a || !*a)
         return;
     bvh_destroy(&(*a)->bvh);
+    embree_destroy(&(*a)->emb);
     free((*a)->objs);
     free((*a)->groups);
     free((*a)->loose);
@@ -264,6 +272,11 @@ static bool query(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h, 
         if (any)
             return bvh_any(a->bvh, s, r, &pre, c);
         bvh_closest(a->bvh, s, r, &pre, h, c);
+        return false;
+    case ACCEL_EMBREE:
+        if (any)
+            return embree_any(a->emb, s, r, c);
+        embree_closest(a->emb, s, r, h, c);
         return false;
     case ACCEL_SPHERE:
     case ACCEL_SPHERES:

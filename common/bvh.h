@@ -78,4 +78,24 @@ bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *
  * entry distance. Exposed for tests. */
 bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn);
 
+/* ---- the optional Embree backend (common/accel_embree.c) ------------------
+ *
+ * ACCEL_EMBREE: triangles in Embree 3 (float kernels), spheres and cones in
+ * an Embree user geometry that runs the double kernels above. Not
+ * bit-identical to the native schemes (float t and barycentrics; rays
+ * start 2^-17 max|o| past tmin). Without RF_HAVE_EMBREE embree_build()
+ * fails with a message naming the missing package. Internal to accel.c
+ * and cli/bench_rays.c. */
+typedef struct embree_accel embree_accel_t;
+
+bool embree_available(void);
+embree_accel_t *embree_build(const scene_t *s, char *err, size_t errlen);
+void embree_destroy(embree_accel_t **e);
+/* Bytes Embree allocated for the scene (its memory monitor). */
+size_t embree_bytes(const embree_accel_t *e);
+/* Updates *h (planes already tested by the caller) with the nearest hit. */
+void embree_closest(const embree_accel_t *e, const scene_t *s, const ray_t *r, hit_t *h,
+                    counters_t *c);
+bool embree_any(const embree_accel_t *e, const scene_t *s, const ray_t *r, counters_t *c);
+
 #endif

@@ -317,16 +317,16 @@ vec3 camera_dir(const camera_t *c, int w, int h, double sx, double sy)
 
 /* ---- commit ------------------------------------------------------------- */
 
-static const char *const accel_names[] = {"none", "sphere", "spheres", "bvh"};
+static const char *const accel_names[] = {"none", "sphere", "spheres", "bvh", "embree"};
 
 const char *accel_kind_name(enum accel_kind k)
 {
-    return (unsigned)k < 4 ? accel_names[k] : "?";
+    return (unsigned)k < 5 ? accel_names[k] : "?";
 }
 
 int accel_kind_parse(const char *name, enum accel_kind *k)
 {
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < 5; i++) {
         if (strcmp(name, accel_names[i]) == 0) {
             *k = (enum accel_kind)i;
             return 0;

@@ -218,7 +218,9 @@ int scene_add_object(scene_t *s, uint32_t first_tri, uint32_t group_size, const 
 
 /* ---- commit -------------------------------------------------------------- */
 
-enum accel_kind { ACCEL_NONE, ACCEL_SPHERE, ACCEL_SPHERES, ACCEL_BVH };
+/* ACCEL_EMBREE: the optional Embree backend (float kernels, not
+ * bit-identical to the others; an error when built without Embree). */
+enum accel_kind { ACCEL_NONE, ACCEL_SPHERE, ACCEL_SPHERES, ACCEL_BVH, ACCEL_EMBREE };
 
 /* Validates (indices, finite numbers, sizes), derives effects, triangle
  * flags, plane texture axes and the camera basis, then builds the
@@ -235,7 +237,7 @@ int camera_commit(camera_t *c, char *err, size_t errlen);
  * override the camera's own width and height). */
 vec3 camera_dir(const camera_t *c, int w, int h, double sx, double sy);
 
-/* Name <-> kind for --accel ("none", "sphere", "spheres", "bvh"). */
+/* Name <-> kind for --accel ("none", "sphere", "spheres", "bvh", "embree"). */
 const char *accel_kind_name(enum accel_kind k);
 int accel_kind_parse(const char *name, enum accel_kind *k);
 
