@@ -10,12 +10,15 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <sodium.h>
+
 #include "assets.h"
 #include "bundle.h"
 #include "report.h"
 
-#define REC_MAGIC "RFB1"
+#define REC_MAGIC "RFB2"
 #define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)
+#define REC_SUM_LEN 16 /* BLAKE2b-128 of head and pixels, after the pixels */
 #define MAX_FILE ((size_t)PROTO_MAX_MSG)
 
 static void put_u32(uint8_t *p, uint32_t v)
@@ -60,6 +63,16 @@ static int mkdir_p1(const char *path, char *err, size_t errlen)
     return -1;
 }
 
+/* Makes a new directory entry (a file created or renamed in path) durable. */
+static void fsync_dir(const char *path)
+{
+    int fd = open(path, O_RDONLY | O_DIRECTORY);
+    if (fd >= 0) {
+        fsync(fd);
+        close(fd);
+    }
+}
+
 int journal_open(const char *dir, char *err, size_t errlen)
 {
     char p[4096];
@@ -87,6 +100,11 @@ int journal_job_add(const char *dir, uint64_t id, const proto_job_t *spec, const
     job_path(p, sizeof p, dir, id, "job.json");
     int rc = report_write_file(p, js, strlen(js), err, errlen);
     free(js);
+    /* The job is acknowledged only after this: its entries must survive. */
+    job_path(p, sizeof p, dir, id, NULL);
+    fsync_dir(p);
+    snprintf(p, sizeof p, "%s/jobs", dir);
+    fsync_dir(p);
     return rc;
 }
 
@@ -113,17 +131,25 @@ int journal_band(const char *dir, uint64_t id, uint32_t y0, uint32_t y1, uint32_
         snprintf(err, errlen, "%s: %s", p, strerror(errno));
         return -1;
     }
-    /* One write per record: an O_APPEND record is never interleaved, and
-     * a torn tail (crash) is detected by its length on replay. */
-    uint8_t *rec = malloc(sizeof h + plen);
+    /* One write per record (an O_APPEND record is never interleaved), then
+     * fsync before the band counts as done: a crash loses at most a record
+     * whose band was not acknowledged anywhere, and a torn tail is found by
+     * its length or checksum on replay. */
+    size_t total = sizeof h + plen + REC_SUM_LEN;
+    uint8_t *rec = malloc(total);
     int rc = -1;
     if (rec) {
         memcpy(rec, h, sizeof h);
         memcpy(rec + sizeof h, pixels, plen);
-        ssize_t n = write(fd, rec, sizeof h + plen);
-        rc = n == (ssize_t)(sizeof h + plen) ? 0 : -1;
+        crypto_generichash(rec + sizeof h + plen, REC_SUM_LEN, rec, sizeof h + plen, NULL, 0);
+        ssize_t n = write(fd, rec, total);
+        rc = n == (ssize_t)total ? 0 : -1;
         if (rc < 0)
             snprintf(err, errlen, "%s: %s", p, n < 0 ? strerror(errno) : "short write");
+        else if (fdatasync(fd) != 0) {
+            snprintf(err, errlen, "%s: fsync: %s", p, strerror(errno));
+            rc = -1;
+        }
         free(rec);
     } else {
         snprintf(err, errlen, "out of memory");
@@ -294,7 +320,7 @@ long journal_read_bands(const char *dir, uint64_t id, int width, int height, jou
         return 0;
     long n = 0;
     size_t o = 0;
-    while (len - o >= REC_HEAD_LEN) {
+    while (len - o >= REC_HEAD_LEN + REC_SUM_LEN) {
         const uint8_t *h = b + o;
         if (memcmp(h, REC_MAGIC, 4) != 0)
             break;
@@ -303,8 +329,12 @@ long journal_read_bands(const char *dir, uint64_t id, int width, int height, jou
             w != (uint32_t)width)
             break;
         size_t plen = (size_t)(y1 - y0) * w * 12;
-        if (len - o - REC_HEAD_LEN < plen)
+        if (len - o - REC_HEAD_LEN - REC_SUM_LEN < plen)
             break; /* torn tail */
+        uint8_t sum[REC_SUM_LEN];
+        crypto_generichash(sum, REC_SUM_LEN, h, REC_HEAD_LEN + plen, NULL, 0);
+        if (sodium_memcmp(sum, h + REC_HEAD_LEN + plen, REC_SUM_LEN) != 0)
+            break; /* torn or damaged: nothing after it is trusted */
         uint64_t v[COUNTERS_NFIELDS];
         for (size_t i = 0; i < COUNTERS_NFIELDS; i++)
             v[i] = get_u64(h + 20 + 8 * i);
@@ -313,8 +343,13 @@ long journal_read_bands(const char *dir, uint64_t id, int width, int height, jou
         double rs = (double)get_u64(h + 20 + 8 * COUNTERS_NFIELDS) * 1e-6;
         fn(ctx, y0, y1, &c, rs, h + REC_HEAD_LEN);
         n++;
-        o += REC_HEAD_LEN + plen;
+        o += REC_HEAD_LEN + plen + REC_SUM_LEN;
     }
     free(b);
+    /* Cut a torn or damaged tail off, so records appended from now on
+     * follow the last good one and are read back after the next restart. */
+    if (o < len && truncate(p, (off_t)o) != 0)
+        fprintf(stderr, "rayfarm-master: state: %s: cannot cut its torn tail: %s\n", p,
+                strerror(errno));
     return n;
 }

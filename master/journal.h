@@ -5,9 +5,12 @@
  *   job.json   the job as it travels (proto_job_to_json) - written atomically
  *   bundle     the scene bundle (its hash is checked when it is read back)
  *   bands      an append-only log of finished bands, one record each:
- *              "RFB1", y0 u32, y1 u32, width u32, ncounters u32,
+ *              "RFB2", y0 u32, y1 u32, width u32, ncounters u32,
  *              counters u64 x ncounters, render time u64 (us),
- *              pixels (y1 - y0) * width * 3 float32 (little-endian, as on the wire)
+ *              pixels (y1 - y0) * width * 3 float32 (little-endian, as on the wire),
+ *              checksum: 16-byte BLAKE2b (crypto_generichash) of all the above;
+ *              each record is written with one write() and fdatasync'd
+ *              before the band counts as done
  *   end        "done", "failed\nREASON" or "cancelled" once the job ended
  *   result.png the image of a done job
  * and a finished image is also copied to DIR/job-ID.png for people.
@@ -15,7 +18,8 @@
  * A restarted master reads the directory back (journal_load): finished jobs
  * are served again, running ones resume with only the rows not in their
  * band log left to render. A torn last record (the master died while
- * appending) is ignored; records that do not fit the job are skipped.
+ * appending: short, or its checksum does not match) is ignored and cut
+ * off the file; replay stops at the first record that does not fit.
  * Everything read back is validated like a message from the network.
  */
 #ifndef RF_JOURNAL_H
