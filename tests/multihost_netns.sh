@@ -18,7 +18,11 @@
 #      `rayfarm render --threads 1` of the same scene and options;
 #   2. the master drops w1 (its bands go back to the queue);
 #   3. once the link is up again w1 reconnects and joins again, and renders
-#      bands of a second job.
+#      bands of a second job;
+#   4. (when rayfarm-master has --keys) with CURVE on, w1 started with the
+#      "worker" key pair joins and renders a job submitted with the "client"
+#      pair (byte-identical again), while w2 without keys and a client
+#      without keys are never admitted.
 # Every wait is bounded; namespaces and processes are removed on every exit.
 #
 # Exit status: 0 pass, 1 fail, 77 skip (not root, no `ip`, or namespaces
@@ -172,9 +176,11 @@ client() {
     ip netns exec "$NS_M" "$BIN/rayfarm" "$@"
 }
 
-# workers_out: `rayfarm workers` (no header), empty on error.
+# workers_out: `rayfarm workers` (no header), empty on error; with the
+# client key pair of $CK once the farm runs with CURVE.
+CK=""
 workers_out() {
-    client workers --master "$EP" --timeout 5 2>/dev/null | sed 1d
+    RAYFARM_KEYS=$CK client workers --master "$EP" --timeout 5 2>/dev/null | sed 1d
 }
 
 # until SECONDS WHAT CMD...: runs CMD every 0.2 s until it succeeds.
@@ -309,6 +315,64 @@ SPID=""
 l=$(w1_line)
 [ -n "$l" ] && [ "$(bands_of "$l")" -ge 1 ] || fail "w1 rendered no band of job 2: $l"
 say "job 2: the rejoined w1 rendered $(bands_of "$l") bands"
+
+# ---- CURVE across the namespaces -------------------------------------------
+#
+# The master again, with --keys: w1 gets the "worker" pair (through
+# start-workers-ssh.sh --keys --key-name), w2 no keys. w1 joins and renders
+# a job submitted with the "client" pair; w2 and a client without keys are
+# never admitted.
+
+if ! "$BIN/rayfarm-master" --help 2>/dev/null | grep -q -- '--keys'; then
+    say "CURVE: skipped (this rayfarm-master has no --keys)"
+    say "PASS in $(elapsed) s"
+    exit 0
+fi
+ssh_script() {
+    sh scripts/start-workers-ssh.sh --ssh "sh $T/netns-ssh.sh" "$@" >>"$T/start-workers.log" 2>&1
+}
+ssh_script --stop "$NS_A" "$NS_B" || fail "start-workers-ssh.sh --stop: $(cat "$T/start-workers.log")"
+gone() { ! kill -0 "$W1PID" 2>/dev/null && ! kill -0 "$W2PID" 2>/dev/null; }
+until_ok 30 "the workers to stop" gone
+stop "$MPID"
+MPID=""
+"$BIN/rayfarm" render "$SCENE" -o "$T/ref3.png" --size 160x120 --threads 1 -q >"$T/ref3.log" 2>&1 ||
+    fail "reference render (160x120) failed"
+K=$T/keys
+"$BIN/rayfarm" keygen "$K" worker client >"$T/keygen.log" 2>&1 || fail "rayfarm keygen failed"
+ip netns exec "$NS_M" "$BIN/rayfarm-master" --bind "$EP" --heartbeat $HB --liveness $LIVE \
+    --keys "$K" >"$T/master-curve.log" 2>&1 &
+MPID=$!
+curve_up() {
+    kill -0 "$MPID" 2>/dev/null || fail "rayfarm-master --keys exited"
+    grep -q "listening on" "$T/master-curve.log"
+}
+until_ok 30 "the master with --keys to listen" curve_up
+grep -q "CURVE on" "$T/master-curve.log" || fail "the master did not say 'CURVE on'"
+ssh_script --bin "$BINABS" --threads 1 --keys "$K" --key-name worker --master "$EP" "$NS_A" ||
+    fail "start-workers-ssh.sh (w1, keys): $(cat "$T/start-workers.log")"
+ssh_script --bin "$BINABS" --threads 1 --master "$EP" "$NS_B" ||
+    fail "start-workers-ssh.sh (w2, no keys): $(cat "$T/start-workers.log")"
+W1PID=$(cat "$T/home/.rayfarm/worker-$NS_A.pid")
+W2PID=$(cat "$T/home/.rayfarm/worker-$NS_B.pid")
+CK=$K
+w1_in() {
+    kill -0 "$W1PID" 2>/dev/null || fail "w1 (keys) exited"
+    [ -n "$(w1_line)" ]
+}
+until_ok 60 "w1 (worker key) to join the CURVE master" w1_in
+RAYFARM_KEYS=$K client submit --master "$EP" "$SCENE" -o "$T/farm3.png" --size 160x120 -q \
+    --timeout 60 >"$T/submit3.log" 2>&1 || fail "submit with the client key failed: $(cat "$T/submit3.log")"
+cmp "$T/ref3.png" "$T/farm3.png" >/dev/null 2>&1 ||
+    fail "the CURVE farm's image differs from rayfarm render --threads 1"
+l=$(w1_line)
+[ -n "$l" ] && [ "$(bands_of "$l")" -ge 1 ] || fail "w1 rendered no band of the CURVE job: $l"
+# w2 keeps knocking (it runs, it says HELLO in plain text) and is never listed.
+kill -0 "$W2PID" 2>/dev/null || fail "w2 (no keys) exited"
+[ -z "$(w2_line)" ] || fail "w2 without keys was admitted: $(w2_line)"
+CK=""
+client status --master "$EP" --timeout 3 >/dev/null 2>&1 && fail "a client without keys was answered"
+say "CURVE: w1 (worker key) rendered $(bands_of "$l") bands, PNG byte-identical; w2 and a client without keys were not admitted"
 
 say "PASS in $(elapsed) s"
 exit 0
