@@ -55,7 +55,7 @@ struct bvh {
 /* ---- build -------------------------------------------------------------- */
 
 typedef struct bref {
-    float lo[3], hi[3]; /* padded box */
+    float lo[4], hi[4]; /* padded box; lane 3 is 0 (4 lanes for SSE min / max) */
     float c[3];         /* centroid */
     uint32_t id;
 } bref_t;
@@ -119,6 +119,7 @@ static void make_ref(const scene_t *s, uint32_t id, bref_t *r)
         float c = 0.5f * r->lo[k] + 0.5f * r->hi[k];
         r->c[k] = isfinite(c) ? c : 0.0f;
     }
+    r->lo[3] = r->hi[3] = 0;
     r->id = id;
 }
 
@@ -133,19 +134,28 @@ static inline double half_area(const float *lo, const float *hi)
 }
 
 typedef struct bin {
-    float lo[3], hi[3];
+    float lo[4], hi[4];
     uint32_t n;
 } bin_t;
 
-static void box_empty(float *lo, float *hi)
+/* Boxes in the build are 4 floats (lane 3 unused) so that growing one is
+ * two SSE operations; minps / maxps compute exactly "b < a ? b : a". */
+static inline void box_empty(float *lo, float *hi)
 {
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < 4; k++) {
         lo[k] = INFINITY;
         hi[k] = -INFINITY;
     }
 }
 
-static void box_grow(float *lo, float *hi, const float *blo, const float *bhi)
+static inline void box_grow(float *lo, float *hi, const float *blo, const float *bhi)
+{
+    _mm_storeu_ps(lo, _mm_min_ps(_mm_loadu_ps(blo), _mm_loadu_ps(lo)));
+    _mm_storeu_ps(hi, _mm_max_ps(_mm_loadu_ps(bhi), _mm_loadu_ps(hi)));
+}
+
+/* The same on 3 floats (centroids). */
+static inline void box_grow3(float *lo, float *hi, const float *blo, const float *bhi)
 {
     for (int k = 0; k < 3; k++) {
         lo[k] = blo[k] < lo[k] ? blo[k] : lo[k];
@@ -153,11 +163,30 @@ static void box_grow(float *lo, float *hi, const float *blo, const float *bhi)
     }
 }
 
-/* Bin of centroid coordinate c in [cmin, cmin + extent]. */
-static int bin_of(float c, double cmin, double scale)
+/* Bin of centroid coordinate c in [cmin, cmin + extent], in float:
+ * (c - cmin) * scale clamped to [0, BVH_BINS - 1] (NaN to 0), then
+ * truncated. bin_of3() computes the same for three axes with SSE (the
+ * same IEEE float operations, so the same bins); the partition uses
+ * bin_of(). */
+static inline int bin_of(float c, float cmin, float scale)
 {
-    int k = (int)(((double)c - cmin) * scale);
-    return k < 0 ? 0 : k >= BVH_BINS ? BVH_BINS - 1 : k;
+    float k = (c - cmin) * scale;
+    k = k > 0.0f ? k : 0.0f;
+    k = k < (float)(BVH_BINS - 1) ? k : (float)(BVH_BINS - 1);
+    return (int)k;
+}
+
+static inline void bin_of3(const float *c, __m128 cmin, __m128 scale, int *k)
+{
+    float cc[4] = {c[0], c[1], c[2], 0};
+    __m128 x = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(cc), cmin), scale);
+    x = _mm_max_ps(x, _mm_setzero_ps());
+    x = _mm_min_ps(x, _mm_set1_ps((float)(BVH_BINS - 1)));
+    float f[4];
+    _mm_storeu_ps(f, x);
+    k[0] = (int)f[0];
+    k[1] = (int)f[1];
+    k[2] = (int)f[2];
 }
 
 typedef struct median_key {
@@ -233,37 +262,40 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
         b->depth = depth;
 
     /* Node box and centroid bounds. */
-    float lo[3], hi[3], clo[3], chi[3];
+    float lo[4], hi[4], clo[4], chi[4];
     box_empty(lo, hi);
     box_empty(clo, chi);
     for (uint32_t i = begin; i < end; i++) {
         const bref_t *r = &b->refs[i];
         box_grow(lo, hi, r->lo, r->hi);
-        box_grow(clo, chi, r->c, r->c);
+        box_grow3(clo, chi, r->c, r->c);
     }
-    memcpy(node->b, lo, sizeof lo);
-    memcpy(node->b + 3, hi, sizeof hi);
+    memcpy(node->b, lo, 3 * sizeof *lo);
+    memcpy(node->b + 3, hi, 3 * sizeof *hi);
 
     int best_axis = -1, best_split = -1;
     double best_cost = INFINITY;
-    double cmin[3], scale[3];
+    float cmin[4] = {0, 0, 0, 0}, scale[4] = {0, 0, 0, 0};
     if (n > 1) {
         bin_t bins[3][BVH_BINS];
         for (int k = 0; k < 3; k++) {
             double ext = (double)chi[k] - clo[k];
             cmin[k] = clo[k];
-            scale[k] = ext > 0 ? BVH_BINS / ext : 0;
+            scale[k] = ext > 0 ? (float)(BVH_BINS / ext) : 0;
             for (int j = 0; j < BVH_BINS; j++) {
                 box_empty(bins[k][j].lo, bins[k][j].hi);
                 bins[k][j].n = 0;
             }
         }
+        __m128 cmin4 = _mm_loadu_ps(cmin), scale4 = _mm_loadu_ps(scale);
         for (uint32_t i = begin; i < end; i++) {
             const bref_t *r = &b->refs[i];
+            int kb[3];
+            bin_of3(r->c, cmin4, scale4, kb);
+            /* an axis of zero extent has every centroid in bin 0, and is
+             * skipped by the sweep below */
             for (int k = 0; k < 3; k++) {
-                if (scale[k] == 0)
-                    continue;
-                bin_t *bn = &bins[k][bin_of(r->c[k], cmin[k], scale[k])];
+                bin_t *bn = &bins[k][kb[k]];
                 box_grow(bn->lo, bn->hi, r->lo, r->hi);
                 bn->n++;
             }
@@ -273,7 +305,7 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
                 continue;
             /* Sweep from the right: area * count of bins j+1.. */
             double right[BVH_BINS];
-            float rlo[3], rhi[3];
+            float rlo[4], rhi[4];
             box_empty(rlo, rhi);
             uint32_t rn = 0;
             for (int j = BVH_BINS - 1; j > 0; j--) {
@@ -285,7 +317,7 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
                     right[j] = j + 1 < BVH_BINS ? right[j + 1] : 0;
                 }
             }
-            float llo[3], lhi[3];
+            float llo[4], lhi[4];
             box_empty(llo, lhi);
             uint32_t ln = 0;
             for (int j = 0; j < BVH_BINS - 1; j++) {
