@@ -204,8 +204,11 @@ say "reference rendered in $(elapsed) s"
 
 # ---- the farm ------------------------------------------------------------------
 
-ip netns exec "$NS_M" "$BIN/rayfarm-master" --bind "$EP" --heartbeat $HB --liveness $LIVE \
-    >"$T/master.log" 2>&1 &
+# Phases 1-3 run without CURVE on a network that exists only here:
+# RAYFARM_INSECURE=1 lets the master bind a non-loopback address without
+# --keys (phase 4 turns CURVE on).
+RAYFARM_INSECURE=1 ip netns exec "$NS_M" "$BIN/rayfarm-master" --bind "$EP" --heartbeat $HB \
+    --liveness $LIVE >"$T/master.log" 2>&1 &
 MPID=$!
 master_up() {
     kill -0 "$MPID" 2>/dev/null || fail "rayfarm-master exited"
@@ -340,8 +343,8 @@ MPID=""
     fail "reference render (160x120) failed"
 K=$T/keys
 "$BIN/rayfarm" keygen "$K" worker client >"$T/keygen.log" 2>&1 || fail "rayfarm keygen failed"
-ip netns exec "$NS_M" "$BIN/rayfarm-master" --bind "$EP" --heartbeat $HB --liveness $LIVE \
-    --keys "$K" >"$T/master-curve.log" 2>&1 &
+RAYFARM_INSECURE=0 ip netns exec "$NS_M" "$BIN/rayfarm-master" --bind "$EP" --heartbeat $HB \
+    --liveness $LIVE --keys "$K" >"$T/master-curve.log" 2>&1 &
 MPID=$!
 curve_up() {
     kill -0 "$MPID" 2>/dev/null || fail "rayfarm-master --keys exited"
