@@ -696,7 +696,6 @@ typedef struct trav {
 
 static void trav_setup(const ray_t *r, trav_t *tv)
 {
-    slab_setup(r, &tv->sr);
     double o[3] = {r->o.x, r->o.y, r->o.z}, d[3] = {r->d.x, r->d.y, r->d.z};
     tv->fast = r->tmin >= 0;
     for (int a = 0; a < 3; a++) {
@@ -711,6 +710,8 @@ static void trav_setup(const ray_t *r, trav_t *tv)
         tv->inv[a] = _mm_set1_ps((float)(1.0 / d[a]));
     }
     tv->tmin = _mm_set1_ps(round_down(r->tmin));
+    if (!tv->fast)
+        slab_setup(r, &tv->sr);
 }
 
 /* The limit an entry distance is compared with, for best t tbest (a float
@@ -764,6 +765,16 @@ static inline int box4(const bvh4_node_t *n, const trav_t *tv, float tbest, doub
 #else
 #define PREFETCH_NODE(p) ((void)0)
 #endif
+
+/* Index of the lowest set bit of a non-zero 4-bit mask. */
+static inline int ctz4(int m)
+{
+#if defined(__GNUC__)
+    return __builtin_ctz((unsigned)m);
+#else
+    return (m & 1) ? 0 : (m & 2) ? 1 : (m & 4) ? 2 : 3;
+#endif
+}
 
 typedef struct stack_entry {
     uint32_t child; /* node index or first slot */
@@ -829,9 +840,8 @@ static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray
             if (mask) {
                 stack_entry_t e[4];
                 int ne = 0;
-                for (int k = 0; k < 4; k++) {
-                    if (!(mask & (1 << k)))
-                        continue;
+                for (int m = mask; m; m &= m - 1) {
+                    int k = ctz4(m);
                     e[ne].child = n->child[k];
                     e[ne].count = n->count[k];
                     e[ne].tn = tn[k];

@@ -574,6 +574,122 @@ static void test_commit_builds(void **state)
     scene_destroy(&s);
 }
 
+/* ---- the 4-wide float box test: far origins, tiny components, tmin ----- */
+
+/* Small triangles and spheres around a point at offset 3e6, where a float
+ * ulp of the origin (0.25) is far larger than the primitives (0.02), and
+ * rays from near them: the float box test rounds the origin outwards, so
+ * the BVH must still equal brute force bit for bit. Directions with
+ * components of 2^-64 (the fast path's limit), 1e-30 and 1e-300 (the double
+ * fallback), 0 and -0, and rays with tmin > 0 and tmin < 0 are mixed in. */
+static void test_bvh4_float_edge_rays(void **state)
+{
+    (void)state;
+    const double off = 3e6;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    uint64_t seed = 77;
+    for (int i = 0; i < 400; i++) {
+        vec3 c = v3(off + rng_range(&seed, -1, 1), -off + rng_range(&seed, -1, 1),
+                    off + rng_range(&seed, -1, 1));
+        double size = rng_range(&seed, 0.005, 0.02);
+        add_tri(s, v3_add(c, v3_scale(rng_dir(&seed), size)),
+                v3_add(c, v3_scale(rng_dir(&seed), size)), v3_add(c, v3_scale(rng_dir(&seed), size)),
+                m);
+        if (i % 4 == 0)
+            assert_true(scene_add_sphere(s, v3_add(c, v3(0.03, 0, 0)), size, m, NULL, 0) >= 0);
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
+    const double tiny[] = {0x1p-64, -0x1p-64, 1e-30, -1e-300, 0.0, -0.0};
+    long mismatches = 0, hits = 0, anys = 0;
+    for (int i = 0; i < 60000; i++) {
+        ray_t r;
+        r.o = v3(off + rng_range(&seed, -1.2, 1.2), -off + rng_range(&seed, -1.2, 1.2),
+                 off + rng_range(&seed, -1.2, 1.2));
+        r.d = rng_dir(&seed);
+        vec3 t = s->pos[rng_next(&seed) % s->nverts];
+        int k = (int)(rng_next(&seed) % 6);
+        if (i % 3 == 0) { /* aimed near a vertex */
+            r.d = v3_norm(v3_sub(v3_add(t, v3_scale(rng_dir(&seed), 0.005)), r.o));
+        } else if (i % 3 == 1) { /* along an axis at a vertex, the other components tiny */
+            int ax = (int)(rng_next(&seed) % 3);
+            double sg = rng_next(&seed) % 2 ? 1 : -1, L = rng_range(&seed, 0.05, 1);
+            double *dc[3] = {&r.d.x, &r.d.y, &r.d.z};
+            r.o = v3_add(t, v3_scale(rng_dir(&seed), 0.004));
+            for (int q = 0; q < 3; q++)
+                *dc[q] = q == ax ? sg : tiny[(k + q) % 6];
+            double *oc[3] = {&r.o.x, &r.o.y, &r.o.z};
+            *oc[ax] -= sg * L;
+        } else { /* random, one or two components replaced */
+            double *dc[3] = {&r.d.x, &r.d.y, &r.d.z};
+            *dc[rng_next(&seed) % 3] = tiny[k];
+            if (rng_next(&seed) % 2)
+                *dc[rng_next(&seed) % 3] = tiny[(k + 1) % 6];
+            if (v3_is_zero(r.d))
+                r.d = v3(1, 0, 0);
+            r.d = v3_norm(r.d);
+        }
+        int lim = (int)(rng_next(&seed) % 4);
+        r.tmin = lim == 1 ? rng_range(&seed, 0, 0.5) : lim == 2 ? -rng_range(&seed, 0, 0.5) : 0;
+        r.tmax = lim == 3 ? rng_range(&seed, 0.5, 2) : INFINITY;
+        hit_t hn, hb;
+        bool a = accel_closest(none, s, &r, &hn, NULL);
+        bool b = accel_closest(bvh, s, &r, &hb, NULL);
+        mismatches += a != b || !same_hit(&hn, &hb);
+        hits += a;
+        bool x = accel_any(none, s, &r, NULL), y = accel_any(bvh, s, &r, NULL);
+        mismatches += x != y;
+        anys += x;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 5000 && anys >= hits);
+    accel_destroy(&none);
+    accel_destroy(&bvh);
+    scene_destroy(&s);
+}
+
+/* ---- the optional Embree backend ------------------------------------------ */
+
+/* With Embree: float kernels, so the same primitive for nearly every ray
+ * and t within float precision. Without: a clear error. */
+static void test_embree_backend(void **state)
+{
+    (void)state;
+    scene_t *s = random_scene(9, 30, 10, 400);
+    char err[256] = "";
+    accel_t *e = accel_build(s, ACCEL_EMBREE, err, sizeof err);
+    if (!embree_available()) {
+        assert_null(e);
+        assert_non_null(strstr(err, "without Embree"));
+        scene_destroy(&s);
+        return;
+    }
+    assert_non_null(e);
+    assert_int_equal(accel_info(e)->kind, ACCEL_EMBREE);
+    accel_t *none = build(s, ACCEL_NONE);
+    uint64_t seed = 10;
+    long n = 20000, same = 0, any_same = 0, hits = 0;
+    for (long i = 0; i < n; i++) {
+        ray_t r = random_ray(&seed);
+        hit_t hn, he;
+        bool a = accel_closest(none, s, &r, &hn, NULL);
+        bool b = accel_closest(e, s, &r, &he, NULL);
+        hits += a;
+        if (a == b && hn.prim == he.prim && (!a || fabs(hn.t - he.t) <= 1e-4 * (1 + hn.t)))
+            same++;
+        any_same += accel_any(none, s, &r, NULL) == accel_any(e, s, &r, NULL);
+    }
+    assert_true(hits > 2000);
+    assert_true(same >= n - n / 200);
+    assert_true(any_same >= n - n / 200);
+    accel_destroy(&e);
+    accel_destroy(&none);
+    scene_destroy(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -587,6 +703,8 @@ int main(void)
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),
         cmocka_unit_test(test_commit_builds),
+        cmocka_unit_test(test_bvh4_float_edge_rays),
+        cmocka_unit_test(test_embree_backend),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
