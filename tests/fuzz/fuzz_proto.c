@@ -74,9 +74,11 @@ static int fuzz_proto_roundtrip(const proto_msg_t *m, proto_msg_t *m2, frames_t 
     if (m->cmd == PROTO_RESULT) {
         /* Known: proto_decode takes any u64 of microseconds, proto_encode
          * writes 0 for 1e12 s and more and truncates the rest to whole
-         * microseconds (15 us decodes as 1.5e-5 s and encodes as 14 us).
+         * microseconds (15 us decodes as 1.5e-5 s and encodes as 14 us;
+         * above 2^53 us the double itself is coarser than a microsecond).
          * Both are tolerated here and left out of the comparison. */
-        if (m->render_s < 1e12 && !(fabs(m2->render_s - m->render_s) <= 1.5e-6)) {
+        double tol = 1.5e-6 + m->render_s * 0x1p-50; /* one microsecond, or one ulp */
+        if (m->render_s < 1e12 && !(fabs(m2->render_s - m->render_s) <= tol)) {
             snprintf(err, errlen, "RESULT render time %.9g s decodes as %.9g s", m->render_s,
                      m2->render_s);
             return FUZZ_BROKEN;
