@@ -156,6 +156,10 @@ static long diagonal_misses(vec3 p0, vec3 p1, vec3 p2, vec3 p3, vec3 n, uint64_t
     return misses;
 }
 
+/* Two triangles sharing a diagonal, 1M rays aimed at points of it. Naive
+ * Moller-Trumbore with edge tests in floating point lets some of them
+ * through the crack between the two (5.6% here, see the comment at
+ * diagonal_misses); the watertight test lets none through. */
 static void test_tri_watertight_diagonal(void **state)
 {
     (void)state;
@@ -171,7 +175,8 @@ static void test_tri_watertight_diagonal(void **state)
 }
 
 /* A closed fan of triangles around a vertex: rays aimed at the shared
- * vertex hit at least one triangle of the fan. */
+ * vertex hit at least one triangle of the fan (naive edge tests with a
+ * strict inequality miss exactly at the vertex). */
 static void test_tri_watertight_fan(void **state)
 {
     (void)state;
@@ -205,7 +210,8 @@ static void test_tri_watertight_fan(void **state)
 }
 
 /* Zero-area triangles never hit (repeated or collinear vertices); needle
- * triangles may hit but never give NaN. */
+ * triangles may hit but never give NaN. Naive code divides by the zero
+ * determinant and returns NaN or infinite t and barycentrics. */
 static void test_tri_degenerate(void **state)
 {
     (void)state;

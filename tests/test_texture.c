@@ -215,6 +215,9 @@ static void test_checker_parity(void **state)
     assert_null(t);
 }
 
+/* A lookup at a texel centre returns that texel exactly. Naive bilinear
+ * code computes u * w - 0.5 in floating point and blends in a 1e-16
+ * share of the neighbour, so the "exact" texel is not. */
 static void test_texel_centres_exact(void **state)
 {
     (void)state;
@@ -257,6 +260,8 @@ static void test_nearest_is_floor(void **state)
     texture_destroy(&t);
 }
 
+/* u = 0 and u = 1 are the same place on a wrapped texture. Naive code
+ * clamps at 1 (the last texel) or reads past the end of the row. */
 static void test_wrap_u0_u1_agree(void **state)
 {
     (void)state;
