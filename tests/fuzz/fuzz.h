@@ -70,8 +70,9 @@ void fuzz_limits(load_limits_t *lim);
 int fuzz_commit_render(scene_t *s, const char *name, unsigned pick, char *err, size_t errlen);
 
 /* Checks the message of a refusal: non-empty and starting with prefix
- * (NULL: any). Returns FUZZ_REFUSED, or FUZZ_BROKEN with err rewritten to
- * say what is wrong. */
+ * (NULL: any); with FUZZ_CLEAN_MESSAGES set in the environment also free
+ * of control characters (messages reach terminals and logs). Returns
+ * FUZZ_REFUSED, or FUZZ_BROKEN with err rewritten to say what is wrong. */
 int fuzz_refused(const char *prefix, char *err, size_t errlen);
 
 /* A small hash of the input, used to vary settings with it. */

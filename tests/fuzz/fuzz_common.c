@@ -2,6 +2,7 @@
 #include "fuzz.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "render.h"
@@ -45,6 +46,17 @@ int fuzz_refused(const char *prefix, char *err, size_t errlen)
         snprintf(copy, sizeof copy, "%s", err);
         snprintf(err, errlen, "message does not start with \"%s\": %s", prefix, copy);
         return FUZZ_BROKEN;
+    }
+    if (getenv("FUZZ_CLEAN_MESSAGES")) {
+        for (const char *c = err; *c; c++) {
+            unsigned char ch = (unsigned char)*c;
+            if (ch < 0x20 || ch == 0x7f) {
+                char copy[512];
+                snprintf(copy, sizeof copy, "%s", err);
+                snprintf(err, errlen, "message holds control character 0x%02x: %s", ch, copy);
+                return FUZZ_BROKEN;
+            }
+        }
     }
     return FUZZ_REFUSED;
 }
