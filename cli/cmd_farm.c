@@ -70,7 +70,14 @@ typedef struct client {
     net_sock_t *sock;
     const char *endpoint;
     double timeout_s;
+    net_keys_t keys;             /* CURVE member keys when use_keys */
+    bool use_keys;
 } client_t;
+
+/* Lazy Pirate: a request unanswered for this long is sent again on a new
+ * connection (the master may have restarted and lost it), the interval
+ * doubling, until the --timeout deadline. */
+#define RETRY_FIRST_S 3.0
 
 static int client_open(client_t *cl, const char *endpoint, double timeout_s)
 {
@@ -78,9 +85,9 @@ static int client_open(client_t *cl, const char *endpoint, double timeout_s)
     memset(cl, 0, sizeof *cl);
     cl->endpoint = endpoint;
     cl->timeout_s = timeout_s;
-    net_keys_t keys;
     bool use = false;
-    if (!no_keys && net_keys_member(&keys, keys_dir, &use, err, sizeof err) < 0) {
+    if (!no_keys &&
+        net_keys_member(&cl->keys, keys_dir, NET_ROLE_CLIENT, &use, err, sizeof err) < 0) {
         fprintf(stderr, "rayfarm: keys: %s\n", err);
         return -1;
     }
@@ -89,8 +96,9 @@ static int client_open(client_t *cl, const char *endpoint, double timeout_s)
         fprintf(stderr, "rayfarm: %s\n", err);
         return -1;
     }
-    cl->sock = net_dealer_connect_keys(cl->net, endpoint, PROTO_MAX_MSG, use ? &keys : NULL, err,
-                                       sizeof err);
+    cl->use_keys = use;
+    cl->sock = net_dealer_connect_keys(cl->net, endpoint, PROTO_MAX_MSG, use ? &cl->keys : NULL,
+                                       err, sizeof err);
     if (!cl->sock) {
         fprintf(stderr, "rayfarm: connect %s\n", err);
         net_destroy(&cl->net);
@@ -107,32 +115,42 @@ static void client_close(client_t *cl)
 
 /* Sends req and waits for the REPLY into *rep (decoded from *fr, which the
  * caller releases with rep). 0, or -1 with a message printed. */
-static int client_call(client_t *cl, const proto_msg_t *req, proto_msg_t *rep, frames_t *fr)
+static int client_call_frames(client_t *cl, const frames_t *out, proto_msg_t *rep, frames_t *fr)
 {
-    frames_t out;
-    frames_init(fr);
-    proto_msg_init(rep, 0);
-    if (proto_encode(req, &out) < 0) {
-        fprintf(stderr, "rayfarm: cannot encode %s\n", proto_cmd_name(req->cmd));
-        return -1;
-    }
     /* A DEALER queues until connected; a full queue fails at once. */
     double deadline = stats_now() + cl->timeout_s;
-    int rc = net_send(cl->sock, &out);
-    frames_release(&out);
+    double retry_s = RETRY_FIRST_S, resend = stats_now() + retry_s;
+    int rc = net_send(cl->sock, out);
     if (rc < 0) {
         fprintf(stderr, "rayfarm: cannot send to %s\n", cl->endpoint);
         return -1;
     }
     for (;;) {
-        double left = deadline - stats_now();
+        double now = stats_now(), left = deadline - now;
         if (left <= 0) {
             fprintf(stderr, "rayfarm: no answer from the master at %s within %.0f s\n",
                     cl->endpoint, cl->timeout_s);
             return -1;
         }
-        if (interrupted)
+        if (now >= resend) {
+            /* A new connection (a new identity: a late answer to the old
+             * one cannot be taken for this one) and the request again. */
+            char err[512];
+            net_sock_destroy(&cl->sock);
+            cl->sock = net_dealer_connect_keys(cl->net, cl->endpoint, PROTO_MAX_MSG,
+                                               cl->use_keys ? &cl->keys : NULL, err, sizeof err);
+            if (!cl->sock || net_send(cl->sock, out) < 0) {
+                    fprintf(stderr, "rayfarm: reconnect %s\n", cl->sock ? cl->endpoint : err);
+                return -1;
+            }
+            retry_s *= 2;
+            resend = now + retry_s;
+        }
+        if (left > resend - now)
+            left = resend - now;
+        if (interrupted) {
             return -1;
+        }
         net_pollitem_t it = {cl->sock, -1, false};
         long ms = (long)(left * 1000) + 1;
         if (net_poll(&it, 1, ms > 200 ? 200 : ms) < 0)
@@ -168,6 +186,20 @@ static int client_call(client_t *cl, const proto_msg_t *req, proto_msg_t *rep, f
         }
         return 0;
     }
+}
+
+static int client_call(client_t *cl, const proto_msg_t *req, proto_msg_t *rep, frames_t *fr)
+{
+    frames_t out;
+    frames_init(fr);
+    proto_msg_init(rep, 0);
+    if (proto_encode(req, &out) < 0) {
+        fprintf(stderr, "rayfarm: cannot encode %s\n", proto_cmd_name(req->cmd));
+        return -1;
+    }
+    int rc = client_call_frames(cl, &out, rep, fr);
+    frames_release(&out);
+    return rc;
 }
 
 static void reply_done(proto_msg_t *rep, frames_t *fr)
@@ -777,8 +809,12 @@ int cmd_keygen(int argc, char **argv)
 {
     const char *usage = "rayfarm keygen DIR [NAME...]\n"
                         "  makes DIR/master.{pub,key} (unless DIR/master.pub exists) and a member\n"
-                        "  pair DIR/NAME.{pub,key} per NAME (default: client). Start the master\n"
-                        "  with --keys DIR; workers and clients use --keys DIR or $RAYFARM_KEYS.";
+                        "  pair DIR/NAME.{pub,key} per NAME (default: client worker). Names that\n"
+                        "  start with 'worker', and workers/NAME, are worker keys; every other name\n"
+                        "  (and clients/NAME) a client key: a worker key cannot submit jobs, a\n"
+                        "  client key cannot render. Start the master with --keys DIR; workers and\n"
+                        "  clients use --keys DIR or $RAYFARM_KEYS (pair: $RAYFARM_KEY_NAME, else\n"
+                        "  worker / client).";
     if (argc < 2 || argv[1][0] == '-') {
         bool help = argc >= 2 && (strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0);
         fprintf(help ? stdout : stderr, "usage: %s\n", usage);
@@ -802,14 +838,26 @@ int cmd_keygen(int argc, char **argv)
         }
         printf("%s/master.pub %s\n", dir, pub);
     }
-    const char *def[] = {"client"};
+    const char *def[] = {"client", "worker"};
     char **names = argc > 2 ? argv + 2 : (char **)def;
-    int n = argc > 2 ? argc - 2 : 1;
+    int n = argc > 2 ? argc - 2 : 2;
     for (int i = 0; i < n; i++) {
         const char *name = names[i];
-        if (!*name || strchr(name, '/') || strcmp(name, "master") == 0 || name[0] == '.') {
-            fprintf(stderr, "rayfarm keygen: bad key name '%s'\n", name);
+        const char *slash = strchr(name, '/');
+        bool sub = slash && (strncmp(name, "workers/", 8) == 0 || strncmp(name, "clients/", 8) == 0);
+        const char *base = sub ? slash + 1 : name;
+        if (!*base || strchr(base, '/') || (slash && !sub) || strcmp(name, "master") == 0 ||
+            base[0] == '.') {
+            fprintf(stderr, "rayfarm keygen: bad key name '%s' (NAME, workers/NAME or "
+                            "clients/NAME)\n", name);
             return 2;
+        }
+        if (sub) {
+            snprintf(p, sizeof p, "%s/%.*s", dir, (int)(slash - name), name);
+            if (mkdir(p, 0700) < 0 && errno != EEXIST) {
+                fprintf(stderr, "rayfarm keygen: %s: %s\n", p, strerror(errno));
+                return 1;
+            }
         }
         snprintf(p, sizeof p, "%s/%s.pub", dir, name);
         if (access(p, F_OK) == 0) {
@@ -820,7 +868,7 @@ int cmd_keygen(int argc, char **argv)
             fprintf(stderr, "rayfarm keygen: %s\n", err);
             return 1;
         }
-        printf("%s/%s.pub %s\n", dir, name, pub);
+        printf("%s/%s.pub %s (%s)\n", dir, name, pub, net_key_role(name));
     }
     return 0;
 }

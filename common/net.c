@@ -18,6 +18,7 @@ struct net {
 
 struct net_sock {
     void *z;
+    char user[NET_USER_LEN + 1]; /* ZAP user id of the last message received ("" none) */
 };
 
 net_t *net_new(char *err, size_t errlen)
@@ -190,6 +191,11 @@ int net_recv(net_sock_t *s, frames_t *fr, bool wait)
             return -1;
         }
         int more = zmq_msg_more(&msg);
+        if (fr->n == 0)
+            s->user[0] = 0;
+        const char *u = zmq_msg_gets(&msg, "User-Id");
+        if (u && !s->user[0])
+            snprintf(s->user, sizeof s->user, "%s", u);
         if (!too_many) {
             if (frames_add(fr, zmq_msg_data(&msg), zmq_msg_size(&msg)) < 0) {
                 too_many = true;
@@ -205,6 +211,11 @@ int net_recv(net_sock_t *s, frames_t *fr, bool wait)
         return -2;
     }
     return 0;
+}
+
+const char *net_user(const net_sock_t *s)
+{
+    return s->user;
 }
 
 int net_poll(net_pollitem_t *items, int n, long timeout_ms)
@@ -297,7 +308,8 @@ int net_keys_load(net_keys_t *k, const char *dir, const char *name, char *err, s
     return 0;
 }
 
-int net_keys_member(net_keys_t *k, const char *dir, bool *use, char *err, size_t errlen)
+int net_keys_member(net_keys_t *k, const char *dir, const char *def_name, bool *use, char *err,
+                    size_t errlen)
 {
     *use = false;
     const char *d = dir && *dir ? dir : getenv("RAYFARM_KEYS");
@@ -310,7 +322,7 @@ int net_keys_member(net_keys_t *k, const char *dir, bool *use, char *err, size_t
             return 0;
     }
     const char *name = getenv("RAYFARM_KEY_NAME");
-    if (net_keys_load(k, d, name && *name ? name : "client", err, errlen) < 0)
+    if (net_keys_load(k, d, name && *name ? name : def_name, err, errlen) < 0)
         return -1;
     *use = true;
     return 0;
@@ -361,11 +373,60 @@ int net_keys_create(const char *dir, const char *name, char pub_out[NET_KEY_LEN 
 
 /* ---- ZAP allowlist ---------------------------------------------------------- */
 
+typedef struct zap_key {
+    uint8_t key[32];
+    char role[8];                 /* "worker" or "client": the ZAP user id */
+} zap_key_t;
+
 struct net_zap {
     net_sock_t sock;
-    uint8_t (*keys)[32];
-    size_t nkeys;
+    zap_key_t *keys;
+    size_t nkeys, cap;
+    size_t nroles[2];             /* workers, clients */
 };
+
+/* Adds the keys of dir/ *.pub (not master.pub); role NULL: by name. */
+static void zap_scan(net_zap_t *z, const char *dir, const char *role)
+{
+    DIR *d = opendir(dir);
+    if (!d)
+        return;
+    struct dirent *e;
+    while ((e = readdir(d))) {
+        size_t len = strlen(e->d_name);
+        if (len < 5 || strcmp(e->d_name + len - 4, ".pub") != 0 ||
+            strcmp(e->d_name, "master.pub") == 0)
+            continue;
+        char p[4096], key[NET_KEY_LEN + 1], e2[256];
+        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+        if (read_key(p, key, e2, sizeof e2) < 0)
+            continue;
+        if (z->nkeys == z->cap) {
+            size_t cap = z->cap ? 2 * z->cap : 16;
+            zap_key_t *k = realloc(z->keys, cap * sizeof *k);
+            if (!k)
+                break;
+            z->keys = k;
+            z->cap = cap;
+        }
+        zap_key_t *k = &z->keys[z->nkeys++];
+        zmq_z85_decode(k->key, key);
+        const char *r = role ? role : net_key_role(e->d_name);
+        snprintf(k->role, sizeof k->role, "%s", r);
+        z->nroles[strcmp(r, NET_ROLE_WORKER) == 0 ? 0 : 1]++;
+    }
+    closedir(d);
+}
+
+const char *net_key_role(const char *name)
+{
+    const char *base = strrchr(name, '/');
+    if (strncmp(name, "workers/", 8) == 0)
+        return NET_ROLE_WORKER;
+    if (strncmp(name, "clients/", 8) == 0)
+        return NET_ROLE_CLIENT;
+    return strncmp(base ? base + 1 : name, "worker", 6) == 0 ? NET_ROLE_WORKER : NET_ROLE_CLIENT;
+}
 
 net_zap_t *net_zap_new(net_t *n, const char *dir, char *err, size_t errlen)
 {
@@ -380,27 +441,13 @@ net_zap_t *net_zap_new(net_t *n, const char *dir, char *err, size_t errlen)
         free(z);
         return NULL;
     }
-    struct dirent *e;
-    size_t cap = 0;
-    while ((e = readdir(d))) {
-        size_t len = strlen(e->d_name);
-        if (len < 5 || strcmp(e->d_name + len - 4, ".pub") != 0 ||
-            strcmp(e->d_name, "master.pub") == 0)
-            continue;
-        char p[4096], key[NET_KEY_LEN + 1], e2[256];
-        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
-        if (read_key(p, key, e2, sizeof e2) < 0)
-            continue;
-        if (z->nkeys == cap) {
-            cap = cap ? 2 * cap : 16;
-            uint8_t(*k)[32] = realloc(z->keys, cap * sizeof *k);
-            if (!k)
-                break;
-            z->keys = k;
-        }
-        zmq_z85_decode(z->keys[z->nkeys++], key);
-    }
     closedir(d);
+    char sub[4096];
+    zap_scan(z, dir, NULL);
+    snprintf(sub, sizeof sub, "%s/workers", dir);
+    zap_scan(z, sub, NET_ROLE_WORKER);
+    snprintf(sub, sizeof sub, "%s/clients", dir);
+    zap_scan(z, sub, NET_ROLE_CLIENT);
     z->sock.z = zmq_socket(n->ctx, ZMQ_REP);
     int linger = 0;
     if (!z->sock.z || zmq_setsockopt(z->sock.z, ZMQ_LINGER, &linger, sizeof linger) != 0 ||
@@ -425,19 +472,42 @@ size_t net_zap_count(const net_zap_t *z)
     return z->nkeys;
 }
 
-int net_zap_handle(net_zap_t *z)
+size_t net_zap_count_role(const net_zap_t *z, const char *role)
+{
+    return z->nroles[strcmp(role, NET_ROLE_WORKER) == 0 ? 0 : 1];
+}
+
+int net_zap_handle(net_zap_t *z, char *who, size_t wholen)
 {
     /* Request (RFC 27): version, request id, domain, address, identity,
      * mechanism, credentials...; reply: version, request id, status
      * code, status text, user id, metadata. */
     frames_t req;
+    if (who && wholen)
+        who[0] = 0;
     if (net_recv(&z->sock, &req, false) != 0)
         return -1;
-    bool ok = false;
-    if (req.n >= 7 && req.f[0].len == 3 && memcmp(req.f[0].data, "1.0", 3) == 0 &&
-        req.f[5].len == 5 && memcmp(req.f[5].data, "CURVE", 5) == 0 && req.f[6].len == 32) {
-        for (size_t i = 0; i < z->nkeys && !ok; i++)
-            ok = memcmp(z->keys[i], req.f[6].data, 32) == 0;
+    const zap_key_t *found = NULL;
+    bool curve = req.n >= 7 && req.f[0].len == 3 && memcmp(req.f[0].data, "1.0", 3) == 0 &&
+                 req.f[5].len == 5 && memcmp(req.f[5].data, "CURVE", 5) == 0 &&
+                 req.f[6].len == 32;
+    if (curve) {
+        for (size_t i = 0; i < z->nkeys && !found; i++)
+            if (memcmp(z->keys[i].key, req.f[6].data, 32) == 0)
+                found = &z->keys[i];
+    }
+    if (!found && who && wholen) {
+        char addr[64] = "?", key[NET_KEY_LEN + 1] = "?";
+        if (req.n >= 4 && req.f[3].len > 0 && req.f[3].len < sizeof addr) {
+            memcpy(addr, req.f[3].data, req.f[3].len);
+            addr[req.f[3].len] = 0;
+            for (char *c = addr; *c; c++)
+                if (*c < 0x20 || *c > 0x7e)
+                    *c = '?';
+        }
+        if (curve)
+            zmq_z85_encode(key, req.f[6].data, 32);
+        snprintf(who, wholen, "%s, key %s", addr, key);
     }
     frames_t rep;
     frames_init(&rep);
@@ -446,14 +516,14 @@ int net_zap_handle(net_zap_t *z)
         frames_add(&rep, req.f[1].data, req.f[1].len);
     else
         frames_add(&rep, "", 0);
-    frames_add(&rep, ok ? "200" : "400", 3);
-    frames_add(&rep, ok ? "OK" : "key not allowed", ok ? 2 : 15);
-    frames_add(&rep, ok ? "member" : "", ok ? 6 : 0);
+    frames_add(&rep, found ? "200" : "400", 3);
+    frames_add(&rep, found ? "OK" : "key not allowed", found ? 2 : 15);
+    frames_add(&rep, found ? found->role : "", found ? strlen(found->role) : 0);
     frames_add(&rep, "", 0);
     net_send(&z->sock, &rep);
     frames_release(&rep);
     frames_release(&req);
-    return ok ? 1 : 0;
+    return found ? 1 : 0;
 }
 
 void net_zap_destroy(net_zap_t **z)

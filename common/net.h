@@ -50,6 +50,11 @@ int net_send(net_sock_t *s, const frames_t *fr);
  * empty). 0 success, 1 nothing, -1 error (interrupted, socket closed). */
 int net_recv(net_sock_t *s, frames_t *fr, bool wait);
 
+/* The ZAP user id of the last message net_recv() returned on s: with CURVE
+ * and an allowlist, NET_ROLE_WORKER or NET_ROLE_CLIENT; "" without. */
+#define NET_USER_LEN 63
+const char *net_user(const net_sock_t *s);
+
 /* One entry of net_poll(): a socket, or a file descriptor (sock NULL). */
 typedef struct net_pollitem {
     net_sock_t *sock;
@@ -70,11 +75,19 @@ const char *net_version(void);
  * A key directory (`rayfarm keygen DIR`) holds Z85 text files, 40
  * characters and a newline each:
  *   master.pub, master.key   the master's key pair
- *   NAME.pub, NAME.key       members (workers and clients; "client" by default)
- * The master (--keys DIR) encrypts with its pair and admits only the
- * members whose NAME.pub is in DIR; members use master.pub to reach it and
- * their own pair to be admitted. Secret key files are created mode 0600.
+ *   NAME.pub, NAME.key       members: workers and clients
+ * A member's role comes from where its public key is: worker keys are
+ * DIR/worker*.pub and DIR/workers/ *.pub, client keys every other
+ * DIR/ *.pub and DIR/clients/ *.pub. The master (--keys DIR) encrypts with
+ * its pair and admits only listed members, each in its role only (a worker
+ * key cannot submit jobs, a client key cannot pose as a worker); members
+ * use master.pub to reach it and their own pair to be admitted. Secret key
+ * files are created mode 0600.
  */
+#define NET_ROLE_WORKER "worker"
+#define NET_ROLE_CLIENT "client"
+/* The role of a key named NAME (a path under DIR, without ".pub" or with). */
+const char *net_key_role(const char *name);
 #define NET_KEY_LEN 40 /* Z85 text of a 32-byte key */
 
 typedef struct net_keys {
@@ -96,9 +109,10 @@ int net_keys_load(net_keys_t *k, const char *dir, const char *name, char *err, s
 /* The keys of a member (worker or client): from dir when given (then they
  * must load), else from $RAYFARM_KEYS when that directory already holds
  * master.pub (a directory not set up yet is ignored). The pair is
- * $RAYFARM_KEY_NAME or "client". *use tells whether CURVE is on.
- * 0 / -1 with err. */
-int net_keys_member(net_keys_t *k, const char *dir, bool *use, char *err, size_t errlen);
+ * $RAYFARM_KEY_NAME or def_name ("worker" for workers, "client" for
+ * clients). *use tells whether CURVE is on. 0 / -1 with err. */
+int net_keys_member(net_keys_t *k, const char *dir, const char *def_name, bool *use, char *err,
+                    size_t errlen);
 
 /* Writes DIR/NAME.pub and DIR/NAME.key (0600) for a new pair, refusing to
  * overwrite. 0 / -1 with err. */
@@ -113,15 +127,19 @@ net_sock_t *net_dealer_connect_keys(net_t *n, const char *endpoint, size_t maxms
                                     const net_keys_t *keys, char *err, size_t errlen);
 
 /* The allowlist: a ZAP handler in the context of n admitting the CURVE
- * public keys of DIR/ *.pub except master.pub. Start it before binding the
- * server socket; poll net_zap_sock() and call net_zap_handle() when it is
- * readable; destroy it (it is a socket) before net_destroy(). */
+ * public keys of DIR/ *.pub (except master.pub), DIR/workers/ *.pub and
+ * DIR/clients/ *.pub, each with its role as ZAP user id (net_user()).
+ * Start it before binding the server socket; poll net_zap_sock() and call
+ * net_zap_handle() when it is readable; destroy it (it is a socket) before
+ * net_destroy(). */
 typedef struct net_zap net_zap_t;
 net_zap_t *net_zap_new(net_t *n, const char *dir, char *err, size_t errlen);
 net_sock_t *net_zap_sock(net_zap_t *z);
-/* Answers one pending request; returns 1 admitted, 0 refused, -1 none. */
-int net_zap_handle(net_zap_t *z);
+/* Answers one pending request; returns 1 admitted, 0 refused (then who,
+ * when not NULL, names the peer: "ADDRESS, key Z85"), -1 none. */
+int net_zap_handle(net_zap_t *z, char *who, size_t wholen);
 size_t net_zap_count(const net_zap_t *z);
+size_t net_zap_count_role(const net_zap_t *z, const char *role);
 void net_zap_destroy(net_zap_t **z);
 
 #endif

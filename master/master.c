@@ -3,7 +3,8 @@
  * assembly of the final image.
  *
  *   rayfarm-master --bind ENDPOINT [--heartbeat MS] [--liveness N]
- *                  [--state DIR] [--endpoint-file FILE] [--max-msg BYTES] [-q]
+ *                  [--state DIR] [--keys DIR | --insecure] [--endpoint-file FILE]
+ *                  [--max-msg BYTES] [--max-bundle BYTES] [--max-image PIXELS|WxH] [-q]
  *
  * One ROUTER socket serves workers and clients (proto.h). The loop is
  * single-threaded: poll, handle every pending message, send heartbeats,
@@ -35,6 +36,9 @@
 #define MAX_ACTIVE_JOBS 64    /* queued + running jobs (each holds its image) */
 #define MAX_WORKERS 4096
 #define MAX_IDENT 255
+#define MAX_STRIKES 3         /* bad results before a worker is refused a job */
+#define MAX_BLOCKED 64        /* worker names remembered per job */
+#define DEFAULT_MAX_BUNDLE (256u * 1024 * 1024) /* --max-bundle, bytes */
 
 /* ---- state ---------------------------------------------------------------- */
 
@@ -45,6 +49,13 @@ typedef struct band {
     uint8_t state;       /* enum band_state */
     uint8_t copies;      /* workers holding it now */
 } band_t;
+
+/* A worker (by the name it says HELLO with) whose results for a job
+ * failed validation; at MAX_STRIKES it gets no more bands of the job. */
+typedef struct strike {
+    char name[PROTO_MAX_TEXT + 1];
+    int count;
+} strike_t;
 
 typedef struct job {
     uint64_t id;
@@ -65,6 +76,8 @@ typedef struct job {
     double t_submit, t_end;
     uint8_t *png;                /* DONE: the encoded image */
     size_t png_len;
+    strike_t *strikes;           /* workers whose results failed validation */
+    int nstrikes;
     char error[PROTO_MAX_TEXT + 1];
 } job_t;
 
@@ -90,6 +103,11 @@ typedef struct master {
     net_sock_t *sock;
     net_zap_t *zap;              /* --keys: the allowlist of member keys */
     uint64_t refused;            /* connections refused by the allowlist */
+    uint64_t wrong_role;         /* messages from a member in the other role */
+    uint64_t bad_results;        /* results that failed validation */
+    size_t max_bundle;           /* --max-bundle: largest scene bundle, bytes */
+    uint64_t max_pixels;         /* --max-image: largest width x height */
+    int max_w, max_h;            /* --max-image WxH: largest sides (0 = PROTO_MAX_SIDE) */
     int heartbeat_ms, liveness;
     const char *state_dir;
     bool quiet;
@@ -197,6 +215,7 @@ static void job_free(job_t **jp)
     free(j->bands);
     free(j->todo);
     free(j->png);
+    free(j->strikes);
     free(j);
     *jp = NULL;
 }
@@ -476,6 +495,43 @@ static bool worker_holds(const worker_t *w, uint64_t job, uint32_t band)
     return false;
 }
 
+static strike_t *job_strike(job_t *j, const char *name)
+{
+    for (int i = 0; i < j->nstrikes; i++)
+        if (strcmp(j->strikes[i].name, name) == 0)
+            return &j->strikes[i];
+    return NULL;
+}
+
+/* Whether w was refused job j (too many bad results). */
+static bool job_blocks(job_t *j, const worker_t *w)
+{
+    const strike_t *s = job_strike(j, w->name);
+    return s && s->count >= MAX_STRIKES;
+}
+
+/* Counts a bad result of w for j; true when w is now refused the job. */
+static bool job_add_strike(master_t *m, job_t *j, const worker_t *w)
+{
+    strike_t *s = job_strike(j, w->name);
+    if (!s) {
+        if (j->nstrikes >= MAX_BLOCKED)
+            return false;
+        if (!j->strikes) {
+            j->strikes = calloc(MAX_BLOCKED, sizeof *j->strikes);
+            if (!j->strikes)
+                return false;
+        }
+        s = &j->strikes[j->nstrikes++];
+        snprintf(s->name, sizeof s->name, "%s", w->name);
+    }
+    s->count++;
+    if (s->count == MAX_STRIKES)
+        logf_(m, "worker %s refused for job %llu after %d bad results", w->name,
+              (unsigned long long)j->id, s->count);
+    return s->count >= MAX_STRIKES;
+}
+
 /* Picks a band for w: queued ones first (by job rank), then new cuts, then
  * - when nothing else is left - a copy of an outstanding band. */
 static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
@@ -483,7 +539,7 @@ static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
     job_t *best = NULL;
     for (size_t i = 0; i < m->njobs; i++) {
         job_t *j = m->jobs[i];
-        if (!job_active(j))
+        if (!job_active(j) || job_blocks(j, w))
             continue;
         bool has = j->todo_head < j->todo_tail || j->next_row < (uint32_t)j->spec.rs.height;
         if (has && (!best || job_rank_cmp(j, best) < 0))
@@ -518,7 +574,7 @@ static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
     uint32_t cb = 0;
     for (size_t i = 0; i < m->njobs; i++) {
         job_t *j = m->jobs[i];
-        if (!job_active(j) || (cj && job_rank_cmp(j, cj) > 0))
+        if (!job_active(j) || job_blocks(j, w) || (cj && job_rank_cmp(j, cj) > 0))
             continue;
         int fewest = MAX_COPIES;
         uint32_t fb = 0;
@@ -637,7 +693,23 @@ static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto
     send_to(m, ident, ilen, &r);
 }
 
-static void on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
+/* Whether the pixels of a result can be an image at all: finite and not
+ * negative (every view, the cost heat map and normals included, is). */
+static bool pixels_plausible(const uint8_t *wire, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        float v;
+        proto_get_floats(&v, wire + 4 * i, 1);
+        if (!(v >= 0.0f && v <= 3.4e38f)) /* NaN fails both */
+            return false;
+    }
+    return true;
+}
+
+/* A RESULT from w. Returns -1 when it failed validation: the caller drops
+ * w (its bands go back to the queue; after MAX_STRIKES bad results for a
+ * job it gets no more of that job's bands). */
+static int on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
 {
     /* The worker gives the band back in any case (credit returns). */
     int k;
@@ -652,24 +724,31 @@ static void on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double n
     }
     if (!j || !job_active(j) || msg->band >= j->nbands) {
         m->stale++;
-        return;
+        return 0;
     }
     band_t *b = &j->bands[msg->band];
-    if (b->y0 != msg->y0 || b->y1 != msg->y1 || msg->width != (uint32_t)j->spec.rs.width) {
-        logf_(m, "worker %llu: result for job %llu band %u does not match it; ignored",
-              (unsigned long long)w->id, (unsigned long long)j->id, msg->band);
+    size_t n = (size_t)(msg->y1 - msg->y0) * (size_t)msg->width * 3;
+    const char *bad = NULL;
+    if (b->y0 != msg->y0 || b->y1 != msg->y1 || msg->width != (uint32_t)j->spec.rs.width)
+        bad = "does not match the band";
+    else if (b->state != BAND_DONE && !pixels_plausible(msg->blob, n))
+        bad = "has pixels that are not finite or negative";
+    if (bad) {
+        m->bad_results++;
         m->garbage++;
+        logf_(m, "worker %llu (%s): result for job %llu band %u %s; worker dropped",
+              (unsigned long long)w->id, w->name, (unsigned long long)j->id, msg->band, bad);
         if (b->state == BAND_OUT && b->copies == 0) {
             b->state = BAND_TODO;
             todo_push(j, msg->band);
         }
-        return;
+        job_add_strike(m, j, w);
+        return -1;
     }
     if (b->state == BAND_DONE) {
         m->duplicates++;
-        return;
+        return 0;
     }
-    size_t n = (size_t)(b->y1 - b->y0) * (size_t)j->spec.rs.width * 3;
     proto_get_floats(j->img->rgb + (size_t)b->y0 * (size_t)j->spec.rs.width * 3, msg->blob, n);
     b->state = BAND_DONE;
     j->bands_done++;
@@ -684,6 +763,7 @@ static void on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double n
         logf_(m, "state: %s", err);
     if (j->rows_done == (uint32_t)j->spec.rs.height)
         job_complete(m, j, now);
+    return 0;
 }
 
 static void on_fail(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
@@ -740,6 +820,26 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
 {
     uint8_t h[PROTO_HASH_LEN];
     char main_name[BUNDLE_MAX_NAME + 1];
+    uint64_t px = (uint64_t)msg->jobspec.rs.width * (uint64_t)msg->jobspec.rs.height;
+    if (msg->blob_len > m->max_bundle) {
+        reply_error(m, ident, ilen,
+                    "refused: the scene bundle is %zu bytes, this master's limit is %zu "
+                    "(--max-bundle)", msg->blob_len, m->max_bundle);
+        return;
+    }
+    if (px > m->max_pixels || (m->max_w > 0 && (msg->jobspec.rs.width > m->max_w ||
+                                                msg->jobspec.rs.height > m->max_h))) {
+        if (m->max_w > 0)
+            reply_error(m, ident, ilen,
+                        "refused: the image is %dx%d, this master's limit is %dx%d (--max-image)",
+                        msg->jobspec.rs.width, msg->jobspec.rs.height, m->max_w, m->max_h);
+        else
+            reply_error(m, ident, ilen,
+                        "refused: the image is %dx%d = %llu pixels, this master's limit is %llu "
+                        "(--max-image)", msg->jobspec.rs.width, msg->jobspec.rs.height,
+                        (unsigned long long)px, (unsigned long long)m->max_pixels);
+        return;
+    }
     bundle_hash(msg->blob, msg->blob_len, h);
     if (memcmp(h, msg->hash, PROTO_HASH_LEN) != 0) {
         reply_error(m, ident, ilen, "bundle does not match its hash");
@@ -1022,7 +1122,44 @@ static void recover_job(void *ctx, journal_job_t *jj)
 
 /* ---- the loop ------------------------------------------------------------- */
 
-static void handle(master_t *m, frames_t *fr, double now)
+/* Whether cmd is one a worker sends (else a client's or nobody's). */
+static bool worker_cmd(int cmd)
+{
+    return cmd >= PROTO_HELLO && cmd <= PROTO_BYE;
+}
+
+static bool client_cmd(int cmd)
+{
+    return cmd >= PROTO_SUBMIT && cmd <= PROTO_WORKERS;
+}
+
+/* With the allowlist: a member in one role may not speak the other's
+ * commands. Refuses (and logs) the message; true when it may go on. */
+static bool role_allows(master_t *m, const uint8_t *ident, size_t ilen, int cmd,
+                        const char *user)
+{
+    if (!m->zap)
+        return true;
+    bool worker = strcmp(user, NET_ROLE_WORKER) == 0;
+    bool client = strcmp(user, NET_ROLE_CLIENT) == 0;
+    if ((worker_cmd(cmd) && worker) || (client_cmd(cmd) && client) || cmd == PROTO_ERROR)
+        return true;
+    if (!worker_cmd(cmd) && !client_cmd(cmd))
+        return true; /* counted as garbage below */
+    m->wrong_role++;
+    if (m->wrong_role <= 20 || m->wrong_role % 1000 == 0)
+        logf_(m, "refused %s from a %s key (%llu so far)", proto_cmd_name(cmd),
+              user[0] ? user : "unknown", (unsigned long long)m->wrong_role);
+    if (cmd == PROTO_HELLO)
+        send_error(m, ident, ilen, "master: a %s key may not serve as a worker",
+                   user[0] ? user : "unknown");
+    else if (client_cmd(cmd))
+        reply_error(m, ident, ilen, "refused: a %s key may not send %s", user[0] ? user : "unknown",
+                    proto_cmd_name(cmd));
+    return false;
+}
+
+static void handle(master_t *m, frames_t *fr, const char *user, double now)
 {
     frame_t id;
     if (frames_pop_front(fr, &id) < 0)
@@ -1048,6 +1185,8 @@ static void handle(master_t *m, frames_t *fr, double now)
                   (unsigned long long)m->garbage, err);
         goto out;
     }
+    if (!role_allows(m, id.data, id.len, msg.cmd, user))
+        goto out;
     size_t widx;
     worker_t *w = worker_find(m, id.data, id.len, &widx);
     if (w) {
@@ -1061,9 +1200,9 @@ static void handle(master_t *m, frames_t *fr, double now)
     case PROTO_W_HEARTBEAT:
         break; /* an unknown worker gets no heartbeats and will say hello again */
     case PROTO_RESULT:
-        if (w)
-            on_result(m, w, &msg, now);
-        else
+        if (w && on_result(m, w, &msg, now) < 0)
+            worker_remove(m, widx, "sent a bad result");
+        else if (!w)
             m->stale++;
         break;
     case PROTO_FAIL:
@@ -1142,9 +1281,10 @@ static int run(master_t *m)
         net_pollitem_t it = items[0];
         if (m->zap && items[1].readable) {
             int z;
-            while ((z = net_zap_handle(m->zap)) >= 0) {
+            char who[128];
+            while ((z = net_zap_handle(m->zap, who, sizeof who)) >= 0) {
                 if (z == 0 && (++m->refused <= 20 || m->refused % 1000 == 0))
-                    logf_(m, "refused a connection: key not in the allowlist (%llu so far)",
+                    logf_(m, "refused peer %s: not in the allowlist (%llu so far)", who,
                           (unsigned long long)m->refused);
             }
         }
@@ -1160,7 +1300,7 @@ static int run(master_t *m)
             }
             if (rc < 0)
                 break;
-            handle(m, &fr, stats_now());
+            handle(m, &fr, net_user(m->sock), stats_now());
             frames_release(&fr);
         }
         now = stats_now();
@@ -1186,9 +1326,14 @@ static void usage(FILE *f)
                "  --keys DIR             CURVE: encrypt, admit only the member keys in DIR\n"
                "                         (rayfarm keygen DIR)\n"
                "  --endpoint-file FILE   write the bound endpoint to FILE\n"
+               "  --insecure             without --keys, bind beyond loopback anyway (or\n"
+               "                         RAYFARM_INSECURE=1): anyone who reaches the port may\n"
+               "                         submit jobs and pose as a worker\n"
                "  --max-msg BYTES        largest message accepted (%u)\n"
+               "  --max-bundle BYTES     largest scene bundle a job may carry (%u)\n"
+               "  --max-image PIXELS|WxH largest image a job may ask for (%u pixels)\n"
                "  -q, --quiet            no log lines\n",
-            PROTO_MAX_MSG);
+            PROTO_MAX_MSG, DEFAULT_MAX_BUNDLE, PROTO_MAX_PIXELS);
 }
 
 static int write_endpoint_file(const char *path, const char *endpoint)
@@ -1201,6 +1346,49 @@ static int write_endpoint_file(const char *path, const char *endpoint)
         return -1;
     }
     return 0;
+}
+
+/* Whether endpoint can only be reached from this machine: ipc://, inproc://
+ * or tcp:// on a loopback address. */
+static bool endpoint_local(const char *ep)
+{
+    if (strncmp(ep, "ipc://", 6) == 0 || strncmp(ep, "inproc://", 9) == 0)
+        return true;
+    if (strncmp(ep, "tcp://", 6) != 0)
+        return false;
+    const char *h = ep + 6;
+    return strncmp(h, "127.", 4) == 0 || strncmp(h, "localhost:", 10) == 0 ||
+           strncmp(h, "[::1]:", 6) == 0;
+}
+
+/* --max-image: PIXELS, or WxH (both sides at most, and W x H pixels). */
+static int parse_image_limit(const char *v, uint64_t *pixels, int *mw, int *mh)
+{
+    char *end;
+    errno = 0;
+    unsigned long long a = strtoull(v, &end, 10);
+    if (!*v || errno || a == 0)
+        goto bad;
+    if (*end == 'x') {
+        unsigned long long b = strtoull(end + 1, &end, 10);
+        if (*end || b == 0 || a > PROTO_MAX_SIDE || b > PROTO_MAX_SIDE)
+            goto bad;
+        *mw = (int)a;
+        *mh = (int)b;
+        *pixels = a * b;
+        if (*pixels > PROTO_MAX_PIXELS)
+            *pixels = PROTO_MAX_PIXELS;
+        return 0;
+    }
+    if (*end || a > PROTO_MAX_PIXELS)
+        goto bad;
+    *pixels = a;
+    *mw = *mh = 0;
+    return 0;
+bad:
+    fprintf(stderr, "rayfarm-master: --max-image: expected PIXELS (1..%u) or WxH (sides <= %d)\n",
+            PROTO_MAX_PIXELS, PROTO_MAX_SIDE);
+    return -1;
 }
 
 static int parse_long(const char *opt, const char *v, long lo, long hi, long *out)
@@ -1221,7 +1409,11 @@ int main(int argc, char **argv)
     memset(&m, 0, sizeof m);
     m.heartbeat_ms = 1000;
     m.liveness = 3;
+    m.max_bundle = DEFAULT_MAX_BUNDLE;
+    m.max_pixels = PROTO_MAX_PIXELS;
     const char *bind = NULL, *epfile = NULL, *keys_dir = NULL;
+    const char *ins = getenv("RAYFARM_INSECURE");
+    bool insecure = ins && *ins && strcmp(ins, "0") != 0;
     long maxmsg = PROTO_MAX_MSG, v;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -1250,6 +1442,15 @@ int main(int argc, char **argv)
         } else if (strcmp(a, "--max-msg") == 0 && has) {
             if (parse_long(a, argv[++i], 4096, 1L << 31, &maxmsg) < 0)
                 return 2;
+        } else if (strcmp(a, "--max-bundle") == 0 && has) {
+            if (parse_long(a, argv[++i], 1024, 1L << 31, &v) < 0)
+                return 2;
+            m.max_bundle = (size_t)v;
+        } else if (strcmp(a, "--max-image") == 0 && has) {
+            if (parse_image_limit(argv[++i], &m.max_pixels, &m.max_w, &m.max_h) < 0)
+                return 2;
+        } else if (strcmp(a, "--insecure") == 0) {
+            insecure = true;
         } else {
             fprintf(stderr, "rayfarm-master: unexpected argument '%s'\n", a);
             usage(stderr);
@@ -1261,6 +1462,13 @@ int main(int argc, char **argv)
     if (!bind) {
         fprintf(stderr, "rayfarm-master: --bind ENDPOINT is required\n");
         usage(stderr);
+        return 2;
+    }
+    if (!keys_dir && !endpoint_local(bind) && !insecure) {
+        fprintf(stderr, "rayfarm-master: refusing to bind %s without --keys: anyone who reaches "
+                        "it could submit jobs and pose as a worker. Use --keys DIR (rayfarm "
+                        "keygen DIR), a loopback or ipc:// endpoint, or --insecure on a trusted "
+                        "network\n", bind);
         return 2;
     }
     char err[512];
@@ -1297,7 +1505,14 @@ int main(int argc, char **argv)
             fprintf(stderr, "rayfarm-master: keys: %s\n", err);
             goto out_net;
         }
-        logf_(&m, "CURVE on: %zu member keys admitted from %s", net_zap_count(m.zap), keys_dir);
+        logf_(&m, "CURVE on: %zu worker and %zu client keys admitted from %s",
+              net_zap_count_role(m.zap, NET_ROLE_WORKER), net_zap_count_role(m.zap, NET_ROLE_CLIENT),
+              keys_dir);
+    } else if (!endpoint_local(bind)) {
+        logf_(&m, "INSECURE: no CURVE on %s (--insecure): anyone who reaches it may submit jobs "
+                  "and pose as a worker", bind);
+    } else {
+        logf_(&m, "no CURVE (no --keys): listening on a local endpoint only");
     }
     m.sock = net_router_bind_keys(m.net, bind, (size_t)maxmsg, keys_dir ? &keys : NULL, err,
                                   sizeof err);
@@ -1313,9 +1528,11 @@ int main(int argc, char **argv)
     if (epfile && write_endpoint_file(epfile, ep) < 0)
         goto out_sock;
     status = run(&m) == 0 ? 0 : 1;
-    logf_(&m, "shutting down (%llu malformed, %llu duplicate, %llu stale messages)",
+    logf_(&m, "shutting down (%llu malformed, %llu duplicate, %llu stale messages, %llu bad "
+              "results, %llu refused peers, %llu wrong-role messages)",
           (unsigned long long)m.garbage, (unsigned long long)m.duplicates,
-          (unsigned long long)m.stale);
+          (unsigned long long)m.stale, (unsigned long long)m.bad_results,
+          (unsigned long long)m.refused, (unsigned long long)m.wrong_role);
 out_sock:
     net_sock_destroy(&m.sock);
 out_net:

@@ -17,8 +17,12 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include <sodium.h>
 
 #include <dirent.h>
+#include <netinet/in.h>
+#include <pthread.h>
+#include <sys/socket.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -86,6 +90,22 @@ static pid_t spawn(farm_t *f, const char *const *argv, const char *out_path)
         if (fd >= 0) {
             dup2(fo, 1);
             dup2(fd, 2);
+        }
+        /* RAYFARM_VALGRIND=1 (make valgrind): masters and workers run
+         * under valgrind; an error or a leak makes them exit 99. */
+        const char *vg = getenv("RAYFARM_VALGRIND");
+        const char *base = strrchr(argv[0], '/');
+        base = base ? base + 1 : argv[0];
+        if (vg && strcmp(vg, "1") == 0 &&
+            (strcmp(base, "rayfarm-master") == 0 || strcmp(base, "rayfarm-worker") == 0)) {
+            const char *vargv[40] = {"valgrind", "-q", "--error-exitcode=99", "--leak-check=full",
+                                     "--errors-for-leak-kinds=definite", "--show-leak-kinds=definite"};
+            int k = 6;
+            for (int i = 0; argv[i] && k < 39; i++)
+                vargv[k++] = argv[i];
+            vargv[k] = NULL;
+            execvp("valgrind", (char *const *)vargv);
+            _exit(127);
         }
         execv(argv[0], (char *const *)argv);
         _exit(127);
@@ -240,7 +260,12 @@ static int logs_clean(const farm_t *f)
         if (!b)
             continue;
         const char *t = (const char *)b;
-        if (strstr(t, "Sanitizer") || strstr(t, "runtime error:")) {
+        /* valgrind -q prints nothing but its reports, as "==PID== ..." */
+        bool vg = false;
+        for (const char *l = t; l && *l; l = strchr(l, '\n') ? strchr(l, '\n') + 1 : NULL)
+            if (l[0] == '=' && l[1] == '=' && l[2] >= '0' && l[2] <= '9')
+                vg = true;
+        if (strstr(t, "Sanitizer") || strstr(t, "runtime error:") || vg) {
             fprintf(stderr, "sanitizer report in %s:\n%s\n", p, t);
             bad = 1;
         }
@@ -249,12 +274,70 @@ static int logs_clean(const farm_t *f)
     return bad;
 }
 
+/* The log of the idx-th process started in this test (malloc'd text). */
+static char *log_text(const farm_t *f, int idx)
+{
+    char p[600];
+    size_t len;
+    snprintf(p, sizeof p, "%s/log-%d.txt", f->dir, idx);
+    char *t = (char *)slurp(p, &len);
+    assert_non_null(t);
+    return t;
+}
+
+/* Polls until the log of process idx contains text. */
+static void wait_log(const farm_t *f, int idx, const char *text)
+{
+    double deadline = stats_now() + DEADLINE_S;
+    char p[600];
+    snprintf(p, sizeof p, "%s/log-%d.txt", f->dir, idx);
+    for (;;) {
+        size_t len;
+        char *t = (char *)slurp(p, &len); /* NULL until the child opened it */
+        bool found = t && strstr(t, text) != NULL;
+        free(t);
+        if (found)
+            return;
+        if (stats_now() > deadline)
+            fail_msg("no '%s' in log-%d.txt", text, idx);
+        sleep_ms(20);
+    }
+}
+
+static volatile int ctx_done;
+
+static void *ctx_term_thread(void *arg)
+{
+    net_t *n = arg;
+    net_destroy(&n);
+    ctx_done = 1;
+    return NULL;
+}
+
+/* Terminates the test's context, unless a failed test left a socket open
+ * (zmq_ctx_term would wait for it forever): then it is abandoned. */
+static void net_destroy_bounded(net_t **n)
+{
+    pthread_t th;
+    ctx_done = 0;
+    if (pthread_create(&th, NULL, ctx_term_thread, *n) != 0)
+        return;
+    *n = NULL;
+    double deadline = stats_now() + 5.0;
+    while (!ctx_done && stats_now() < deadline)
+        sleep_ms(5);
+    if (ctx_done)
+        pthread_join(th, NULL);
+    else
+        fprintf(stderr, "teardown: a socket was left open (failed test); context abandoned\n");
+}
+
 static int teardown(void **state)
 {
     farm_t *f = *state;
     kill_all(f);
     int bad = logs_clean(f);
-    net_destroy(&f->net);
+    net_destroy_bounded(&f->net);
     rm_dir(f->dir);
     free(f);
     return bad ? -1 : 0;
@@ -991,7 +1074,10 @@ static void test_endgame_copies(void **state)
     bad.blob_len = 96 * 3 * 4;
     fake_send(fake, &bad);
     frames_release(&tfr);
-    /* The credit came back: the fake gets a band again and sits on it. */
+    /* That dropped the fake (one strike of three for the job); it says
+     * hello again, gets a band again and sits on it. */
+    net_sock_destroy(&fake);
+    fake = fake_worker(f, 1);
     fake_expect(fake, PROTO_TASK, &task, &tfr);
     frames_release(&tfr);
     start_worker(f, "1");
@@ -1136,6 +1222,53 @@ static void test_master_restart(void **state)
     assert_int_equal(stop(f, w), 0);
 }
 
+/* Reads the band log of a job under --state (journal.h: "RFB2" records,
+ * each checked by its BLAKE2b-128). Asserts that no row was journalled
+ * twice, returns the number of rows in it and the records in *nrec. The
+ * last valid offset is in *good (a torn tail follows it). */
+#define JREC_HEAD (20 + 8 * COUNTERS_NFIELDS + 8)
+static uint32_t journal_rows(const char *state_dir, uint64_t id, uint32_t width,
+                             uint32_t height, int *nrec, size_t *good)
+{
+    char p[700];
+    snprintf(p, sizeof p, "%s/jobs/%llu/bands", state_dir, (unsigned long long)id);
+    size_t len;
+    uint8_t *b = slurp(p, &len);
+    assert_non_null(b);
+    uint8_t *seen = calloc(height, 1);
+    assert_non_null(seen);
+    uint32_t rows = 0;
+    size_t o = 0;
+    *nrec = 0;
+    while (len - o >= JREC_HEAD + 16 && memcmp(b + o, "RFB2", 4) == 0) {
+        uint32_t y0, y1, w;
+        memcpy(&y0, b + o + 4, 4); /* little-endian, as this test machine */
+        memcpy(&y1, b + o + 8, 4);
+        memcpy(&w, b + o + 12, 4);
+        if (w != width || y0 >= y1 || y1 > height)
+            break;
+        size_t plen = (size_t)(y1 - y0) * w * 12;
+        if (len - o < JREC_HEAD + plen + 16)
+            break;
+        uint8_t sum[16];
+        crypto_generichash(sum, 16, b + o, JREC_HEAD + plen, NULL, 0);
+        if (memcmp(sum, b + o + JREC_HEAD + plen, 16) != 0)
+            break;
+        for (uint32_t y = y0; y < y1; y++) {
+            if (seen[y])
+                fail_msg("row %u of job %llu journalled twice", y, (unsigned long long)id);
+            seen[y] = 1;
+        }
+        rows += y1 - y0;
+        (*nrec)++;
+        o += JREC_HEAD + plen + 16;
+    }
+    *good = o;
+    free(seen);
+    free(b);
+    return rows;
+}
+
 /* (10) --state: a master killed mid-job resumes it after a restart without
  * re-rendering the bands it had, and still serves finished jobs. */
 static void test_state_resume(void **state)
@@ -1153,17 +1286,42 @@ static void test_state_resume(void **state)
     kill(f->master, SIGKILL);
     assert_true(reap(f, f->master, 10) >= 0);
     bool mid_job = st.state == JOB_RUNNING;
+    /* What the journal holds now, and a torn record after it, as if the
+     * master had died in the middle of appending one. */
+    int nrec;
+    size_t good;
+    uint32_t before = journal_rows(sd, id, 240, 180, &nrec, &good);
+    assert_true(before >= 15);
+    char bp[700];
+    snprintf(bp, sizeof bp, "%s/jobs/%llu/bands", sd, (unsigned long long)id);
+    FILE *fp = fopen(bp, "ab");
+    assert_non_null(fp);
+    static uint8_t torn[JREC_HEAD + 100];
+    memcpy(torn, "RFB2", 4);
+    uint32_t y0 = 0, y1 = 3, w = 240;
+    memcpy(torn + 4, &y0, 4);
+    memcpy(torn + 8, &y1, 4);
+    memcpy(torn + 12, &w, 4);
+    assert_int_equal(fwrite(torn, 1, sizeof torn, fp), sizeof torn);
+    fclose(fp);
     char ep[256];
     snprintf(ep, sizeof ep, "%s", f->ep);
     start_master_full(f, ep, "200", NULL, sd);
     job_status(f, id, &st);
     if (mid_job) {
         assert_true(st.bands_done >= 5); /* kept, not rendered again */
-        assert_true(st.rows_done >= 15);
+        assert_true(st.rows_done >= before);
     }
     wait_cli(f, id, path_in(f, "farm.png"));
     reference(f, path_in(f, "ref.png"), opts);
     assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    /* Every row was journalled exactly once across both runs: the bands
+     * finished before the kill were not rendered again, and the torn
+     * record was cut off (the records after it are all readable). */
+    assert_int_equal(journal_rows(sd, id, 240, 180, &nrec, &good), 180);
+    struct stat sb;
+    assert_int_equal(stat(bp, &sb), 0);
+    assert_int_equal((size_t)sb.st_size, good);
     /* Once more: a finished job survives a restart too. */
     assert_int_equal(stop(f, f->master), 0);
     start_master_full(f, ep, "200", NULL, sd);
@@ -1171,6 +1329,17 @@ static void test_state_resume(void **state)
     assert_int_equal(st.state, JOB_DONE);
     wait_cli(f, id, path_in(f, "again.png"));
     assert_same_file(path_in(f, "ref.png"), path_in(f, "again.png"));
+    /* The image a person finds under DIR is the same, written atomically
+     * (no temporary file left beside it). */
+    char pub[700];
+    snprintf(pub, sizeof pub, "%s/job-%llu.png", sd, (unsigned long long)id);
+    assert_same_file(path_in(f, "ref.png"), pub);
+    DIR *d = opendir(sd);
+    assert_non_null(d);
+    struct dirent *e;
+    while ((e = readdir(d)))
+        assert_null(strstr(e->d_name, ".tmp"));
+    closedir(d);
     /* And new jobs get new ids. */
     const char *small[] = {"--size", "32x24", NULL};
     assert_true(submit_detached(f, small) > id);
@@ -1362,6 +1531,420 @@ static void test_scene_failures(void **state)
     assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
 }
 
+
+/* ---- reliability and security ------------------------------------------- */
+
+/* Starts a master with extra arguments on a free loopback port; returns
+ * the index of its log. */
+static int start_master_args(farm_t *f, const char *const *extra)
+{
+    char *epfile = path_in(f, "endpoint");
+    unlink(epfile);
+    const char *argv[32] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
+                            "--endpoint-file", epfile, "--heartbeat", "200"};
+    int n = 7;
+    for (int i = 0; extra && extra[i] && n < 31; i++)
+        argv[n++] = extra[i];
+    argv[n] = NULL;
+    int idx = f->npids;
+    f->master = spawn(f, argv, NULL);
+    double deadline = stats_now() + DEADLINE_S;
+    for (;;) {
+        size_t len;
+        uint8_t *b = slurp(epfile, &len);
+        if (b && len > 6 && b[len - 1] == '\n') {
+            b[len - 1] = 0;
+            snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
+            free(b);
+            return idx;
+        }
+        free(b);
+        assert_true(waitpid(f->master, NULL, WNOHANG) == 0);
+        assert_true(stats_now() < deadline);
+        sleep_ms(20);
+    }
+}
+
+/* A copy of keys/master.pub into dir (a directory of strangers). */
+static void copy_master_pub(const char *keys, const char *dir)
+{
+    char src[700], dst[700];
+    assert_true(mkdir(dir, 0700) == 0 || errno == EEXIST);
+    snprintf(src, sizeof src, "%s/master.pub", keys);
+    snprintf(dst, sizeof dst, "%s/master.pub", dir);
+    size_t kl;
+    uint8_t *k = slurp(src, &kl);
+    assert_non_null(k);
+    FILE *fp = fopen(dst, "wb");
+    assert_non_null(fp);
+    assert_int_equal(fwrite(k, 1, kl, fp), kl);
+    fclose(fp);
+    free(k);
+}
+
+/* (14) CURVE roles: clients and workers are listed separately. A worker
+ * with a key not in the allowlist and a worker posing with a client key
+ * get nothing; a worker key cannot submit or even ask for the status; the
+ * job completes on the allowed worker, identical; refused peers are logged. */
+static void test_curve_roles(void **state)
+{
+    farm_t *f = *state;
+    char keys[600], other[600];
+    snprintf(keys, sizeof keys, "%s", path_in(f, "keys"));
+    snprintf(other, sizeof other, "%s", path_in(f, "other"));
+    const char *kg[] = {bin("rayfarm"), "keygen", keys, "client", "worker", "workers/box1", NULL};
+    assert_int_equal(run(f, kg, NULL, DEADLINE_S), 0);
+    copy_master_pub(keys, other);
+    const char *kg2[] = {bin("rayfarm"), "keygen", other, "worker", NULL};
+    assert_int_equal(run(f, kg2, NULL, DEADLINE_S), 0);
+    const char *extra[] = {"--keys", keys, NULL};
+    int mlog = start_master_args(f, extra);
+    wait_log(f, mlog, "2 worker and 1 client keys");
+    /* A stranger's worker key: the handshake is refused, it never joins. */
+    const char *stranger[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1",
+                              "--keys", other, NULL};
+    spawn(f, stranger, NULL);
+    wait_log(f, mlog, "not in the allowlist");
+    /* The client's key on a worker: refused at HELLO, the worker exits 1. */
+    const char *poser[] = {"/usr/bin/env", "RAYFARM_KEY_NAME=client", bin("rayfarm-worker"),
+                           "--master", f->ep, "--threads", "1", "--keys", keys, NULL};
+    int plog = f->npids;
+    assert_int_equal(run(f, poser, NULL, DEADLINE_S), 1);
+    char *t = log_text(f, plog);
+    assert_non_null(strstr(t, "may not serve as a worker"));
+    free(t);
+    /* A worker's key on a client: no status, no submit. */
+    const char *wstatus[] = {"/usr/bin/env", "RAYFARM_KEY_NAME=worker", bin("rayfarm"),
+                             "status", "--master", f->ep, "--keys", keys, NULL};
+    int slog = f->npids;
+    assert_int_equal(run(f, wstatus, NULL, DEADLINE_S), 1);
+    const char *wsubmit[] = {"/usr/bin/env", "RAYFARM_KEY_NAME=worker", bin("rayfarm"),
+                             "submit", "--master", f->ep, SCENE, "-o", path_in(f, "no.png"),
+                             "--size", "32x24", "-q", "--keys", keys, NULL};
+    int ulog = f->npids;
+    assert_int_equal(run(f, wsubmit, NULL, DEADLINE_S), 1);
+    t = log_text(f, ulog);
+    assert_non_null(strstr(t, "may not send SUBMIT"));
+    free(t);
+    t = log_text(f, slog);
+    assert_non_null(strstr(t, "may not send STATUS"));
+    free(t);
+    struct stat sb;
+    assert_true(stat(path_in(f, "no.png"), &sb) < 0);
+    /* The allowed worker (a key under workers/) renders the job alone. */
+    const char *good[] = {"/usr/bin/env", "RAYFARM_KEY_NAME=workers/box1", bin("rayfarm-worker"),
+                          "--master", f->ep, "--threads", "1", "--keys", keys, NULL};
+    spawn(f, good, NULL);
+    const char *opts[] = {"--size", "120x90", NULL};
+    const char *sargv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                           path_in(f, "farm.png"), "--size", "120x90", "-q", "--keys", keys,
+                           NULL};
+    assert_int_equal(run(f, sargv, NULL, DEADLINE_S), 0);
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    const char *wl[] = {bin("rayfarm"), "workers", "--master", f->ep, "--keys", keys, NULL};
+    assert_int_equal(run(f, wl, path_in(f, "workers.txt"), DEADLINE_S), 0);
+    size_t len;
+    char *w = (char *)slurp(path_in(f, "workers.txt"), &len);
+    assert_non_null(w);
+    int lines = 0;
+    for (char *c = w; *c; c++)
+        lines += *c == '\n';
+    free(w);
+    assert_int_equal(lines, 2); /* a header and the one allowed worker */
+    t = log_text(f, mlog);
+    assert_non_null(strstr(t, "refused HELLO from a client key"));
+    assert_non_null(strstr(t, "refused SUBMIT from a worker key"));
+    assert_non_null(strstr(t, "refused peer 127.0.0.1, key "));
+    free(t);
+    assert_int_equal(stop(f, f->master), 0);
+}
+
+/* (15) Without --keys the master binds loopback (and ipc) only, unless
+ * --insecure; it says which. */
+static void test_insecure_bind(void **state)
+{
+    farm_t *f = *state;
+    const char *argv[] = {bin("rayfarm-master"), "--bind", "tcp://0.0.0.0:*", "-q", NULL};
+    int idx = f->npids;
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 2);
+    char *t = log_text(f, idx);
+    assert_non_null(strstr(t, "without --keys"));
+    free(t);
+    const char *extra[] = {"--insecure", NULL};
+    char *epfile = path_in(f, "endpoint");
+    unlink(epfile);
+    const char *iargv[] = {bin("rayfarm-master"), "--bind", "tcp://0.0.0.0:*", "--insecure",
+                           "--endpoint-file", epfile, NULL};
+    (void)extra;
+    idx = f->npids;
+    pid_t m = spawn(f, iargv, NULL);
+    wait_log(f, idx, "INSECURE");
+    assert_int_equal(stop(f, m), 0);
+    idx = start_master_args(f, NULL);
+    wait_log(f, idx, "local endpoint only");
+    assert_int_equal(stop(f, f->master), 0);
+}
+
+/* (16) Limits: an image, a bundle or a scene over a limit is refused with
+ * a reason the client prints; the farm goes on serving. */
+static void test_limits(void **state)
+{
+    farm_t *f = *state;
+    const char *extra[] = {"--max-image", "100x80", "--max-bundle", "2048", NULL};
+    start_master_args(f, extra);
+    const char *wargv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1",
+                           "--max-prims", "8", NULL};
+    spawn(f, wargv, NULL);
+    const char *big[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                         path_in(f, "big.png"), "--size", "120x60", "-q", NULL};
+    int idx = f->npids;
+    assert_int_equal(run(f, big, NULL, DEADLINE_S), 1);
+    char *t = log_text(f, idx);
+    assert_non_null(strstr(t, "refused: the image is 120x60, this master's limit is 100x80"));
+    free(t);
+    /* A bundle over 2048 bytes: the seed scene's is about 3.9 kB. */
+    const char *heavy[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                           path_in(f, "heavy.png"), "--size", "32x24", "-q", NULL};
+    idx = f->npids;
+    assert_int_equal(run(f, heavy, NULL, DEADLINE_S), 1);
+    t = log_text(f, idx);
+    assert_non_null(strstr(t, "--max-bundle"));
+    free(t);
+    /* A small scene of 9 spheres over the worker's 8 primitives. */
+    char js[2048];
+    int n = snprintf(js, sizeof js,
+                     "{\"camera\": {\"eye\": [0, -5, 1], \"look_at\": [0, 0, 0], \"up\": [0, 0, 1],"
+                     " \"fov\": 40, \"width\": 32, \"height\": 24}, \"objects\": [");
+    for (int i = 0; i < 9; i++)
+        n += snprintf(js + n, sizeof js - (size_t)n,
+                      "%s{\"type\": \"sphere\", \"center\": [%d, 0, 0], \"radius\": 0.3}",
+                      i ? ", " : "", i - 4);
+    snprintf(js + n, sizeof js - (size_t)n, "]}");
+    proto_job_status_t st;
+    uint64_t id = submit_raw_scene(f, "many.json", js);
+    wait_failed(f, id, &st);
+    assert_non_null(strstr(st.error, "primitives"));
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *wait[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o",
+                          path_in(f, "x.png"), "-q", NULL};
+    idx = f->npids;
+    assert_int_equal(run(f, wait, NULL, DEADLINE_S), 1);
+    t = log_text(f, idx);
+    assert_non_null(strstr(t, "primitives"));
+    free(t);
+    assert_int_equal(stop(f, f->master), 0);
+}
+
+
+/* (17) a worker whose results fail validation (NaN pixels) is dropped each
+ * time; after three bad results it is refused the job: it gets no more of
+ * its bands, which are rendered elsewhere, identical. */
+static void test_bad_worker(void **state)
+{
+    farm_t *f = *state;
+    int mlog = start_master_args(f, NULL);
+    const char *opts[] = {"--size", "96x72", "--band-rows", "8", NULL};
+    uint64_t id = submit_detached(f, opts);
+    static uint8_t nan_px[96 * 3 * 4 * 8];
+    memset(nan_px, 0xff, sizeof nan_px); /* every float a NaN */
+    for (int k = 0; k < 3; k++) {
+        net_sock_t *fake = fake_worker(f, 1); /* the same name each time */
+        proto_msg_t task, r;
+        frames_t tfr;
+        fake_expect(fake, PROTO_TASK, &task, &tfr);
+        assert_true(task.job == id);
+        proto_msg_init(&r, PROTO_RESULT);
+        r.job = task.job;
+        r.band = task.band;
+        r.y0 = task.y0;
+        r.y1 = task.y1;
+        r.width = 96;
+        r.blob = nan_px;
+        r.blob_len = (size_t)(task.y1 - task.y0) * 96 * 3 * 4;
+        fake_send(fake, &r);
+        frames_release(&tfr);
+        double deadline = stats_now() + DEADLINE_S;
+        int n = 1;
+        while (worker_bands(f, 0, &n), n != 0) { /* dropped */
+            assert_true(stats_now() < deadline);
+            sleep_ms(20);
+        }
+        net_sock_destroy(&fake);
+    }
+    wait_log(f, mlog, "refused for job");
+    /* Admitted again, but it gets none of the job's bands. */
+    net_sock_t *fake = fake_worker(f, 1);
+    start_worker(f, "1");
+    char ids[32];
+    snprintf(ids, sizeof ids, "%llu", (unsigned long long)id);
+    const char *wargv[] = {bin("rayfarm"), "wait", "--master", f->ep, ids, "-o",
+                           path_in(f, "farm.png"), "-q", NULL};
+    pid_t w = spawn(f, wargv, NULL);
+    double deadline = stats_now() + DEADLINE_S;
+    int st;
+    while (waitpid(w, &st, WNOHANG) == 0) {
+        fake_heartbeat(fake);
+        net_pollitem_t it = {fake, -1, false};
+        if (net_poll(&it, 1, 50) > 0) {
+            frames_t fr;
+            while (net_recv(fake, &fr, false) == 0) {
+                proto_msg_t m;
+                char err[256];
+                if (proto_decode(&fr, &m, err, sizeof err) == PROTO_OK && m.cmd == PROTO_TASK)
+                    assert_true(m.job != id);
+                proto_msg_release(&m);
+                frames_release(&fr);
+            }
+        }
+        assert_true(stats_now() < deadline);
+    }
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] == w)
+            f->pids[i] = 0;
+    net_sock_destroy(&fake);
+    assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    proto_job_status_t js;
+    job_status(f, id, &js);
+    assert_int_equal(js.rows_done, 72);
+    char *t = log_text(f, mlog);
+    assert_non_null(strstr(t, "not finite or negative; worker dropped"));
+    free(t);
+    assert_int_equal(stop(f, f->master), 0);
+}
+
+/* Raw bytes to a TCP endpoint "tcp://127.0.0.1:PORT" (not ZMTP at all). */
+static void tcp_garbage(const char *ep, const void *data, size_t len)
+{
+    const char *colon = strrchr(ep, ':');
+    assert_non_null(colon);
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    assert_true(fd >= 0);
+    struct sockaddr_in a;
+    memset(&a, 0, sizeof a);
+    a.sin_family = AF_INET;
+    a.sin_port = htons((uint16_t)atoi(colon + 1));
+    a.sin_addr.s_addr = htonl(0x7f000001);
+    if (connect(fd, (struct sockaddr *)&a, sizeof a) == 0) {
+        ssize_t n = write(fd, data, len);
+        (void)n;
+    }
+    close(fd);
+}
+
+/* Every command with each of its frames cut short or missing, a frame 0
+ * without a command, empty frames: all dropped. */
+static void send_truncated(farm_t *f, net_sock_t *s)
+{
+    static uint8_t junk[PROTO_RESULT_HEAD_LEN + 64];
+    for (size_t i = 0; i < sizeof junk; i++)
+        junk[i] = (uint8_t)(i * 13 + 7);
+    static const uint8_t cmds[] = {PROTO_HELLO,  PROTO_W_HEARTBEAT, PROTO_GET_BUNDLE,
+                                   PROTO_RESULT, PROTO_FAIL,        PROTO_BYE,
+                                   PROTO_SUBMIT, PROTO_STATUS,      PROTO_FETCH,
+                                   PROTO_CANCEL, PROTO_WORKERS,     PROTO_REPLY,
+                                   PROTO_ERROR,  PROTO_TASK,        PROTO_BUNDLE};
+    static const size_t cuts[] = {0, 1, 3, 7, 11, 19, 27, 31, PROTO_RESULT_HEAD_LEN - 1};
+    for (size_t c = 0; c < sizeof cmds; c++) {
+        for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
+            for (int nf = 2; nf <= 5; nf++) {
+                const void *d[5] = {"RAYFARM01", &cmds[c], junk, junk, junk};
+                size_t l[5] = {9, 1, cuts[k], cuts[k] / 2, cuts[k] / 3};
+                send_raw(f, s, nf, d, l);
+            }
+        }
+    }
+    const void *d[3] = {"RAYFARM01", "", ""};
+    size_t l0[3] = {9, 0, 0};
+    send_raw(f, s, 1, d, l0);
+    send_raw(f, s, 3, d, l0);
+    size_t l1[3] = {0, 0, 0};
+    send_raw(f, s, 3, d, l1);
+    size_t l2[3] = {4, 1, 0}; /* "RAYF" */
+    send_raw(f, s, 3, d, l2);
+}
+
+/* (18) garbage on the wire, below ZeroMQ and above it, to a master with
+ * CURVE and to one without: bytes that are not ZMTP, a ZMTP peer without
+ * CURVE, truncated messages from an admitted client, a message over
+ * --max-msg; the master keeps serving. */
+static void test_garbage_wire(void **state)
+{
+    farm_t *f = *state;
+    static uint8_t noise[70000];
+    for (size_t i = 0; i < sizeof noise; i++)
+        noise[i] = (uint8_t)((i * 2654435761u) >> 13);
+    /* The plain master first. */
+    const char *extra[] = {"--max-msg", "65536", NULL};
+    start_master_args(f, extra);
+    tcp_garbage(f->ep, noise, sizeof noise);
+    tcp_garbage(f->ep, "\xff\0\0\0\0\0\0\0\x01\x7f", 10); /* a ZMTP greeting, then stop */
+    tcp_garbage(f->ep, noise, 3);
+    char err[256];
+    net_sock_t *s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err);
+    assert_non_null(s);
+    send_truncated(f, s);
+    {
+        uint8_t c = PROTO_SUBMIT;
+        const void *d[] = {"RAYFARM01", &c, "{}", noise, noise};
+        size_t l[] = {9, 1, 2, 32, sizeof noise}; /* over --max-msg */
+        send_raw(f, s, 5, d, l);
+    }
+    net_sock_destroy(&s);
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_STATUS);
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    assert_true(rep.reply.ok);
+    assert_int_equal(rep.reply.njobs, 0);
+    proto_msg_release(&rep);
+    frames_release(&fr);
+    start_worker(f, "1");
+    const char *opts[] = {"--size", "64x48", NULL};
+    uint64_t id = submit_detached(f, opts);
+    wait_cli(f, id, path_in(f, "farm.png"));
+    reference(f, path_in(f, "ref.png"), opts);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
+    assert_int_equal(stop(f, f->master), 0);
+
+    /* The same against CURVE, plus an admitted client sending garbage. */
+    char keys[600];
+    snprintf(keys, sizeof keys, "%s", path_in(f, "keys"));
+    const char *kg[] = {bin("rayfarm"), "keygen", keys, NULL};
+    assert_int_equal(run(f, kg, NULL, DEADLINE_S), 0);
+    const char *cextra[] = {"--keys", keys, "--max-msg", "65536", NULL};
+    start_master_args(f, cextra);
+    tcp_garbage(f->ep, noise, sizeof noise);
+    tcp_garbage(f->ep, noise, 64);
+    s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err); /* NULL mechanism */
+    assert_non_null(s);
+    send_truncated(f, s);
+    net_sock_destroy(&s);
+    net_keys_t k;
+    assert_int_equal(net_keys_load(&k, keys, "client", err, sizeof err), 0);
+    s = net_dealer_connect_keys(f->net, f->ep, 0, &k, err, sizeof err);
+    assert_non_null(s);
+    send_truncated(f, s);
+    {
+        uint8_t c = PROTO_SUBMIT;
+        const void *d[] = {"RAYFARM01", &c, "{}", noise, noise};
+        size_t l[] = {9, 1, 2, 32, sizeof noise};
+        send_raw(f, s, 5, d, l);
+    }
+    net_sock_destroy(&s);
+    const char *wargv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1", "--keys",
+                           keys, NULL};
+    spawn(f, wargv, NULL);
+    const char *sargv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                           path_in(f, "curve.png"), "--size", "64x48", "-q", "--keys", keys, NULL};
+    assert_int_equal(run(f, sargv, NULL, DEADLINE_S), 0);
+    assert_same_file(path_in(f, "ref.png"), path_in(f, "curve.png"));
+    assert_int_equal(stop(f, f->master), 0);
+}
+
 /* The client reports a master that does not answer instead of hanging. */
 static void test_no_master(void **state)
 {
@@ -1394,6 +1977,11 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_curve, setup, teardown),
         cmocka_unit_test_setup_teardown(test_scene_failures, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_curve_roles, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_insecure_bind, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_limits, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_bad_worker, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_garbage_wire, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

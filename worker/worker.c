@@ -1,7 +1,8 @@
 /*
  * worker.c - rayfarm-worker: scene cache, render threads, results.
  *
- *   rayfarm-worker --master ENDPOINT [--threads N] [-q]
+ *   rayfarm-worker --master ENDPOINT [--threads N] [--keys DIR] [--max-prims N]
+ *                  [--max-texels N] [--max-msg BYTES] [-q]
  *   (or RAYFARM_MASTER / RAYFARM_THREADS in the environment)
  *
  * The main thread owns the DEALER socket: it says HELLO, receives TASKs,
@@ -89,6 +90,8 @@ typedef struct worker {
     int nthreads;
     bool quiet;
     bool null_render;             /* benchmark: black bands, no scene, no tracing */
+    load_limits_t limits;         /* --max-prims, --max-texels: scenes over them fail */
+    size_t max_msg;               /* --max-msg: largest message accepted */
 } worker_t;
 
 static volatile sig_atomic_t stop_flag;
@@ -188,7 +191,7 @@ static const scene_t *cache_scene(worker_t *w, entry_t *e, const proto_job_t *sp
     assets_t a;
     scene_t *s = NULL;
     if (bundle_unpack(blob, len, hash, &a, lerr, sizeof lerr) == 0) {
-        s = scene_load(spec->scene, &a, NULL, lerr, sizeof lerr);
+        s = scene_load(spec->scene, &a, &w->limits, lerr, sizeof lerr);
         if (s && scene_commit(s, spec->accel, lerr, sizeof lerr) < 0)
             scene_destroy(&s);
         assets_release(&a);
@@ -608,7 +611,7 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
 {
     worker_t *w = c->w;
     char err[512];
-    c->sock = net_dealer_connect_keys(c->net, endpoint, PROTO_MAX_MSG, c->keys, err, sizeof err);
+    c->sock = net_dealer_connect_keys(c->net, endpoint, w->max_msg, c->keys, err, sizeof err);
     if (!c->sock) {
         fprintf(stderr, "rayfarm-worker: connect %s\n", err);
         return -1;
@@ -691,8 +694,12 @@ static void usage(FILE *f)
                "  --threads N         render threads (or $RAYFARM_THREADS; default all cores)\n"
                "  --heartbeat MS      heartbeat until the master says otherwise (1000)\n"
                "  --keys DIR          CURVE keys (or $RAYFARM_KEYS once it holds master.pub)\n"
+               "  --max-prims N       refuse scenes of more primitives (50000000)\n"
+               "  --max-texels N      refuse textures of more texels (67108864)\n"
+               "  --max-msg BYTES     largest message accepted (%u)\n"
                "  --null-render       benchmark the master: return black bands at once\n"
-               "  -q, --quiet         no log lines\n");
+               "  -q, --quiet         no log lines\n",
+            PROTO_MAX_MSG);
 }
 
 int main(int argc, char **argv)
@@ -702,6 +709,8 @@ int main(int argc, char **argv)
     const char *keys_dir = NULL;
     long hb = 1000;
     bool quiet = false, null_render = false;
+    load_limits_t limits = {0, 0, 0};
+    long long max_msg = PROTO_MAX_MSG;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         bool has = i + 1 < argc;
@@ -723,6 +732,23 @@ int main(int argc, char **argv)
             quiet = true;
         } else if (strcmp(a, "--keys") == 0 && has) {
             keys_dir = argv[++i];
+        } else if ((strcmp(a, "--max-prims") == 0 || strcmp(a, "--max-texels") == 0 ||
+                    strcmp(a, "--max-msg") == 0) && has) {
+            char *end;
+            errno = 0;
+            long long n = strtoll(argv[++i], &end, 10);
+            long long lo = a[6] == 'm' ? 4096 : 1, hi = a[6] == 'm' ? (1LL << 31) : (1LL << 40);
+            if (!*argv[i] || *end || errno || n < lo || n > hi) {
+                fprintf(stderr, "rayfarm-worker: %s: expected an integer in %lld..%lld\n", a, lo,
+                        hi);
+                return 2;
+            }
+            if (a[6] == 'p')
+                limits.max_prims = (size_t)n;
+            else if (a[6] == 't')
+                limits.max_texels = (size_t)n;
+            else
+                max_msg = n;
         } else if (strcmp(a, "--null-render") == 0) {
             null_render = true;
         } else {
@@ -738,7 +764,7 @@ int main(int argc, char **argv)
     static net_keys_t keys;
     bool use_keys;
     char kerr[512];
-    if (net_keys_member(&keys, keys_dir, &use_keys, kerr, sizeof kerr) < 0) {
+    if (net_keys_member(&keys, keys_dir, NET_ROLE_WORKER, &use_keys, kerr, sizeof kerr) < 0) {
         fprintf(stderr, "rayfarm-worker: keys: %s\n", kerr);
         return 1;
     }
@@ -759,6 +785,8 @@ int main(int argc, char **argv)
     w.nthreads = nthreads;
     w.quiet = quiet;
     w.null_render = null_render;
+    w.limits = limits;
+    w.max_msg = (size_t)max_msg;
     pthread_mutex_init(&w.mu, NULL);
     pthread_cond_init(&w.cv_task, NULL);
     pthread_cond_init(&w.cv_cache, NULL);
