@@ -162,3 +162,19 @@ fuzz: $(FUZZ_BINS)
 	echo "fuzz: no crashes"
 
 -include $(wildcard $(FUZZ_DIR)/obj/common/*.d $(FUZZ_DIR)/obj/tests/fuzz/*.d)
+
+# ---- valgrind: the farm's integration tests under valgrind ------------------
+#
+#   make valgrind   runs tests/test_farm (and the short soak) with
+#                   RAYFARM_VALGRIND=1: every rayfarm-master and
+#                   rayfarm-worker the tests start runs under
+#                   `valgrind --error-exitcode=99 --leak-check=full`; a
+#                   memory error or a definite leak fails the test (a clean
+#                   stop must exit 0, and any valgrind report in a child's
+#                   log fails it too). Normal build, no sanitizers.
+# VALGRIND_TESTS picks the test programs.
+
+VALGRIND_TESTS ?= $(BUILD)/tests/test_farm
+.PHONY: valgrind
+valgrind: all $(VALGRIND_TESTS)
+	RAYFARM_VALGRIND=1 RAYFARM_BIN=$(BIN) sh tests/run.sh $(VALGRIND_TESTS)

@@ -10,13 +10,18 @@
 #
 # Environment: SCENE (scenes/seed.json), OPTS (render options for part 1,
 # default "--aa grid:2"), BANDS (rows = bands of part 2, default 4096),
-# NWORKERS (32).
+# NWORKERS (32), LIMIT (seconds any one step may take, 300).
+#
+# Every wait is bounded: each command runs under timeout(1), every polling
+# loop has a deadline, and part 2 is skipped when the worker binary has no
+# --null-render (a stale one would render the bands for real, or hang).
 set -u
 BIN=${1:-bin}
 SCENE=${SCENE:-scenes/seed.json}
 OPTS=${OPTS:---aa grid:2}
 BANDS=${BANDS:-4096}
 NWORKERS=${NWORKERS:-32}
+LIMIT=${LIMIT:-300}
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/rf-bench-XXXXXX")
 pids=""
 
@@ -34,10 +39,11 @@ elapsed() { echo "$1 $2" | awk '{ printf "%.3f", $2 - $1 }'; }
 echo "== farm overhead: $SCENE $OPTS"
 t0=$(now)
 # shellcheck disable=SC2086
-"$BIN/rayfarm" render "$SCENE" -o "$tmp/local.png" --threads 2 -q $OPTS || exit 1
+timeout "$LIMIT" "$BIN/rayfarm" render "$SCENE" -o "$tmp/local.png" --threads 2 -q $OPTS || exit 1
 t1=$(now)
 # shellcheck disable=SC2086
-"$BIN/rayfarm" render "$SCENE" -o "$tmp/farm.png" --workers 2 --threads 1 -q $OPTS || exit 1
+timeout "$LIMIT" "$BIN/rayfarm" render "$SCENE" -o "$tmp/farm.png" --workers 2 --threads 1 -q $OPTS ||
+    exit 1
 t2=$(now)
 local_s=$(elapsed "$t0" "$t1")
 farm_s=$(elapsed "$t1" "$t2")
@@ -48,26 +54,31 @@ echo "$local_s $farm_s" | awk '{ printf "overhead:                     %+.1f %%\
 echo "PNG:                          $same"
 
 echo "== dispatch capacity: $NWORKERS null workers, $BANDS bands of 1 row x 64 px"
-"$BIN/rayfarm-master" --bind "tcp://127.0.0.1:*" --endpoint-file "$tmp/ep" -q &
+if ! timeout 10 "$BIN/rayfarm-worker" --help 2>/dev/null | grep -q -- --null-render; then
+    echo "skipped: $BIN/rayfarm-worker has no --null-render (stale binary?)"
+    exit 0
+fi
+timeout "$LIMIT" "$BIN/rayfarm-master" --bind "tcp://127.0.0.1:*" --endpoint-file "$tmp/ep" -q &
 mpid=$!
 pids="$pids $mpid"
 i=0
 while [ ! -s "$tmp/ep" ] && [ $i -lt 500 ]; do sleep 0.02; i=$((i + 1)); done
+[ -s "$tmp/ep" ] || { echo "the master did not start"; exit 1; }
 ep=$(cat "$tmp/ep")
 n=0
 while [ $n -lt "$NWORKERS" ]; do
-    "$BIN/rayfarm-worker" --master "$ep" --threads 1 --null-render -q &
+    timeout "$LIMIT" "$BIN/rayfarm-worker" --master "$ep" --threads 1 --null-render -q &
     pids="$pids $!"
     n=$((n + 1))
 done
 # wait until every worker has said hello
 i=0
-while [ "$("$BIN/rayfarm" workers --master "$ep" | tail -n +2 | wc -l)" -lt "$NWORKERS" ] &&
+while [ "$(timeout 60 "$BIN/rayfarm" workers --master "$ep" --timeout 5 | tail -n +2 | wc -l)" -lt "$NWORKERS" ] &&
       [ $i -lt 500 ]; do
     sleep 0.05
     i=$((i + 1))
 done
-"$BIN/rayfarm" submit --master "$ep" "$SCENE" -o "$tmp/null.png" --size "64x$BANDS" \
+timeout "$LIMIT" "$BIN/rayfarm" submit --master "$ep" "$SCENE" -o "$tmp/null.png" --size "64x$BANDS" \
     --band-rows 1 -q --stats-json "$tmp/null.json" || exit 1
 # render_s of a farm job is the master's wall time from submission to the last band
 secs=$(sed -n 's/.*"render_s": *\([0-9.e+-]*\).*/\1/p' "$tmp/null.json" | head -1)
@@ -76,8 +87,10 @@ echo "$secs $BANDS" | awk '{ printf "%d bands in %.3f s: %.0f bands/s, %.1f MB/s
 # the master's own CPU time (utime + stime, clock ticks) per band: its capacity
 # when it has a core to itself, whatever the 32 workers cost this machine
 tck=$(getconf CLK_TCK 2>/dev/null || echo 100)
+mproc=$(pgrep -P "$mpid" rayfarm-master | head -1) # the master under timeout(1)
+[ -n "$mproc" ] || mproc=$mpid
 awk -v n="$BANDS" -v t="$tck" '{ cpu = ($14 + $15) / t; rate = 0; if (cpu > 0) rate = n / cpu;
     printf "master CPU: %.3f s = %.1f us per band (about %.0f bands/s on one core)\n",
-    cpu, cpu / n * 1e6, rate }' "/proc/$mpid/stat"
-"$BIN/rayfarm" workers --master "$ep" | awk 'NR > 1 { n++; s += $5; if ($5 < min || n == 1) min = $5; if ($5 > max) max = $5 }
+    cpu, cpu / n * 1e6, rate }' "/proc/$mproc/stat"
+timeout 60 "$BIN/rayfarm" workers --master "$ep" | awk 'NR > 1 { n++; s += $5; if ($5 < min || n == 1) min = $5; if ($5 > max) max = $5 }
     END { printf "bands per worker: min %d, max %d, mean %.0f\n", min, max, s / n }'
