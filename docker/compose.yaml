@@ -9,15 +9,32 @@
 # (RAYFARM_PORT on the host, default 5555). RAYFARM_THREADS (default: all
 # cores of the container) sets each worker's render threads.
 #
-# The "keys" volume is mounted read-only at /keys with RAYFARM_KEYS=/keys
-# for CURVE keys: `rayfarm keygen /keys worker client` (docs/deploy.md).
-# It takes effect once the master is started with --keys, which the master
-# service does as soon as /keys/master.pub exists; workers use the pair
-# "worker", the health checks the pair "client". Without keys, publish the
-# port on a trusted network only (RAYFARM_PORT=127.0.0.1:5555).
+# CURVE is on from the first `up`: the one-shot service "keygen" fills the
+# "keys" volume (`rayfarm keygen /keys worker client`) unless it already
+# holds those keys; the master starts with --keys /keys once
+# /keys/master.pub exists; workers use the pair "worker" (a worker key
+# cannot submit), the health checks, being clients, the pair "client". The volume is mounted read-only at /keys with
+# RAYFARM_KEYS=/keys. Take client.pub/client.key and master.pub out of it
+# to submit from another machine (docs/deploy.md).
 name: rayfarm
 
 services:
+  keygen:
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    image: rayfarm:latest
+    command:
+      - sh
+      - -c
+      - |
+        for n in worker client; do
+          [ -f /keys/$$n.pub ] || rayfarm keygen /keys $$n || exit 1
+        done
+    volumes:
+      - keys:/keys
+    restart: "no"
+
   master:
     build:
       context: ..
@@ -38,6 +55,9 @@ services:
     volumes:
       - keys:/keys:ro
       - state:/var/lib/rayfarm
+    depends_on:
+      keygen:
+        condition: service_completed_successfully
     healthcheck:
       test: ["CMD", "rayfarm", "status", "--master", "tcp://127.0.0.1:5555", "--timeout", "5"]
       interval: 10s
@@ -57,7 +77,6 @@ services:
       RAYFARM_MASTER: tcp://master:5555
       RAYFARM_THREADS: ${RAYFARM_THREADS:-}
       RAYFARM_KEYS: /keys
-      RAYFARM_KEY_NAME: worker
     volumes:
       - keys:/keys:ro
     depends_on:

@@ -32,8 +32,9 @@ options:
                      relative to the remote home)
   --keys DIR         CURVE key directory on the hosts (sets RAYFARM_KEYS; used
                      once the master runs with --keys)
-  --key-name NAME    key pair the workers use (RAYFARM_KEY_NAME); %h stands
-                     for the host name, e.g. --key-name %h
+  --key-name NAME    key pair the workers use (RAYFARM_KEY_NAME; default
+                     "worker"); %h stands for the host name, e.g.
+                     --key-name workers/%h (rayfarm keygen DIR workers/HOST)
   --ssh CMD          the ssh command (default $RAYFARM_SSH, else
                      "ssh -o BatchMode=yes -o ConnectTimeout=10"); it is run
                      as: CMD HOST REMOTE-COMMAND

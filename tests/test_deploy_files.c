@@ -1130,7 +1130,7 @@ static void test_ssh_script(void **state)
     snprintf(keys, sizeof keys, "%s/keys", tmpdir);
     assert_int_equal(mkdir(keys, 0700), 0);
     snprintf(cmd, sizeof cmd,
-             "%s 'sh %s' --bin '%s' --threads 1 --keys '%s' --key-name 'w-%%h' "
+             "%s 'sh %s' --bin '%s' --threads 1 --keys '%s' --key-name 'workers/%%h' "
              "--master '%s' hostA hostB 2>/dev/null",
              common, fake, bin, keys, ep);
     assert_int_equal(sh(cmd), 0);
@@ -1139,7 +1139,7 @@ static void test_ssh_script(void **state)
     char check[2048];
     snprintf(check, sizeof check,
              "p=$(cat '%s/homes/hostA/.rayfarm/worker-hostA.pid') && tr '\\0' '\\n' "
-             "</proc/$p/environ | grep -qx 'RAYFARM_KEY_NAME=w-hostA' && tr '\\0' '\\n' "
+             "</proc/$p/environ | grep -qx 'RAYFARM_KEY_NAME=workers/hostA' && tr '\\0' '\\n' "
              "</proc/$p/environ | grep -qx 'RAYFARM_THREADS=1' && tr '\\0' '\\n' "
              "</proc/$p/environ | grep -qx 'RAYFARM_KEYS=%s'",
              tmpdir, keys);

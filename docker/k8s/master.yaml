@@ -46,6 +46,10 @@ spec:
           env:
             - name: RAYFARM_KEYS
               value: /keys
+            # Without keys in the Secret the master refuses to listen beyond
+            # loopback; "1" runs it without CURVE (a trusted cluster network only).
+            - name: RAYFARM_INSECURE
+              value: "0"
           ports:
             - name: farm
               containerPort: 5555

@@ -46,16 +46,10 @@ spec:
               value: /keys
             - name: RAYFARM_KEY_NAME     # the pair worker.pub / worker.key
               value: worker
-          # Ready = the master lists this pod's worker (its name is HOST:PID).
-          readinessProbe:
-            exec:
-              command:
-                - sh
-                - -c
-                - rayfarm workers --master "$RAYFARM_MASTER" --timeout 5 | grep -q " $(hostname):[0-9]"
-            initialDelaySeconds: 5
-            periodSeconds: 15
-            timeoutSeconds: 10
+          # No probe: asking the master needs a client key, which worker pods
+          # do not get. `kubectl exec deploy/rayfarm-master -- rayfarm workers
+          # --master tcp://127.0.0.1:5555` lists the workers that joined; a
+          # worker that cannot reach the master keeps retrying and logs it.
           resources:
             requests:
               cpu: "2"

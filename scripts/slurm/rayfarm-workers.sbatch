@@ -13,6 +13,11 @@
 # Workers use every CPU Slurm gives them on their node. The job ends at
 # its time limit or with scancel; the master re-queues the bands of workers
 # that go away, so the allocation can also be shrunk or resubmitted.
+# CURVE: put keys where every node reads them (`rayfarm keygen
+# ~/.rayfarm/keys worker client` on a shared home) and pass
+# RAYFARM_KEYS=~/.rayfarm/keys; the master started here then runs with
+# --keys, workers use the pair "worker". Without keys it needs
+# RAYFARM_INSECURE=1.
 # RAYFARM_BIN: directory of the binaries (default: found on PATH);
 # RAYFARM_BIND: the master's --bind (default tcp://*:RAYFARM_PORT);
 # RAYFARM_MASTER_ARGS, RAYFARM_WORKER_ARGS: more options for either.
@@ -41,7 +46,11 @@ trap 'exit 1' INT TERM
 
 if [ -z "${RAYFARM_MASTER:-}" ]; then
     host=$(hostname -f 2>/dev/null || hostname)
-    "${bin}rayfarm-master" --bind "${RAYFARM_BIND:-tcp://*:$port}" ${RAYFARM_MASTER_ARGS:-} &
+    keys=()
+    if [ -n "${RAYFARM_KEYS:-}" ] && [ -f "$RAYFARM_KEYS/master.pub" ]; then
+        keys=(--keys "$RAYFARM_KEYS")
+    fi
+    "${bin}rayfarm-master" --bind "${RAYFARM_BIND:-tcp://*:$port}" "${keys[@]}" ${RAYFARM_MASTER_ARGS:-} &
     master_pid=$!
     RAYFARM_MASTER=tcp://$host:$port
     # the master is up when it answers a status request (bounded wait)
