@@ -8,8 +8,11 @@
  * backend, so that both go through accel_closest() and its plane loop)
  * trace the same rays, alternately, REPS times (default 5); the best time
  * of each is kept (the machine may be shared). Prints M rays/s of each,
- * their ratio, and how often the two agree on the primitive hit.
+ * their ratio, and how often the two agree on the primitive hit; then
+ * bare rtcIntersect1 calls on the same rays (converted beforehand, no
+ * wrapper, no planes), Embree's best case, and the ratio to that.
  */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -104,12 +107,15 @@ int bench_rays(int argc, char **argv)
         }
 
     accel_t *emb = NULL;
+    embree_accel_t *raw = NULL;
     char eerr[512] = "";
     double ebuild = 0;
     if (embree_available()) {
         double t0 = stats_now();
         emb = accel_build(s, ACCEL_EMBREE, eerr, sizeof eerr);
         ebuild = stats_now() - t0;
+        if (emb)
+            raw = embree_build(s, eerr, sizeof eerr);
     }
     const accel_info_t *ni = accel_info(s->accel);
     uint32_t ntri = s->ntris;
@@ -118,14 +124,19 @@ int bench_rays(int argc, char **argv)
     printf("  scene: %u triangles, %u spheres, %u cones, %u planes\n", ntri, s->nspheres,
            s->ncones, s->nplanes);
 
-    double best_n = INFINITY, best_e = INFINITY;
-    uint64_t hits_n = 0, hits_e = 0;
+    double best_n = INFINITY, best_e = INFINITY, best_r = INFINITY;
+    uint64_t hits_n = 0, hits_e = 0, hits_r = 0;
     for (int k = 0; k < reps; k++) {
         double dt = trace_all(s->accel, s, rays, n, k == 0 ? pn : NULL, &hits_n);
         best_n = dt < best_n ? dt : best_n;
         if (emb) {
             dt = trace_all(emb, s, rays, n, k == 0 ? pe : NULL, &hits_e);
             best_e = dt < best_e ? dt : best_e;
+        }
+        if (raw) {
+            dt = embree_trace_raw(raw, s, rays, n, &hits_r);
+            if (dt > 0)
+                best_r = dt < best_r ? dt : best_r;
         }
     }
     double mn = (double)n / best_n / 1e6;
@@ -143,11 +154,20 @@ int bench_rays(int argc, char **argv)
                (double)ei->bytes / (double)(s->nspheres + s->ncones + ntri + (ntri + s->nspheres + s->ncones == 0)));
         printf("  native / embree: %.2f   same primitive hit: %.4f%% of rays\n", mn / me,
                100.0 * (double)agree / (double)n);
+        if (raw && isfinite(best_r)) {
+            double mr = (double)n / best_r / 1e6;
+            printf("  embree bare: %7.2f M rays/s  (%.3f s, %llu hits: rtcIntersect1 alone, no "
+                   "planes, no hit record)\n",
+                   mr, best_r, (unsigned long long)hits_r);
+            printf("  native / embree bare: %.2f%s\n", mn / mr,
+                   s->nplanes ? " (the bare loop leaves out the scene's planes)" : "");
+        }
     } else {
         printf("  embree     : not available (%s)\n",
                eerr[0] ? eerr : "rayfarm built without Embree; install libembree-dev and rebuild");
     }
     accel_destroy(&emb);
+    embree_destroy(&raw);
     free(rays);
     free(pn);
     free(pe);

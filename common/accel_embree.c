@@ -60,6 +60,14 @@ bool embree_any(const embree_accel_t *e, const scene_t *s, const ray_t *r, count
 
 bool embree_available(void) { return false; }
 
+double embree_trace_raw(const embree_accel_t *e, const scene_t *s, const ray_t *rays, size_t n,
+                        uint64_t *hits)
+{
+    (void)e, (void)s, (void)rays, (void)n;
+    *hits = 0;
+    return 0;
+}
+
 #else
 
 #include <float.h>
@@ -323,6 +331,40 @@ bool embree_any(const embree_accel_t *e, const scene_t *s, const ray_t *r, count
     embree_ray(r, r->tmax, &ray);
     rtcOccluded1(e->scene, &x.ctx, &ray);
     return ray.tfar == -INFINITY;
+}
+
+double embree_trace_raw(const embree_accel_t *e, const scene_t *s, const ray_t *rays, size_t n,
+                        uint64_t *hits)
+{
+    struct RTCRayHit *rh = malloc((n ? n : 1) * sizeof *rh);
+    if (!rh) {
+        *hits = 0;
+        return -1;
+    }
+    for (size_t i = 0; i < n; i++)
+        embree_ray(&rays[i], rays[i].tmax, &rh[i].ray);
+    uint64_t nh = 0;
+    double t0 = stats_now();
+    for (size_t i = 0; i < n; i++) {
+        ectx_t x;
+        rtcInitIntersectContext(&x.ctx);
+        x.s = s;
+        x.r = &rays[i];
+        x.best.t = rays[i].tmax;
+        x.best.prim = PRIM_NONE;
+        x.best.b1 = x.best.b2 = 0;
+        x.c = NULL;
+        x.any = false;
+        rh[i].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh[i].hit.primID = RTC_INVALID_GEOMETRY_ID;
+        rh[i].hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(e->scene, &x.ctx, &rh[i]);
+        nh += rh[i].hit.geomID != RTC_INVALID_GEOMETRY_ID;
+    }
+    double dt = stats_now() - t0;
+    free(rh);
+    *hits = nh;
+    return dt;
 }
 
 #endif

@@ -685,6 +685,14 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
  * test above on the same boxes. */
 #define BVH4_GROW (1.0f + 0x1p-20f)
 
+/* The traversal loop is compiled twice, for the float and the double box
+ * test, so that the choice is not a branch per node. */
+#if defined(__GNUC__)
+#define RF_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define RF_ALWAYS_INLINE inline
+#endif
+
 typedef struct trav {
     bool fast;           /* the float SSE test applies */
     __m128 on[3], of[3]; /* origin for entry / exit planes, per axis */
@@ -697,21 +705,27 @@ typedef struct trav {
 static void trav_setup(const ray_t *r, trav_t *tv)
 {
     double o[3] = {r->o.x, r->o.y, r->o.z}, d[3] = {r->d.x, r->d.y, r->d.z};
-    tv->fast = r->tmin >= 0;
+    bool fast = r->tmin >= 0;
+    for (int a = 0; a < 3; a++)
+        fast &= fabs(o[a]) <= 0x1p64 && (d[a] == 0 || fabs(d[a]) >= 0x1p-64);
+    tv->fast = fast;
+    if (!fast) {
+        slab_setup(r, &tv->sr);
+        return;
+    }
     for (int a = 0; a < 3; a++) {
-        if (!(fabs(o[a]) <= 0x1p64) || (d[a] != 0 && !(fabs(d[a]) >= 0x1p-64)))
-            tv->fast = false;
         int neg = signbit(d[a]) ? 1 : 0;
         tv->near[a] = a + 3 * neg;
         tv->far[a] = a + 3 * (1 - neg);
-        float up = round_up(o[a]), dn = round_down(o[a]);
+        /* |o| <= 2^64: the float conversion is finite, one step at most */
+        float f = (float)o[a];
+        float up = (double)f < o[a] ? float_step(f, true) : f;
+        float dn = (double)f > o[a] ? float_step(f, false) : f;
         tv->on[a] = _mm_set1_ps(neg ? dn : up);
         tv->of[a] = _mm_set1_ps(neg ? up : dn);
         tv->inv[a] = _mm_set1_ps((float)(1.0 / d[a]));
     }
     tv->tmin = _mm_set1_ps(round_down(r->tmin));
-    if (!tv->fast)
-        slab_setup(r, &tv->sr);
 }
 
 /* The limit an entry distance is compared with, for best t tbest (a float
@@ -721,17 +735,18 @@ static inline float trav_limit(float tbest) { return tbest * BVH4_GROW + FLT_MIN
 /* Tests the four child boxes of n against (tmin, best]; returns the mask
  * of lanes hit and their entry distances in tn (floats, never above the
  * exact entry distance plus the margin). */
-static inline int box4(const bvh4_node_t *n, const trav_t *tv, float tbest, double tbest_d,
-                       float tn[4])
+static RF_ALWAYS_INLINE int box4(const bvh4_node_t *n, const trav_t *tv, bool fast, float tbest,
+                                 double tbest_d, float tn[4])
 {
-    if (tv->fast) {
+    if (fast) {
+        const float(*bb)[4] = n->b;
         __m128 t0 = tv->tmin, t1 = _mm_set1_ps(tbest);
-        __m128 nx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->near[0]]), tv->on[0]), tv->inv[0]);
-        __m128 fx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->far[0]]), tv->of[0]), tv->inv[0]);
-        __m128 ny = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->near[1]]), tv->on[1]), tv->inv[1]);
-        __m128 fy = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->far[1]]), tv->of[1]), tv->inv[1]);
-        __m128 nz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->near[2]]), tv->on[2]), tv->inv[2]);
-        __m128 fz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[tv->far[2]]), tv->of[2]), tv->inv[2]);
+        __m128 nx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->near[0]]), tv->on[0]), tv->inv[0]);
+        __m128 fx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->far[0]]), tv->of[0]), tv->inv[0]);
+        __m128 ny = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->near[1]]), tv->on[1]), tv->inv[1]);
+        __m128 fy = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->far[1]]), tv->of[1]), tv->inv[1]);
+        __m128 nz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->near[2]]), tv->on[2]), tv->inv[2]);
+        __m128 fz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->far[2]]), tv->of[2]), tv->inv[2]);
         t0 = _mm_max_ps(nx, t0);
         t1 = _mm_min_ps(fx, t1);
         t0 = _mm_max_ps(ny, t0);
@@ -784,7 +799,7 @@ typedef struct stack_entry {
 
 /* Tests slots [first, first + count); for any-hit returns true at the
  * first hit. */
-static bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
+static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
                       const ray_t *r, const ray_pre_t *pre, hit_t *h, counters_t *c, bool any)
 {
     for (uint32_t i = first, e = first + count; i < e; i++) {
@@ -818,13 +833,11 @@ static bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scen
 
 /* Ordered for closest hit (the nearest hit child next, the others pushed
  * farthest first); in the order of the lanes for any hit. */
-static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
-                     hit_t *h, counters_t *c, bool any)
+static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t *r,
+                                 const ray_pre_t *pre, hit_t *h, counters_t *c, bool any,
+                                 const trav_t *tvp, bool fast)
 {
-    if (b->nn4 == 0)
-        return false;
-    trav_t tv;
-    trav_setup(r, &tv);
+    const trav_t tv = *tvp;
     stack_entry_t stack[3 * BVH_MAX_DEPTH + 4];
     int sp = 0;
     uint64_t bound_tests = 0;
@@ -835,8 +848,14 @@ static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray
         if (cur.count == 0) {
             const bvh4_node_t *n = &b->n4[cur.child];
             float tn[4];
-            int mask = box4(n, &tv, tbest, h->t, tn);
+            int mask = box4(n, &tv, fast, tbest, h->t, tn);
             bound_tests += 4;
+            if (mask && !(mask & (mask - 1))) { /* one child hit: no stack */
+                int k = ctz4(mask);
+                cur.child = n->child[k];
+                cur.count = n->count[k];
+                continue;
+            }
             if (mask) {
                 stack_entry_t e[4];
                 int ne = 0;
@@ -849,7 +868,7 @@ static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray
                         PREFETCH_NODE(&b->n4[e[ne].child]);
                     ne++;
                 }
-                if (!any && ne > 1) {
+                if (!any) {
                     /* farthest first */
                     for (int i = 1; i < ne; i++) {
                         stack_entry_t x = e[i];
@@ -892,6 +911,20 @@ done:
     if (c)
         c->tests_bound += bound_tests;
     return found;
+}
+
+static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
+                     hit_t *h, counters_t *c, bool any)
+{
+    if (b->nn4 == 0)
+        return false;
+    trav_t tv;
+    trav_setup(r, &tv);
+    if (tv.fast)
+        return any ? walk(b, s, r, pre, h, c, true, &tv, true)
+                   : walk(b, s, r, pre, h, c, false, &tv, true);
+    return any ? walk(b, s, r, pre, h, c, true, &tv, false)
+               : walk(b, s, r, pre, h, c, false, &tv, false);
 }
 
 void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
