@@ -1164,7 +1164,7 @@ static void test_ssh_script(void **state)
     assert_int_equal(sh(cmd), 0);
     assert_int_equal(wait_workers(bin, ep, 0), 0);
     /* a missing worker binary is reported as a failure of that host */
-    snprintf(cmd, sizeof cmd, "%s 'sh %s' --bin '%s/none' --master '%s' hostA 2>/dev/null", common,
+    snprintf(cmd, sizeof cmd, "%s 'sh %s' --bin '%s/none' --master '%s' hostA >/dev/null 2>&1", common,
              fake, tmpdir, ep);
     assert_int_equal(sh(cmd), 1);
 }
