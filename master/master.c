@@ -821,12 +821,6 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
     uint8_t h[PROTO_HASH_LEN];
     char main_name[BUNDLE_MAX_NAME + 1];
     uint64_t px = (uint64_t)msg->jobspec.rs.width * (uint64_t)msg->jobspec.rs.height;
-    if (msg->blob_len > m->max_bundle) {
-        reply_error(m, ident, ilen,
-                    "refused: the scene bundle is %zu bytes, this master's limit is %zu "
-                    "(--max-bundle)", msg->blob_len, m->max_bundle);
-        return;
-    }
     if (px > m->max_pixels || (m->max_w > 0 && (msg->jobspec.rs.width > m->max_w ||
                                                 msg->jobspec.rs.height > m->max_h))) {
         if (m->max_w > 0)
@@ -838,6 +832,12 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
                         "refused: the image is %dx%d = %llu pixels, this master's limit is %llu "
                         "(--max-image)", msg->jobspec.rs.width, msg->jobspec.rs.height,
                         (unsigned long long)px, (unsigned long long)m->max_pixels);
+        return;
+    }
+    if (msg->blob_len > m->max_bundle) {
+        reply_error(m, ident, ilen,
+                    "refused: the scene bundle is %zu bytes, this master's limit is %zu "
+                    "(--max-bundle)", msg->blob_len, m->max_bundle);
         return;
     }
     bundle_hash(msg->blob, msg->blob_len, h);
