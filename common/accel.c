@@ -234,8 +234,11 @@ const accel_info_t *accel_info(const accel_t *a) { return &a->info; }
  * an interval that is not empty. */
 static bool ray_ok(const ray_t *r)
 {
-    return v3_finite(r->o) && v3_finite(r->d) && !v3_is_zero(r->d) && r->tmin < r->tmax &&
-           !isnan(r->tmin);
+    /* x - x is 0 exactly when x is finite (NaN for +-inf and NaN), so the
+     * sum is 0 exactly when all six components are finite. */
+    double z = (r->o.x - r->o.x) + (r->o.y - r->o.y) + (r->o.z - r->o.z) + (r->d.x - r->d.x) +
+               (r->d.y - r->d.y) + (r->d.z - r->d.z);
+    return z == 0 && !v3_is_zero(r->d) && r->tmin < r->tmax && !isnan(r->tmin);
 }
 
 /* One primitive: updates h, or with any set returns true on any hit. */

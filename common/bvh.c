@@ -24,7 +24,7 @@ typedef struct bvh_node {
 
 /* One primitive of a leaf. */
 typedef struct bvh_slot {
-    vec3 p[3];   /* triangles: copy of the vertex positions */
+    vec3 p[3];   /* triangles: copy of the vertex positions; spheres: p[0] centre, p[1].x radius */
     uint32_t id; /* primitive id */
     uint32_t pad;
 } bvh_slot_t;
@@ -567,6 +567,10 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
             const tri_t *tr = &s->tris[PRIM_INDEX(id)];
             for (int j = 0; j < 3; j++)
                 sl->p[j] = s->pos[tr->v[j]];
+        } else if (PRIM_KIND(id) == PRIM_SPHERE) {
+            const sphere_t *sp = &s->spheres[PRIM_INDEX(id)];
+            sl->p[0] = sp->c;
+            sl->p[1].x = sp->r;
         }
     }
     free(b.refs);
@@ -820,6 +824,22 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
                 h->b1 = b1;
                 h->b2 = b2;
             }
+        } else if (PRIM_KIND(id) == PRIM_SPHERE) {
+            /* the same centre and radius as the scene's: the same bits */
+            sphere_t sp = {tr->p[0], tr->p[1].x, 0};
+            double t;
+            if (c)
+                c->tests_sphere++;
+            if (!geom_sphere(&sp, r, r->tmax, &t))
+                continue;
+            if (any)
+                return true;
+            if (t < h->t || (t == h->t && id < h->prim)) {
+                h->t = t;
+                h->prim = id;
+                h->b1 = 0;
+                h->b2 = 0;
+            }
         } else if (any) {
             hit_t tmp = {r->tmax, PRIM_NONE, 0, 0};
             if (geom_prim_update(s, id, r, pre, &tmp, c))
@@ -850,11 +870,28 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
             float tn[4];
             int mask = box4(n, &tv, fast, tbest, h->t, tn);
             bound_tests += 4;
-            if (mask && !(mask & (mask - 1))) { /* one child hit: no stack */
-                int k = ctz4(mask);
-                cur.child = n->child[k];
-                cur.count = n->count[k];
-                continue;
+            if (mask) {
+                int k0 = ctz4(mask), m1 = mask & (mask - 1);
+                if (!m1) { /* one child hit: no stack */
+                    cur.child = n->child[k0];
+                    cur.count = n->count[k0];
+                    continue;
+                }
+                if (!(m1 & (m1 - 1))) { /* two: the farther waits */
+                    int k1 = ctz4(m1);
+                    if (!any && tn[k1] < tn[k0]) {
+                        int t = k0;
+                        k0 = k1;
+                        k1 = t;
+                    }
+                    stack_entry_t far = {n->child[k1], n->count[k1], tn[k1]};
+                    if (!far.count)
+                        PREFETCH_NODE(&b->n4[far.child]);
+                    stack[sp++] = far;
+                    cur.child = n->child[k0];
+                    cur.count = n->count[k0];
+                    continue;
+                }
             }
             if (mask) {
                 stack_entry_t e[4];

@@ -23,8 +23,8 @@ now() { date +%s.%N; }
 
 TABLE="$OUT/table.md"
 : > "$TABLE"
-printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace |\n' >> "$TABLE"
-printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
+printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | accel bytes/prim | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace |\n' >> "$TABLE"
+printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
 
 # bench NAME SCENE [render options]: one row of the table
 bench() {
@@ -37,12 +37,15 @@ bench() {
     load=$(num "$json" load_s); build=$(num "$json" build_s); render=$(num "$json" render_s)
     rays=$(num "$json" total); prim=$(num "$json" primary); tris=$(num "$json" triangles)
     rss=$(num "$json" peak_rss_bytes); bpt=$(num "$json" bytes_per_triangle)
+    abytes=$(num "$json" bytes); nsph=$(num "$json" spheres); ncone=$(num "$json" cones)
+    abpp=$(awk "BEGIN{n = $tris + $nsph + $ncone; if (n < 1) n = 1; printf \"%.1f\", $abytes / n}")
     mrays=$(awk "BEGIN{printf \"%.2f\", $rays / $render / 1e6}")
     mprim=$(awk "BEGIN{printf \"%.2f\", $prim / $render / 1e6}")
     mb=$(awk "BEGIN{printf \"%.0f\", $rss / 1048576}")
     pov="-"; ratio="-"; povt="-"; tratio="-"
     skip_pov=${BENCH_NO_POV:-}
-    case "$name" in teapot-1m) [ -z "${BENCH_POV_1M:-}" ] && skip_pov=1;; esac
+    case "$name" in teapot-1m*) [ -z "${BENCH_POV_1M:-}" ] && skip_pov=1;; esac
+    case "$name" in *-embree) skip_pov=1;; esac
     if command -v povray >/dev/null 2>&1 && [ -z "$skip_pov" ]; then
         w=${SIZE%x*}; h=${SIZE#*x}
         case " $* " in *" --aa "*) povaa="+A0.1 +AM2 +R3";; *) povaa="-A";; esac
@@ -57,9 +60,9 @@ bench() {
             [ -n "$povt" ] && tratio=$(awk "BEGIN{printf \"%.3f\", $render / $povt}")
         fi
     fi
-    printf '| %s | %s | %.3f | %.3f | %.3f | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" \
-        "$tris" "$load" "$build" "$render" "$mrays" "$mprim" "$mb" "$bpt" "$pov" "$povt" "$ratio" \
-        "$tratio" >> "$TABLE"
+    printf '| %s | %s | %.3f | %.3f | %.3f | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" \
+        "$tris" "$load" "$build" "$render" "$mrays" "$mprim" "$mb" "$bpt" "$abpp" "$pov" "$povt" \
+        "$ratio" "$tratio" >> "$TABLE"
     tail -n 1 "$TABLE"
 }
 
@@ -69,6 +72,22 @@ bench seed scenes/seed.json --size "$SIZE"
 [ -f "$SPD/teapot-s12.nff" ] && bench spd-teapot "$SPD/teapot-s12.nff" --size "$SIZE"
 bench teapot-1m scenes/teapot-1m.json --size "$SIZE"
 bench seed-aa scenes/seed.json --size "$SIZE" --aa whitted
+# the optional Embree backend (float kernels: not the same image bit for bit)
+embree=""
+if "$RF" render scenes/seed.json -o "$OUT/embree-probe.png" --size 8x8 --accel embree -q 2>/dev/null; then
+    embree=1
+    bench spd-teapot-embree "$SPD/teapot-s12.nff" --size "$SIZE" --accel embree
+    bench teapot-1m-embree scenes/teapot-1m.json --size "$SIZE" --accel embree
+fi
+
+# primary-ray throughput: native BVH beside Embree's rtcIntersect1, 1 thread
+echo "== primary rays (rayfarm bench rays, 1 thread, best of 7)"
+RAYS="$OUT/rays.txt"
+: > "$RAYS"
+for sc in "$SPD/teapot-s12.nff" "$SPD/balls.nff" scenes/seed.json scenes/teapot-1m.json; do
+    [ -f "$sc" ] || continue
+    "$RF" bench rays "$sc" --size "$SIZE" --reps 7 | tee -a "$RAYS"
+done
 
 # thread scaling on the SPD teapot
 scal=""
@@ -105,6 +124,29 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     cat "$TABLE"
     echo
     [ -n "$scal" ] && echo "Thread scaling on the SPD teapot: $scal." && echo
+    echo "## Primary rays: native BVH and Embree"
+    echo
+    echo "\`rayfarm bench rays SCENE --size $SIZE\`: one eye ray through every pixel centre, closest"
+    echo "hit only, one thread, best of 7, both through \`accel_closest()\` (Embree: its"
+    echo "\`rtcIntersect1\` behind \`--accel embree\`, robust mode), then bare \`rtcIntersect1\` calls on the"
+    echo "same rays converted beforehand (Embree's best case, without rayfarm's interface or planes)."
+    if [ -z "$embree" ]; then
+        echo "This rayfarm was built without Embree (install libembree-dev and rebuild)."
+    fi
+    echo
+    echo '```'
+    cat "$RAYS"
+    echo '```'
+    echo
+    echo "## Memory per triangle"
+    echo
+    echo "The scene's triangle data (16-byte index triple and material, shared vertex"
+    echo "positions, normals and uv) is the \`bytes/tri\` column. The native BVH adds the"
+    echo "\`accel bytes/prim\` column: an 80-byte leaf slot per primitive (the id and a copy of"
+    echo "the three vertex positions in double, so the kernel reads one cache line pair) and"
+    echo "the 4-wide nodes (128 bytes, about 0.25 per primitive, 32 bytes a primitive). The"
+    echo "Embree rows count what Embree allocates (its memory monitor) for the same scene."
+    echo
     echo "## Bounding volumes"
     echo
     sed -n '/^|/p' "$OUT/bounding-volumes.md"
