@@ -29,8 +29,8 @@ int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, 
         rs->width = s->camera.width;
     if (rs->height == 0)
         rs->height = s->camera.height;
-    if (rs->max_depth == 0)
-        rs->max_depth = s->file_depth > 0 ? s->file_depth : 5;
+    if (rs->max_depth == 0) /* the SPD procedure fixes depth 5; else the scene's */
+        rs->max_depth = !rs->spd && s->file_depth > 0 ? s->file_depth : 5;
     const char *bad = NULL;
     if (rs->width < 1 || rs->height < 1 || rs->width > 65536 || rs->height > 65536)
         bad = "image size must be 1..65536 on each side";

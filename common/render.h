@@ -29,7 +29,7 @@ typedef struct render_settings {
     int aa_grid;         /* AA_GRID: N x N samples per pixel (1..16) */
     double aa_threshold; /* AA_WHITTED: subdivide when corners differ more (max channel) */
     int aa_depth;        /* AA_WHITTED: maximum subdivision depth (0..6) */
-    int max_depth;       /* maximum tree depth, eye ray = 1 (1..64); 0 = scene's or 5 */
+    int max_depth;       /* maximum tree depth, eye ray = 1 (1..64); 0 = 5 with spd, else scene's or 5 */
     double cutoff;       /* contribution cut-off: rays of weight below are not traced (0 = off) */
     bool spd;            /* SPD procedure: corners averaged, every reflective hit reflects */
     int tex_filter;      /* -1 = each texture's own, else enum tex_filter */
