@@ -56,7 +56,7 @@ struct bvh {
 
 typedef struct bref {
     float lo[4], hi[4]; /* padded box; lane 3 is 0 (4 lanes for SSE min / max) */
-    float c[3];         /* centroid */
+    float c[4];         /* centroid; lane 3 is 0 */
     uint32_t id;
 } bref_t;
 
@@ -119,7 +119,7 @@ static void make_ref(const scene_t *s, uint32_t id, bref_t *r)
         float c = 0.5f * r->lo[k] + 0.5f * r->hi[k];
         r->c[k] = isfinite(c) ? c : 0.0f;
     }
-    r->lo[3] = r->hi[3] = 0;
+    r->lo[3] = r->hi[3] = r->c[3] = 0;
     r->id = id;
 }
 
@@ -154,15 +154,6 @@ static inline void box_grow(float *lo, float *hi, const float *blo, const float 
     _mm_storeu_ps(hi, _mm_max_ps(_mm_loadu_ps(bhi), _mm_loadu_ps(hi)));
 }
 
-/* The same on 3 floats (centroids). */
-static inline void box_grow3(float *lo, float *hi, const float *blo, const float *bhi)
-{
-    for (int k = 0; k < 3; k++) {
-        lo[k] = blo[k] < lo[k] ? blo[k] : lo[k];
-        hi[k] = bhi[k] > hi[k] ? bhi[k] : hi[k];
-    }
-}
-
 /* Bin of centroid coordinate c in [cmin, cmin + extent], in float:
  * (c - cmin) * scale clamped to [0, BVH_BINS - 1] (NaN to 0), then
  * truncated. bin_of3() computes the same for three axes with SSE (the
@@ -176,10 +167,9 @@ static inline int bin_of(float c, float cmin, float scale)
     return (int)k;
 }
 
-static inline void bin_of3(const float *c, __m128 cmin, __m128 scale, int *k)
+static inline void bin_of3(const bref_t *r, __m128 cmin, __m128 scale, int *k)
 {
-    float cc[4] = {c[0], c[1], c[2], 0};
-    __m128 x = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(cc), cmin), scale);
+    __m128 x = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(r->c), cmin), scale);
     x = _mm_max_ps(x, _mm_setzero_ps());
     x = _mm_min_ps(x, _mm_set1_ps((float)(BVH_BINS - 1)));
     float f[4];
@@ -268,7 +258,7 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
     for (uint32_t i = begin; i < end; i++) {
         const bref_t *r = &b->refs[i];
         box_grow(lo, hi, r->lo, r->hi);
-        box_grow3(clo, chi, r->c, r->c);
+        box_grow(clo, chi, r->c, r->c);
     }
     memcpy(node->b, lo, 3 * sizeof *lo);
     memcpy(node->b + 3, hi, 3 * sizeof *hi);
@@ -291,7 +281,7 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
         for (uint32_t i = begin; i < end; i++) {
             const bref_t *r = &b->refs[i];
             int kb[3];
-            bin_of3(r->c, cmin4, scale4, kb);
+            bin_of3(r, cmin4, scale4, kb);
             /* an axis of zero extent has every centroid in bin 0, and is
              * skipped by the sweep below */
             for (int k = 0; k < 3; k++) {

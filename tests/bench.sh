@@ -66,7 +66,8 @@ bench() {
     tail -n 1 "$TABLE"
 }
 
-echo "== rayfarm benchmarks at $SIZE ($(nproc) cores)"
+LOAD0=$(cut -d' ' -f1-3 /proc/loadavg)
+echo "== rayfarm benchmarks at $SIZE ($(nproc) cores, load average $LOAD0)"
 bench seed scenes/seed.json --size "$SIZE"
 [ -f "$SPD/balls.nff" ] && bench spd-balls "$SPD/balls.nff" --size "$SIZE"
 [ -f "$SPD/teapot-s12.nff" ] && bench spd-teapot "$SPD/teapot-s12.nff" --size "$SIZE"
@@ -120,6 +121,9 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     echo "bounding + trace) beside rayfarm's load + build + render, and its own trace time"
     echo "beside rayfarm's render time. POV-Ray is skipped on the 1M-triangle scene (parsing"
     echo "its 280 MB export alone takes minutes; BENCH_POV_1M=1 includes it)."
+    echo "Load average when the run started: $LOAD0, at its end: $(cut -d' ' -f1-3 /proc/loadavg)"
+    echo "(the machine may be shared: every ratio below compares runs made within"
+    echo "seconds of each other, but a loaded machine hurts 2-thread runs most)."
     echo
     cat "$TABLE"
     echo
