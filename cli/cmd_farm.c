@@ -32,6 +32,7 @@
 
 #define DEFAULT_TIMEOUT_S 30.0 /* per request */
 #define POLL_MS 20             /* status polling while waiting */
+#define POLL_END_MS 5          /* ... once 90 % of the rows are in */
 
 static volatile sig_atomic_t interrupted;
 
@@ -408,7 +409,9 @@ static int wait_job(client_t *cl, uint64_t id, wait_opts_t *wo)
             preview_bands = st.bands_done;
             last_preview = now;
         }
-        sleep_ms(POLL_MS);
+        /* Near the end, poll faster: the last rows are when waiting shows. */
+        bool ending = st.height > 0 && (uint64_t)st.rows_done * 10 >= (uint64_t)st.height * 9;
+        sleep_ms(ending ? POLL_END_MS : POLL_MS);
     }
     if (fetch_png(cl, id, false, wo->out, &st) != 0)
         return 1;
@@ -903,30 +906,28 @@ static pid_t spawn(char *const argv[])
 
 static void farm_stop(local_farm_t *f)
 {
-    /* Workers first (they say BYE), then the master. */
-    for (int pass = 0; pass < 2; pass++) {
-        for (int i = f->npids - 1; i >= 0; i--) {
-            if (f->pids[i] <= 0 || (pass == 0) != (i > 0))
-                continue;
+    /* Everyone at once (the image is written: no worker needs the master
+     * any more, a BYE to a master that is leaving is harmless), then reap
+     * with short polls: this is wall time of every `render --workers`. */
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] > 0)
             kill(f->pids[i], SIGTERM);
-        }
-        double deadline = stats_now() + 5.0;
-        for (int i = f->npids - 1; i >= 0; i--) {
-            if (f->pids[i] <= 0 || (pass == 0) != (i > 0))
-                continue;
-            for (;;) {
-                pid_t r = waitpid(f->pids[i], NULL, WNOHANG);
-                if (r == f->pids[i] || (r < 0 && errno != EINTR))
-                    break;
-                if (stats_now() > deadline) {
-                    kill(f->pids[i], SIGKILL);
-                    waitpid(f->pids[i], NULL, 0);
-                    break;
-                }
-                sleep_ms(10);
+    double deadline = stats_now() + 5.0;
+    for (int i = 0; i < f->npids; i++) {
+        if (f->pids[i] <= 0)
+            continue;
+        for (;;) {
+            pid_t r = waitpid(f->pids[i], NULL, WNOHANG);
+            if (r == f->pids[i] || (r < 0 && errno != EINTR))
+                break;
+            if (stats_now() > deadline) {
+                kill(f->pids[i], SIGKILL);
+                waitpid(f->pids[i], NULL, 0);
+                break;
             }
-            f->pids[i] = 0;
+            sleep_ms(2);
         }
+        f->pids[i] = 0;
     }
     if (f->sock_path[0])
         unlink(f->sock_path);

@@ -66,6 +66,12 @@ static net_sock_t *sock_new(net_t *n, int type, size_t maxmsg, char *err, size_t
     zmq_setsockopt(s->z, ZMQ_MAXMSGSIZE, &max, sizeof max);
     zmq_setsockopt(s->z, ZMQ_SNDHWM, &hwm, sizeof hwm);
     zmq_setsockopt(s->z, ZMQ_RCVHWM, &hwm, sizeof hwm);
+    /* A peer that connects before the master has bound (render --workers
+     * starts them together) retries after 10 ms, not libzmq's 100 ms,
+     * backing off to 1 s while the master stays away. */
+    int ivl = 10, ivl_max = 1000;
+    zmq_setsockopt(s->z, ZMQ_RECONNECT_IVL, &ivl, sizeof ivl);
+    zmq_setsockopt(s->z, ZMQ_RECONNECT_IVL_MAX, &ivl_max, sizeof ivl_max);
     return s;
 }
 

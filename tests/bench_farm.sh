@@ -2,14 +2,15 @@
 # bench_farm.sh [BIN] - what the farm costs (a benchmark: prints, never asserts).
 #
 #  1. overhead: the same scene rendered in-process with 2 threads, then on a
-#     local farm of 2 workers x 1 thread (`render --workers 2 --threads 1`);
-#     the PNGs must be identical; prints both times and the overhead in %.
+#     local farm of 2 workers x 1 thread (`render --workers 2 --threads 1`),
+#     REPS times alternating (a few seconds each); the PNGs must be
+#     identical; prints every run and the overhead of the fastest of each.
 #  2. dispatch capacity: one master, 32 workers in --null-render mode (they
 #     answer each band at once with black pixels, no tracing), one job cut
 #     into 1-row bands; prints bands/s and MB/s of results the master takes.
 #
 # Environment: SCENE (scenes/seed.json), OPTS (render options for part 1,
-# default "--aa grid:2"), BANDS (rows = bands of part 2, default 4096),
+# default "--aa grid:3 --size 1024x768", about 3 s on 2 cores), REPS (3), BANDS (rows = bands of part 2, default 4096),
 # NWORKERS (32), LIMIT (seconds any one step may take, 300).
 #
 # Every wait is bounded: each command runs under timeout(1), every polling
@@ -18,7 +19,8 @@
 set -u
 BIN=${1:-bin}
 SCENE=${SCENE:-scenes/seed.json}
-OPTS=${OPTS:---aa grid:2}
+OPTS=${OPTS:---aa grid:3 --size 1024x768}
+REPS=${REPS:-3}
 BANDS=${BANDS:-4096}
 NWORKERS=${NWORKERS:-32}
 LIMIT=${LIMIT:-300}
@@ -36,21 +38,31 @@ trap 'exit 130' INT TERM
 now() { date +%s.%N; }
 elapsed() { echo "$1 $2" | awk '{ printf "%.3f", $2 - $1 }'; }
 
-echo "== farm overhead: $SCENE $OPTS"
-t0=$(now)
-# shellcheck disable=SC2086
-timeout "$LIMIT" "$BIN/rayfarm" render "$SCENE" -o "$tmp/local.png" --threads 2 -q $OPTS || exit 1
-t1=$(now)
-# shellcheck disable=SC2086
-timeout "$LIMIT" "$BIN/rayfarm" render "$SCENE" -o "$tmp/farm.png" --workers 2 --threads 1 -q $OPTS ||
-    exit 1
-t2=$(now)
-local_s=$(elapsed "$t0" "$t1")
-farm_s=$(elapsed "$t1" "$t2")
+echo "== farm overhead: $SCENE $OPTS ($REPS runs each, alternating; the fastest of each counts)"
+best_local=""
+best_farm=""
+r=0
+while [ $r -lt "$REPS" ]; do
+    t0=$(now)
+    # shellcheck disable=SC2086
+    timeout "$LIMIT" "$BIN/rayfarm" render "$SCENE" -o "$tmp/local.png" --threads 2 -q $OPTS || exit 1
+    t1=$(now)
+    # shellcheck disable=SC2086
+    timeout "$LIMIT" "$BIN/rayfarm" render "$SCENE" -o "$tmp/farm.png" --workers 2 --threads 1 -q $OPTS ||
+        exit 1
+    t2=$(now)
+    l=$(elapsed "$t0" "$t1")
+    f=$(elapsed "$t1" "$t2")
+    echo "run $((r + 1)): in-process ${l} s, farm ${f} s" |
+        awk -v l="$l" -v f="$f" '{ printf "%s (%+.1f %%)\n", $0, (f - l) / l * 100 }'
+    best_local=$(echo "$best_local $l" | awk '{ print ($1 == "" || NF == 1 || $2 < $1) ? $NF : $1 }')
+    best_farm=$(echo "$best_farm $f" | awk '{ print ($1 == "" || NF == 1 || $2 < $1) ? $NF : $1 }')
+    r=$((r + 1))
+done
 if cmp -s "$tmp/local.png" "$tmp/farm.png"; then same="identical"; else same="DIFFERENT"; fi
-echo "in-process, 2 threads:        ${local_s} s"
-echo "farm, 2 workers x 1 thread:   ${farm_s} s (start-up, bundle, transfer included)"
-echo "$local_s $farm_s" | awk '{ printf "overhead:                     %+.1f %%\n", ($2 - $1) / $1 * 100 }'
+echo "in-process, 2 threads:        ${best_local} s"
+echo "farm, 2 workers x 1 thread:   ${best_farm} s (start-up, bundle, transfer, shut-down included)"
+echo "$best_local $best_farm" | awk '{ printf "overhead:                     %+.1f %%\n", ($2 - $1) / $1 * 100 }'
 echo "PNG:                          $same"
 
 echo "== dispatch capacity: $NWORKERS null workers, $BANDS bands of 1 row x 64 px"
