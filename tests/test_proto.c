@@ -12,6 +12,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "net.h"
 #include "proto.h"
 
 /* Encodes m, decodes it into out; returns the decode status. fr keeps the
@@ -674,6 +675,22 @@ static void test_truncations_and_fuzz(void **state)
     }
 }
 
+/* The role of a member key: worker keys are worker* and workers/ *,
+ * everything else (and clients/ *) is a client key. */
+static void test_key_roles(void **state)
+{
+    (void)state;
+    assert_string_equal(net_key_role("worker"), NET_ROLE_WORKER);
+    assert_string_equal(net_key_role("worker.pub"), NET_ROLE_WORKER);
+    assert_string_equal(net_key_role("worker-box1"), NET_ROLE_WORKER);
+    assert_string_equal(net_key_role("workers/box1"), NET_ROLE_WORKER);
+    assert_string_equal(net_key_role("client"), NET_ROLE_CLIENT);
+    assert_string_equal(net_key_role("alice"), NET_ROLE_CLIENT);
+    assert_string_equal(net_key_role("clients/worker7"), NET_ROLE_CLIENT);
+    assert_string_equal(net_key_role("aworker"), NET_ROLE_CLIENT);
+    assert_string_equal(net_key_role(""), NET_ROLE_CLIENT);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -688,6 +705,7 @@ int main(void)
         cmocka_unit_test(test_reject_result),
         cmocka_unit_test(test_reject_json),
         cmocka_unit_test(test_truncations_and_fuzz),
+        cmocka_unit_test(test_key_roles),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
