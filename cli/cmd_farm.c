@@ -120,7 +120,12 @@ static int client_call_frames(client_t *cl, const frames_t *out, proto_msg_t *re
 {
     /* A DEALER queues until connected; a full queue fails at once. */
     double deadline = stats_now() + cl->timeout_s;
-    double retry_s = RETRY_FIRST_S, resend = stats_now() + retry_s;
+    /* Big requests (a SUBMIT's bundle) get time to travel first: 3 s plus
+     * a second per 10 MB, so a slow upload is not sent twice. */
+    size_t bytes = 0;
+    for (int i = 0; i < out->n; i++)
+        bytes += out->f[i].len;
+    double retry_s = RETRY_FIRST_S + (double)bytes / 10e6, resend = stats_now() + retry_s;
     int rc = net_send(cl->sock, out);
     if (rc < 0) {
         fprintf(stderr, "rayfarm: cannot send to %s\n", cl->endpoint);
