@@ -1002,6 +1002,9 @@ int farm_render_local(const struct render_opts *o)
     char endpoint[700];
     snprintf(endpoint, sizeof endpoint, "ipc://%s", f.sock_path);
     no_keys = true;
+    /* Its workers must not pick up CURVE keys from the environment either
+     * (the private master has none: the handshake would never complete). */
+    unsetenv("RAYFARM_KEYS");
     catch_signals();
 
     char threads[16];
