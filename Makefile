@@ -81,6 +81,9 @@ $(BIN)/rayfarm-worker: $(WORKER_SRC:%.c=$(BUILD)/%.o) $(LIB)
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
 	$(CC) $(LDFLAGS) $^ $(LDLIBS) -lcmocka -o $@
 
+# the deploy-files test parses YAML (docker/compose.yaml, docker/k8s/)
+$(BUILD)/tests/test_deploy_files: LDLIBS += -lyaml
+
 # Debian packages: build (zmq, png, cjson, sodium), tests (cmocka),
 # tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
 DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \

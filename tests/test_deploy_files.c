@@ -19,8 +19,8 @@
  *    command locally, each host with its own HOME) against a master on
  *    127.0.0.1 when the binaries are built ($RAYFARM_BIN, default bin).
  *
- * libyaml (Debian libyaml-dev, in `make deps`) is loaded with dlopen, so
- * the test links like every other test program.
+ * YAML is parsed with libyaml (Debian libyaml-dev, in `make deps`); the
+ * Makefile links this test program alone with -lyaml.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -30,7 +30,6 @@
 #include <cmocka.h>
 
 #include <dirent.h>
-#include <dlfcn.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -124,40 +123,7 @@ static int sh(const char *cmd)
     return WEXITSTATUS(st);
 }
 
-/* ---- libyaml through dlopen -------------------------------------------------- */
-
-static struct {
-    void *h;
-    int (*parser_initialize)(yaml_parser_t *);
-    void (*parser_set_input_string)(yaml_parser_t *, const unsigned char *, size_t);
-    int (*parser_load)(yaml_parser_t *, yaml_document_t *);
-    void (*parser_delete)(yaml_parser_t *);
-    void (*document_delete)(yaml_document_t *);
-} Y;
-
-static void sym(void *fnptr, size_t size, const char *name)
-{
-    void *p = dlsym(Y.h, name);
-    if (!p)
-        fail_msg("libyaml: no symbol %s", name);
-    memcpy(fnptr, &p, size);
-}
-
-static void yaml_open(void)
-{
-    if (Y.h)
-        return;
-    Y.h = dlopen("libyaml-0.so.2", RTLD_NOW);
-    if (!Y.h)
-        fail_msg("cannot load libyaml (Debian libyaml-0-2, installed by `make deps`): %s",
-                 dlerror());
-    sym(&Y.parser_initialize, sizeof Y.parser_initialize, "yaml_parser_initialize");
-    sym(&Y.parser_set_input_string, sizeof Y.parser_set_input_string,
-        "yaml_parser_set_input_string");
-    sym(&Y.parser_load, sizeof Y.parser_load, "yaml_parser_load");
-    sym(&Y.parser_delete, sizeof Y.parser_delete, "yaml_parser_delete");
-    sym(&Y.document_delete, sizeof Y.document_delete, "yaml_document_delete");
-}
+/* ---- libyaml -------------------------------------------------------------- */
 
 #define MAX_DOCS 16
 
@@ -170,33 +136,32 @@ typedef struct ydocs {
 
 static void ydocs_load(ydocs_t *ds, const char *path)
 {
-    yaml_open();
     memset(ds, 0, sizeof *ds);
     ds->text = slurp(path);
     yaml_parser_t p;
-    assert_int_equal(Y.parser_initialize(&p), 1);
-    Y.parser_set_input_string(&p, (const unsigned char *)ds->text, strlen(ds->text));
+    assert_int_equal(yaml_parser_initialize(&p), 1);
+    yaml_parser_set_input_string(&p, (const unsigned char *)ds->text, strlen(ds->text));
     for (;;) {
         yaml_document_t d;
-        if (!Y.parser_load(&p, &d))
+        if (!yaml_parser_load(&p, &d))
             fail_msg("%s:%zu:%zu: YAML: %s", path, p.problem_mark.line + 1,
                      p.problem_mark.column + 1, p.problem ? p.problem : "error");
         if (d.nodes.start == d.nodes.top) { /* no root: end of the stream */
-            Y.document_delete(&d);
+            yaml_document_delete(&d);
             break;
         }
         if (ds->n == MAX_DOCS)
             fail_msg("%s: more than %d documents", path, MAX_DOCS);
         ds->doc[ds->n++] = d;
     }
-    Y.parser_delete(&p);
+    yaml_parser_delete(&p);
     assert_true(ds->n > 0);
 }
 
 static void ydocs_free(ydocs_t *ds)
 {
     for (int i = 0; i < ds->n; i++)
-        Y.document_delete(&ds->doc[i]);
+        yaml_document_delete(&ds->doc[i]);
     free(ds->text);
     ds->n = 0;
 }
