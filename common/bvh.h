@@ -97,5 +97,10 @@ size_t embree_bytes(const embree_accel_t *e);
 void embree_closest(const embree_accel_t *e, const scene_t *s, const ray_t *r, hit_t *h,
                     counters_t *c);
 bool embree_any(const embree_accel_t *e, const scene_t *s, const ray_t *r, counters_t *c);
+/* For rayfarm bench rays: seconds to trace rays[0..n) with bare
+ * rtcIntersect1 calls (converted beforehand; no planes, no hit records);
+ * hits counted in *hits. -1 on OOM; 0 without Embree. */
+double embree_trace_raw(const embree_accel_t *e, const scene_t *s, const ray_t *rays, size_t n,
+                        uint64_t *hits);
 
 #endif
