@@ -42,7 +42,10 @@
 
 #define SCENE "scenes/seed.json"
 #define MAX_PIDS 32
-#define DEADLINE_S 50.0 /* any single wait; each test stays under 60 s */
+/* Any single wait; each test stays under 60 s. Under valgrind (make
+ * valgrind) masters and workers are 20-50 times slower: 4 x as long. */
+static double deadline_scale = 1.0;
+#define DEADLINE_S (50.0 * deadline_scale)
 
 typedef struct farm {
     char dir[256];
@@ -1958,6 +1961,9 @@ int main(void)
 {
     const char *b = getenv("RAYFARM_BIN");
     snprintf(bin_dir, sizeof bin_dir, "%s", b && *b ? b : "bin");
+    const char *vg = getenv("RAYFARM_VALGRIND");
+    if (vg && strcmp(vg, "1") == 0)
+        deadline_scale = 4.0;
     signal(SIGPIPE, SIG_IGN);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_submit_identical, setup, teardown),
