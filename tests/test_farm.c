@@ -1948,6 +1948,110 @@ static void test_garbage_wire(void **state)
     assert_int_equal(stop(f, f->master), 0);
 }
 
+
+/* (19) the other direction: a "master" that sends garbage, truncated
+ * messages of every command and a message over the worker's --max-msg to
+ * a real worker; the worker drops them and still talks the protocol
+ * (answers WELCOME with heartbeats, asks for the bundle of a TASK). */
+static void test_worker_garbage(void **state)
+{
+    farm_t *f = *state;
+    char err[256], ep[256];
+    net_sock_t *fake = net_router_bind(f->net, "tcp://127.0.0.1:*", 0, err, sizeof err);
+    assert_non_null(fake);
+    assert_int_equal(net_endpoint(fake, ep, sizeof ep), 0);
+    const char *argv[] = {bin("rayfarm-worker"), "--master", ep, "--threads", "1",
+                          "--heartbeat", "100", "--max-msg", "65536", NULL};
+    pid_t w = spawn(f, argv, NULL);
+    /* Wait for its HELLO; keep its identity. */
+    uint8_t ident[256];
+    size_t ilen = 0;
+    double deadline = stats_now() + DEADLINE_S;
+    while (!ilen) {
+        assert_true(stats_now() < deadline);
+        net_pollitem_t it = {fake, -1, false};
+        if (net_poll(&it, 1, 100) <= 0)
+            continue;
+        frames_t in;
+        if (net_recv(fake, &in, false) != 0)
+            continue;
+        if (in.n >= 3 && in.f[2].len == 1 && in.f[2].data[0] == PROTO_HELLO &&
+            in.f[0].len <= sizeof ident) {
+            memcpy(ident, in.f[0].data, in.f[0].len);
+            ilen = in.f[0].len;
+        }
+        frames_release(&in);
+    }
+    /* Garbage: as the master would send it, behind the worker's identity. */
+    static uint8_t junk[PROTO_RESULT_HEAD_LEN + 64];
+    memset(junk, 0xa5, sizeof junk);
+    static const uint8_t cmds[] = {PROTO_WELCOME, PROTO_M_HEARTBEAT, PROTO_BUNDLE, PROTO_TASK,
+                                   PROTO_W_CANCEL, PROTO_REPLY, PROTO_HELLO, 0x00, 0xff};
+    static const size_t cuts[] = {0, 1, 7, 19, 20, 31, 33};
+    for (size_t c = 0; c < sizeof cmds; c++) {
+        for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
+            for (int nf = 2; nf <= 5; nf++) {
+                const void *d[6] = {ident, "RAYFARM01", &cmds[c], junk, junk, junk};
+                size_t l[6] = {ilen, 9, 1, cuts[k], cuts[k] / 2, cuts[k]};
+                send_raw(f, fake, nf + 1, d, l);
+            }
+        }
+    }
+    {
+        const void *d[3] = {ident, junk, junk};
+        size_t l[3] = {ilen, sizeof junk, 3};
+        send_raw(f, fake, 3, d, l); /* no protocol header at all */
+    }
+    /* A valid WELCOME, then a TASK: the worker must ask for its bundle. */
+    proto_msg_t m;
+    frames_t out;
+    proto_msg_init(&m, PROTO_WELCOME);
+    m.welcome.heartbeat_ms = 100;
+    m.welcome.liveness = 50;
+    m.welcome.credit = 2;
+    assert_int_equal(proto_encode(&m, &out), 0);
+    assert_int_equal(frames_push_front(&out, ident, ilen), 0);
+    assert_int_equal(net_send(fake, &out), 0);
+    frames_release(&out);
+    proto_msg_init(&m, PROTO_TASK);
+    m.job = 7;
+    m.band = 0;
+    m.y0 = 0;
+    m.y1 = 1;
+    proto_job_default(&m.jobspec);
+    m.jobspec.rs.width = 8;
+    m.jobspec.rs.height = 8;
+    snprintf(m.jobspec.scene, sizeof m.jobspec.scene, "a.json");
+    memset(m.hash, 0x42, sizeof m.hash);
+    assert_int_equal(proto_encode(&m, &out), 0);
+    assert_int_equal(frames_push_front(&out, ident, ilen), 0);
+    assert_int_equal(net_send(fake, &out), 0);
+    frames_release(&out);
+    bool asked = false;
+    while (!asked) {
+        assert_true(stats_now() < deadline);
+        assert_int_equal(waitpid(w, NULL, WNOHANG), 0); /* still running */
+        net_pollitem_t it = {fake, -1, false};
+        if (net_poll(&it, 1, 100) <= 0)
+            continue;
+        frames_t in;
+        if (net_recv(fake, &in, false) != 0)
+            continue;
+        asked = in.n == 4 && in.f[2].len == 1 && in.f[2].data[0] == PROTO_GET_BUNDLE &&
+                in.f[3].len == 32 && in.f[3].data[0] == 0x42;
+        frames_release(&in);
+    }
+    /* Over its --max-msg: libzmq drops the connection; the worker lives. */
+    static uint8_t big[70000];
+    const void *d[4] = {ident, "RAYFARM01", "\x13", big};
+    size_t l[4] = {ilen, 9, 1, sizeof big};
+    send_raw(f, fake, 4, d, l);
+    sleep_ms(200);
+    assert_int_equal(waitpid(w, NULL, WNOHANG), 0);
+    assert_int_equal(stop(f, w), 0);
+    net_sock_destroy(&fake);
+}
+
 /* The client reports a master that does not answer instead of hanging. */
 static void test_no_master(void **state)
 {
@@ -1964,6 +2068,9 @@ int main(void)
     const char *vg = getenv("RAYFARM_VALGRIND");
     if (vg && strcmp(vg, "1") == 0)
         deadline_scale = 4.0;
+    const char *only = getenv("FARM_TESTS"); /* e.g. FARM_TESTS='test_curve*' */
+    if (only && *only)
+        cmocka_set_test_filter(only);
     signal(SIGPIPE, SIG_IGN);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_submit_identical, setup, teardown),
@@ -1988,6 +2095,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_limits, setup, teardown),
         cmocka_unit_test_setup_teardown(test_bad_worker, setup, teardown),
         cmocka_unit_test_setup_teardown(test_garbage_wire, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_worker_garbage, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
