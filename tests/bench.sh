@@ -21,16 +21,24 @@ num() { # num FILE KEY: first number after "KEY":
 
 now() { date +%s.%N; }
 
+# CPU seconds (user + sys) of a command, through GNU time when present.
+TIMEF=""
+[ -x /usr/bin/time ] && TIMEF=/usr/bin/time
+cpu_of() { # cpu_of FILE: user + sys from a "%U %S" file, or -
+    [ -s "$1" ] && awk '{printf "%.3f", $1 + $2}' "$1" || echo "-"
+}
+
 TABLE="$OUT/table.md"
 : > "$TABLE"
-printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | accel bytes/prim | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace |\n' >> "$TABLE"
-printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
+printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | accel bytes/prim | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace | CPU s | POV-Ray CPU s | CPU / POV CPU |\n' >> "$TABLE"
+printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
 
 # bench NAME SCENE [render options]: one row of the table
 bench() {
     name=$1; scene=$2; shift 2
     json="$OUT/$name.json"
-    if ! "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$json" "$@"; then
+    rm -f "$OUT/$name.cpu" "$OUT/$name-pov.cpu"
+    if ! ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name.cpu"} "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$json" "$@"; then
         echo "bench: $name failed" >&2
         return
     fi
@@ -51,7 +59,7 @@ bench() {
         case " $* " in *" --aa "*) povaa="+A0.1 +AM2 +R3";; *) povaa="-A";; esac
         if "$RF" export "$scene" -o "$OUT/$name.pov" --size "$SIZE" "$@" 2>/dev/null; then
             t0=$(now)
-            povray +I"$OUT/$name.pov" +O"$OUT/$name-pov.png" +W"$w" +H"$h" $povaa -D +WT2 \
+            ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name-pov.cpu"} povray +I"$OUT/$name.pov" +O"$OUT/$name-pov.png" +W"$w" +H"$h" $povaa -D +WT2 \
                 File_Gamma=1.0 >"$OUT/$name-pov.log" 2>&1
             t1=$(now)
             pov=$(awk "BEGIN{printf \"%.3f\", $t1 - $t0}")
@@ -60,9 +68,11 @@ bench() {
             [ -n "$povt" ] && tratio=$(awk "BEGIN{printf \"%.3f\", $render / $povt}")
         fi
     fi
-    printf '| %s | %s | %.3f | %.3f | %.3f | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" \
-        "$tris" "$load" "$build" "$render" "$mrays" "$mprim" "$mb" "$bpt" "$abpp" "$pov" "$povt" \
-        "$ratio" "$tratio" >> "$TABLE"
+    cpu=$(cpu_of "$OUT/$name.cpu"); povcpu=$(cpu_of "$OUT/$name-pov.cpu"); cratio="-"
+    [ "$cpu" != "-" ] && [ "$povcpu" != "-" ] && cratio=$(awk "BEGIN{printf \"%.3f\", $cpu / $povcpu}")
+    printf '| %s | %s | %.3f | %.3f | %.3f | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' \
+        "$name" "$tris" "$load" "$build" "$render" "$mrays" "$mprim" "$mb" "$bpt" "$abpp" "$pov" \
+        "$povt" "$ratio" "$tratio" "$cpu" "$povcpu" "$cratio" >> "$TABLE"
     tail -n 1 "$TABLE"
 }
 
@@ -123,7 +133,8 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     echo "its 280 MB export alone takes minutes; BENCH_POV_1M=1 includes it)."
     echo "Load average when the run started: $LOAD0, at its end: $(cut -d' ' -f1-3 /proc/loadavg)"
     echo "(the machine may be shared: every ratio below compares runs made within"
-    echo "seconds of each other, but a loaded machine hurts 2-thread runs most)."
+    echo "seconds of each other, but a loaded machine hurts 2-thread runs most; the CPU"
+    echo "columns, user + sys seconds of the whole process, depend least on the load)."
     echo
     cat "$TABLE"
     echo
