@@ -7,6 +7,7 @@
  * a scene on disk cannot climb out of its directory with "..".
  */
 #include "assets.h"
+#include "err.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -19,15 +20,6 @@
 
 #define ASSETS_DEFAULT_MAX ((size_t)1 << 30) /* 1 GiB */
 
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 static char *dup_str(const char *s)
 {
@@ -48,26 +40,26 @@ static size_t max_or_default(size_t max_bytes)
 int assets_check_name(const char *name, size_t len, char *err, size_t errlen)
 {
     if (!name || len == 0) {
-        seterr(err, errlen, "empty asset name");
+        err_set(err, errlen, "empty asset name");
         return -1;
     }
     if (memchr(name, '\0', len)) {
-        seterr(err, errlen, "asset name contains a NUL byte");
+        err_set(err, errlen, "asset name contains a NUL byte");
         return -1;
     }
     if (len > ASSETS_NAME_MAX) {
-        seterr(err, errlen, "asset name longer than %d bytes", ASSETS_NAME_MAX);
+        err_set(err, errlen, "asset name longer than %d bytes", ASSETS_NAME_MAX);
         return -1;
     }
     if (name[0] == '/') {
-        seterr(err, errlen, "%.*s: absolute paths are refused (names are relative to the scene)",
+        err_set(err, errlen, "%.*s: absolute paths are refused (names are relative to the scene)",
                (int)len, name);
         return -1;
     }
     for (size_t i = 0; i < len; i++) {
         unsigned char ch = (unsigned char)name[i];
         if (ch < 0x20 || ch == 0x7f || ch == '\\') {
-            seterr(err, errlen, "asset name contains a control character or backslash");
+            err_set(err, errlen, "asset name contains a control character or backslash");
             return -1;
         }
     }
@@ -76,14 +68,14 @@ int assets_check_name(const char *name, size_t len, char *err, size_t errlen)
     for (size_t i = 0; i <= len; i++) {
         if (i == len || name[i] == '/') {
             if (i - start == 2 && name[start] == '.' && name[start + 1] == '.') {
-                seterr(err, errlen, "%.*s: \"..\" is refused in asset names", (int)len, name);
+                err_set(err, errlen, "%.*s: \"..\" is refused in asset names", (int)len, name);
                 return -1;
             }
             start = i + 1;
         }
     }
     if (name[len - 1] == '/') {
-        seterr(err, errlen, "%.*s: names a directory", (int)len, name);
+        err_set(err, errlen, "%.*s: names a directory", (int)len, name);
         return -1;
     }
     return 0;
@@ -183,22 +175,22 @@ static uint8_t *read_file(const char *path, const char *label, size_t max, size_
      * regular files that pass the check below). */
     int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) {
-        seterr(err, errlen, "%s: cannot open: %s", label, strerror(errno));
+        err_set(err, errlen, "%s: cannot open: %s", label, strerror(errno));
         return NULL;
     }
     struct stat st;
     if (fstat(fd, &st) != 0) {
-        seterr(err, errlen, "%s: cannot stat: %s", label, strerror(errno));
+        err_set(err, errlen, "%s: cannot stat: %s", label, strerror(errno));
         close(fd);
         return NULL;
     }
     if (!S_ISREG(st.st_mode)) {
-        seterr(err, errlen, "%s: not a regular file", label);
+        err_set(err, errlen, "%s: not a regular file", label);
         close(fd);
         return NULL;
     }
     if (st.st_size < 0 || (uintmax_t)st.st_size > (uintmax_t)max) {
-        seterr(err, errlen, "%s: file too large (%jd bytes, limit %zu)", label,
+        err_set(err, errlen, "%s: file too large (%jd bytes, limit %zu)", label,
                (intmax_t)st.st_size, max);
         close(fd);
         return NULL;
@@ -206,7 +198,7 @@ static uint8_t *read_file(const char *path, const char *label, size_t max, size_
     size_t cap = (size_t)st.st_size + 1, n = 0;
     uint8_t *buf = malloc(cap + 1);
     if (!buf) {
-        seterr(err, errlen, "%s: out of memory", label);
+        err_set(err, errlen, "%s: out of memory", label);
         close(fd);
         return NULL;
     }
@@ -214,13 +206,13 @@ static uint8_t *read_file(const char *path, const char *label, size_t max, size_
         if (n == cap) {
             /* the file grew while we read it */
             if (cap > max) {
-                seterr(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
+                err_set(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
                 goto fail;
             }
             size_t nc = cap > max - cap ? max + 1 : cap * 2;
             uint8_t *p = realloc(buf, nc + 1);
             if (!p) {
-                seterr(err, errlen, "%s: out of memory", label);
+                err_set(err, errlen, "%s: out of memory", label);
                 goto fail;
             }
             buf = p;
@@ -230,7 +222,7 @@ static uint8_t *read_file(const char *path, const char *label, size_t max, size_
         if (r < 0) {
             if (errno == EINTR)
                 continue;
-            seterr(err, errlen, "%s: read error: %s", label, strerror(errno));
+            err_set(err, errlen, "%s: read error: %s", label, strerror(errno));
             goto fail;
         }
         if (r == 0)
@@ -238,7 +230,7 @@ static uint8_t *read_file(const char *path, const char *label, size_t max, size_
         n += (size_t)r;
     }
     if (n > max) {
-        seterr(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
+        err_set(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
         goto fail;
     }
     close(fd);
@@ -254,7 +246,7 @@ fail:
 uint8_t *assets_slurp(const char *path, size_t *len, size_t max_bytes, char *err, size_t errlen)
 {
     if (!path || !path[0]) {
-        seterr(err, errlen, "empty file name");
+        err_set(err, errlen, "empty file name");
         return NULL;
     }
     size_t dummy;
@@ -266,26 +258,26 @@ int assets_read(assets_t *a, const char *name, const uint8_t **data, size_t *len
 {
     char why[160];
     if (!name) {
-        seterr(err, errlen, "(null): empty asset name");
+        err_set(err, errlen, "(null): empty asset name");
         return -1;
     }
     if (assets_check_name(name, strlen(name), why, sizeof why)) {
         /* the message already starts with the name when it has one */
         if (strncmp(why, name, strlen(name)) == 0 && name[0])
-            seterr(err, errlen, "%s", why);
+            err_set(err, errlen, "%s", why);
         else
-            seterr(err, errlen, "%s: %s", name, why);
+            err_set(err, errlen, "%s: %s", name, why);
         return -1;
     }
     if (a->mode != ASSETS_FS && a->mode != ASSETS_BUNDLE) {
-        seterr(err, errlen, "%s: asset reader not initialised (out of memory?)", name);
+        err_set(err, errlen, "%s: asset reader not initialised (out of memory?)", name);
         return -1;
     }
     size_t max = max_or_default(a->max_bytes);
     asset_t *it = find_item(a, name);
     if (a->mode == ASSETS_BUNDLE) {
         if (!it) {
-            seterr(err, errlen, "%s: not in the scene bundle", name);
+            err_set(err, errlen, "%s: not in the scene bundle", name);
             return -1;
         }
     } else if (!it) {
@@ -306,7 +298,7 @@ int assets_read(assets_t *a, const char *name, const uint8_t **data, size_t *len
         if (!path || !nm) {
             free(path);
             free(nm);
-            seterr(err, errlen, "%s: out of memory", name);
+            err_set(err, errlen, "%s: out of memory", name);
             return -1;
         }
         size_t n = 0;
@@ -318,12 +310,12 @@ int assets_read(assets_t *a, const char *name, const uint8_t **data, size_t *len
         }
         it = push_item(a, nm, buf, n);
         if (!it) {
-            seterr(err, errlen, "%s: out of memory", name);
+            err_set(err, errlen, "%s: out of memory", name);
             return -1;
         }
     }
     if (it->len > max) {
-        seterr(err, errlen, "%s: file too large (%zu bytes, limit %zu)", name, it->len, max);
+        err_set(err, errlen, "%s: file too large (%zu bytes, limit %zu)", name, it->len, max);
         return -1;
     }
     *data = it->data;

@@ -6,6 +6,7 @@
  * setjmp) stays in texture.c.
  */
 #include "image.h"
+#include "err.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -21,15 +22,6 @@
 
 #include "texture.h"
 
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 /* Largest image side accepted by image_new() (PNG allows 2^31 - 1, but a
  * framebuffer that large could never be allocated). */
@@ -185,11 +177,11 @@ static int encode(const image_t *img, int bits, png_sink_t *sink)
 static int check_args(const image_t *img, int bits, char *err, size_t errlen, const char *who)
 {
     if (!img || !img->rgb || img->w < 1 || img->h < 1) {
-        seterr(err, errlen, "%s: empty image", who);
+        err_set(err, errlen, "%s: empty image", who);
         return -1;
     }
     if (bits != 8 && bits != 16) {
-        seterr(err, errlen, "%s: bits per channel must be 8 or 16, got %d", who, bits);
+        err_set(err, errlen, "%s: bits per channel must be 8 or 16, got %d", who, bits);
         return -1;
     }
     return 0;
@@ -204,7 +196,7 @@ int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, c
     memset(&sink, 0, sizeof sink);
     if (encode(img, bits, &sink)) {
         free(sink.buf);
-        seterr(err, errlen, "png: encoding failed: %s", sink.msg);
+        err_set(err, errlen, "png: encoding failed: %s", sink.msg);
         return -1;
     }
     *out = sink.buf;
@@ -252,14 +244,14 @@ static int write_atomic(const char *path, const uint8_t *data, size_t len, char 
     size_t pl = strlen(path);
     char *tmp = malloc(pl + sizeof suffix);
     if (!tmp) {
-        seterr(err, errlen, "%s: out of memory", path);
+        err_set(err, errlen, "%s: out of memory", path);
         return -1;
     }
     memcpy(tmp, path, pl);
     memcpy(tmp + pl, suffix, sizeof suffix);
     int fd = mkstemp(tmp);
     if (fd < 0) {
-        seterr(err, errlen, "%s: cannot create temporary file: %s", path, strerror(errno));
+        err_set(err, errlen, "%s: cannot create temporary file: %s", path, strerror(errno));
         free(tmp);
         return -1;
     }
@@ -296,7 +288,7 @@ static int write_atomic(const char *path, const uint8_t *data, size_t len, char 
     }
     if (what) {
         unlink(tmp);
-        seterr(err, errlen, "%s: %s failed: %s", path, what, strerror(e));
+        err_set(err, errlen, "%s: %s failed: %s", path, what, strerror(e));
         free(tmp);
         return -1;
     }
@@ -308,7 +300,7 @@ static int write_atomic(const char *path, const uint8_t *data, size_t len, char 
 int image_write_png(const image_t *img, const char *path, int bits, char *err, size_t errlen)
 {
     if (!path || !path[0]) {
-        seterr(err, errlen, "empty output path");
+        err_set(err, errlen, "empty output path");
         return -1;
     }
     if (check_args(img, bits, err, errlen, path))
@@ -317,7 +309,7 @@ int image_write_png(const image_t *img, const char *path, int bits, char *err, s
     size_t len = 0;
     char why[200];
     if (image_encode_png(img, bits, &png, &len, why, sizeof why)) {
-        seterr(err, errlen, "%s: %s", path, why);
+        err_set(err, errlen, "%s: %s", path, why);
         return -1;
     }
     int rc = write_atomic(path, png, len, err, errlen);
@@ -334,7 +326,7 @@ image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t err
         return NULL;
     image_t *img = image_new(t->w, t->h);
     if (!img) {
-        seterr(err, errlen, "png: out of memory for %dx%d pixels", t->w, t->h);
+        err_set(err, errlen, "png: out of memory for %dx%d pixels", t->w, t->h);
         texture_destroy(&t);
         return NULL;
     }

@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "mesh.h"
+#include "err.h"
 #include "polygon.h"
 
 /* Vertices per face at most: ear clipping costs O(n^2) and more, and a
@@ -68,6 +69,7 @@ static int fail(obj_t *o, const char *fmt, ...)
             vsnprintf(o->err + k, o->errlen - (size_t)k, fmt, ap);
             va_end(ap);
         }
+        err_clean(o->err); /* tokens quoted from the file */
     }
     return -1;
 }
@@ -93,15 +95,6 @@ static void *grow(obj_t *o, void *p, size_t n, size_t *cap, size_t sz)
 }
 
 /* Message without a line number ("NAME: reason"). */
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || !errlen)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 static size_t key_hash(int32_t v, int32_t t, int32_t n)
 {
@@ -491,7 +484,7 @@ int mesh_add_obj(scene_t *s, const char *name, const char *text, size_t len, con
         o.line = end_line;
     }
     if (rc == 0 && o.nfaces == 0) {
-        seterr(err, errlen, "%s: no faces", name);
+        err_set(err, errlen, "%s: no faces", name);
         rc = -1;
     }
     if (rc == 0) {
@@ -499,7 +492,7 @@ int mesh_add_obj(scene_t *s, const char *name, const char *text, size_t len, con
         char e[256];
         if (scene_add_object(s, first, group_size ? group_size : 256, base ? base + 1 : name, e,
                              sizeof e) < 0) {
-            seterr(err, errlen, "%s: %s", name, e);
+            err_set(err, errlen, "%s: %s", name, e);
             rc = -1;
         }
     }

@@ -3,6 +3,7 @@
  * data, acceleration build) and release. See scene.h.
  */
 #include "scene.h"
+#include "err.h"
 
 #include <stdarg.h>
 #include <stdio.h>
@@ -14,15 +15,6 @@
 #include "stats.h"
 #include "texture.h"
 
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 /* Grows *arr (element size es) so that one more element fits. */
 static int grow(void **arr, uint32_t n, uint32_t *cap, size_t es, char *err, size_t errlen)
@@ -30,7 +22,7 @@ static int grow(void **arr, uint32_t n, uint32_t *cap, size_t es, char *err, siz
     if (n < *cap)
         return 0;
     if (n >= PRIM_MAX_INDEX) {
-        seterr(err, errlen, "too many elements (limit %u)", (unsigned)PRIM_MAX_INDEX);
+        err_set(err, errlen, "too many elements (limit %u)", (unsigned)PRIM_MAX_INDEX);
         return -1;
     }
     uint64_t nc = *cap ? (uint64_t)*cap * 2 : 16;
@@ -38,7 +30,7 @@ static int grow(void **arr, uint32_t n, uint32_t *cap, size_t es, char *err, siz
         nc = PRIM_MAX_INDEX;
     void *p = realloc(*arr, (size_t)nc * es);
     if (!p) {
-        seterr(err, errlen, "out of memory");
+        err_set(err, errlen, "out of memory");
         return -1;
     }
     *arr = p;
@@ -105,7 +97,7 @@ void scene_destroy(scene_t **sp)
 static int check_building(scene_t *s, char *err, size_t errlen)
 {
     if (s->committed) {
-        seterr(err, errlen, "scene is committed (read-only)");
+        err_set(err, errlen, "scene is committed (read-only)");
         return -1;
     }
     return 0;
@@ -191,7 +183,7 @@ int scene_add_vertex(scene_t *s, vec3 p, const vec3 *n, const vec2 *uv, char *er
         if (nu)
             s->uv = nu;
         if (!nn || !nu) {
-            seterr(err, errlen, "out of memory");
+            err_set(err, errlen, "out of memory");
             return -1;
         }
         s->cap_verts = cap;
@@ -221,23 +213,23 @@ int scene_add_polygon(scene_t *s, const vec3 *p, const vec3 *n, int count, uint3
                       char *err, size_t errlen)
 {
     if (count < 3) {
-        seterr(err, errlen, "polygon needs at least 3 vertices, got %d", count);
+        err_set(err, errlen, "polygon needs at least 3 vertices, got %d", count);
         return -1;
     }
     if (count > SCENE_MAX_POLYGON) {
         /* ear clipping is quadratic: one hostile record must not stall a worker */
-        seterr(err, errlen, "polygon has %d vertices, the limit is %d", count, SCENE_MAX_POLYGON);
+        err_set(err, errlen, "polygon has %d vertices, the limit is %d", count, SCENE_MAX_POLYGON);
         return -1;
     }
     int(*tris)[3] = malloc(sizeof(*tris) * (size_t)(count - 2));
     if (!tris) {
-        seterr(err, errlen, "out of memory");
+        err_set(err, errlen, "out of memory");
         return -1;
     }
     int nt = polygon_triangulate(p, count, tris);
     if (nt < 0) {
         free(tris);
-        seterr(err, errlen, "out of memory");
+        err_set(err, errlen, "out of memory");
         return -1;
     }
     int rc = 0;
@@ -261,7 +253,7 @@ int scene_add_object(scene_t *s, uint32_t first_tri, uint32_t group_size, const 
     if (check_building(s, err, errlen))
         return -1;
     if (first_tri > s->ntris) {
-        seterr(err, errlen, "object starts past the last triangle");
+        err_set(err, errlen, "object starts past the last triangle");
         return -1;
     }
     if (first_tri == s->ntris)
@@ -282,22 +274,22 @@ int camera_commit(camera_t *c, char *err, size_t errlen)
 {
     vec3 f = v3_sub(c->look_at, c->eye);
     if (!v3_finite(c->eye) || !v3_finite(c->look_at) || !v3_finite(c->up) || v3_len(f) == 0) {
-        seterr(err, errlen, "camera: eye and look_at must be distinct finite points");
+        err_set(err, errlen, "camera: eye and look_at must be distinct finite points");
         return -1;
     }
     if (!(c->fov > 0 && c->fov < 180)) {
-        seterr(err, errlen, "camera: fov must be in (0, 180) degrees, got %g", c->fov);
+        err_set(err, errlen, "camera: fov must be in (0, 180) degrees, got %g", c->fov);
         return -1;
     }
     if (c->width < 1 || c->height < 1) {
-        seterr(err, errlen, "camera: image size must be at least 1x1, got %dx%d", c->width,
+        err_set(err, errlen, "camera: image size must be at least 1x1, got %dx%d", c->width,
                c->height);
         return -1;
     }
     c->fwd = v3_norm(f);
     vec3 r = v3_cross(c->fwd, c->up);
     if (v3_len(r) < 1e-12 * v3_len(c->up) || v3_len(c->up) == 0) {
-        seterr(err, errlen, "camera: up must not be parallel to the viewing direction");
+        err_set(err, errlen, "camera: up must not be parallel to the viewing direction");
         return -1;
     }
     c->right = v3_norm(r);
@@ -343,12 +335,12 @@ static int validate_material(const scene_t *s, uint32_t i, char *err, size_t err
     if (!v3_finite(m->color) || !finite_nonneg(m->ka) || !finite_nonneg(m->kd) ||
         !finite_nonneg(m->ks) || !finite_nonneg(m->shininess) || !finite_nonneg(m->kr) ||
         !finite_nonneg(m->kt) || !(isfinite(m->ior) && m->ior > 0)) {
-        seterr(err, errlen, "material %u: every coefficient must be finite and >= 0 (ior > 0)",
+        err_set(err, errlen, "material %u: every coefficient must be finite and >= 0 (ior > 0)",
                (unsigned)i);
         return -1;
     }
     if (m->texture >= 0 && (uint32_t)m->texture >= s->ntextures) {
-        seterr(err, errlen, "material %u: texture %d does not exist", (unsigned)i, m->texture);
+        err_set(err, errlen, "material %u: texture %d does not exist", (unsigned)i, m->texture);
         return -1;
     }
     return 0;
@@ -366,13 +358,13 @@ static int validate(scene_t *s, char *err, size_t errlen)
             return -1;
     for (uint32_t i = 0; i < s->nlights; i++)
         if (!v3_finite(s->lights[i].pos) || !v3_finite(s->lights[i].color)) {
-            seterr(err, errlen, "light %u: position and colour must be finite", (unsigned)i);
+            err_set(err, errlen, "light %u: position and colour must be finite", (unsigned)i);
             return -1;
         }
     for (uint32_t i = 0; i < s->nspheres; i++) {
         const sphere_t *sp = &s->spheres[i];
         if (!v3_finite(sp->c) || !(isfinite(sp->r) && sp->r > 0) || sp->material >= s->nmaterials) {
-            seterr(err, errlen, "sphere %u: needs a finite centre, radius > 0 and a material",
+            err_set(err, errlen, "sphere %u: needs a finite centre, radius > 0 and a material",
                    (unsigned)i);
             return -1;
         }
@@ -382,7 +374,7 @@ static int validate(scene_t *s, char *err, size_t errlen)
         if (!v3_finite(c->base) || !v3_finite(c->apex) || !finite_nonneg(c->rb) ||
             !finite_nonneg(c->ra) || (c->rb == 0 && c->ra == 0) ||
             v3_len(v3_sub(c->apex, c->base)) == 0 || c->material >= s->nmaterials) {
-            seterr(err, errlen,
+            err_set(err, errlen,
                    "cone %u: needs distinct finite end points, radii >= 0 (not both 0) and a "
                    "material",
                    (unsigned)i);
@@ -393,34 +385,34 @@ static int validate(scene_t *s, char *err, size_t errlen)
         const plane_t *p = &s->planes[i];
         if (!v3_finite(p->n) || v3_len(p->n) == 0 || !v3_finite(p->origin) ||
             p->material >= s->nmaterials) {
-            seterr(err, errlen, "plane %u: needs a finite point, a non-zero normal and a material",
+            err_set(err, errlen, "plane %u: needs a finite point, a non-zero normal and a material",
                    (unsigned)i);
             return -1;
         }
     }
     for (uint32_t i = 0; i < s->nverts; i++)
         if (!v3_finite(s->pos[i]) || !v3_finite(s->nrm[i])) {
-            seterr(err, errlen, "vertex %u: coordinates must be finite", (unsigned)i);
+            err_set(err, errlen, "vertex %u: coordinates must be finite", (unsigned)i);
             return -1;
         }
     for (uint32_t i = 0; i < s->ntris; i++) {
         const tri_t *t = &s->tris[i];
         if (t->v[0] >= s->nverts || t->v[1] >= s->nverts || t->v[2] >= s->nverts ||
             (t->material & TRI_MAT_MASK) >= s->nmaterials) {
-            seterr(err, errlen, "triangle %u: vertex or material index out of range", (unsigned)i);
+            err_set(err, errlen, "triangle %u: vertex or material index out of range", (unsigned)i);
             return -1;
         }
     }
     for (uint32_t i = 0; i < s->nobjects; i++) {
         const object_t *o = &s->objects[i];
         if ((uint64_t)o->first_tri + o->ntri > s->ntris || o->group_size == 0) {
-            seterr(err, errlen, "object %u (%s): triangle range out of bounds", (unsigned)i,
+            err_set(err, errlen, "object %u (%s): triangle range out of bounds", (unsigned)i,
                    o->name);
             return -1;
         }
     }
     if (!v3_finite(s->background) || !v3_finite(s->ambient)) {
-        seterr(err, errlen, "background and ambient colours must be finite");
+        err_set(err, errlen, "background and ambient colours must be finite");
         return -1;
     }
     return 0;

@@ -12,6 +12,7 @@
  * a key or an index, and pop it by restoring the saved length.
  */
 #include "scene_load.h"
+#include "err.h"
 
 #include <cJSON.h>
 #include <limits.h>
@@ -87,6 +88,7 @@ static int fail(jctx_t *c, const char *fmt, ...)
         snprintf(c->err, c->errlen, "%s: %s: %s", c->name, c->path, msg);
     else
         snprintf(c->err, c->errlen, "%s: %s", c->name, msg);
+    err_clean(c->err); /* messages passed through from assets and meshes too */
     return -1;
 }
 

@@ -10,6 +10,7 @@
  * return the same colour bit for bit.
  */
 #include "texture.h"
+#include "err.h"
 
 #include <png.h>
 #include <setjmp.h>
@@ -27,15 +28,6 @@
  * x * w for images up to 2^28 texels wide. */
 #define TEX_SNAP 0x1p-24
 
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 texture_t *texture_new_checker(vec3 c0, vec3 c1)
 {
@@ -105,13 +97,13 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &src, png_on_error,
                                              png_on_warning);
     if (!png) {
-        seterr(err, errlen, "%s: out of memory", name);
+        err_set(err, errlen, "%s: out of memory", name);
         return NULL;
     }
     png_infop info = png_create_info_struct(png);
     if (!info) {
         png_destroy_read_struct(&png, NULL, NULL);
-        seterr(err, errlen, "%s: out of memory", name);
+        err_set(err, errlen, "%s: out of memory", name);
         return NULL;
     }
     /* Everything freed after a longjmp is volatile. */
@@ -120,7 +112,7 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     texture_t *volatile tex = NULL;
 
     if (setjmp(png_jmpbuf(png))) {
-        seterr(err, errlen, "%s: invalid PNG: %s", name, src.msg[0] ? src.msg : "decode error");
+        err_set(err, errlen, "%s: invalid PNG: %s", name, src.msg[0] ? src.msg : "decode error");
         goto fail;
     }
     png_set_read_fn(png, &src, png_src_read);
@@ -133,7 +125,7 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     png_get_IHDR(png, info, &w, &h, &depth, &ctype, &interlace, NULL, NULL);
     if (w == 0 || h == 0 || w > 0x7fffffffu || h > 0x7fffffffu ||
         (uint64_t)w * h > (uint64_t)max_texels) {
-        seterr(err, errlen, "%s: image %ux%u exceeds the limit of %zu texels", name,
+        err_set(err, errlen, "%s: image %ux%u exceeds the limit of %zu texels", name,
                (unsigned)w, (unsigned)h, max_texels);
         goto fail;
     }
@@ -155,7 +147,7 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     size_t rowbytes = png_get_rowbytes(png, info);
     size_t bpc = odepth == 16 ? 2 : 1;
     if (ochan != 3 || (odepth != 8 && odepth != 16) || rowbytes != (size_t)w * 3 * bpc) {
-        seterr(err, errlen, "%s: unsupported PNG layout (%d channels, %d bits)", name, ochan,
+        err_set(err, errlen, "%s: unsupported PNG layout (%d channels, %d bits)", name, ochan,
                odepth);
         goto fail;
     }
@@ -164,13 +156,13 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     rows = malloc((size_t)h * sizeof *rows);
     tex = calloc(1, sizeof *tex);
     if (!pixels || !rows || !tex) {
-        seterr(err, errlen, "%s: out of memory for %ux%u texels", name, (unsigned)w,
+        err_set(err, errlen, "%s: out of memory for %ux%u texels", name, (unsigned)w,
                (unsigned)h);
         goto fail;
     }
     tex->texels = malloc(ntex * 3 * sizeof(float));
     if (!tex->texels) {
-        seterr(err, errlen, "%s: out of memory for %ux%u texels", name, (unsigned)w,
+        err_set(err, errlen, "%s: out of memory for %ux%u texels", name, (unsigned)w,
                (unsigned)h);
         goto fail;
     }
@@ -218,7 +210,7 @@ texture_t *texture_new_png(const char *name, const uint8_t *data, size_t len, si
     if (!name)
         name = "texture";
     if (!data || len < 8 || png_sig_cmp((png_const_bytep)data, 0, 8) != 0) {
-        seterr(err, errlen, "%s: not a PNG file", name);
+        err_set(err, errlen, "%s: not a PNG file", name);
         return NULL;
     }
     return decode_png(name, data, len, max_texels ? max_texels : TEX_DEFAULT_MAX_TEXELS, err,

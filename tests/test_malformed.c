@@ -146,6 +146,14 @@ static const row_t rows[] = {
     {MESH("bogus 1 2 3\n"), NULL, {NULL}, 0, 1,
      "x.json: objects[0].file: m.obj:1: unknown statement 'bogus'"},
     {MESH(""), NULL, {NULL}, 0, 1, "x.json: objects[0].file: m.obj: no faces"},
+    /* control bytes from a file never reach the terminal: replaced by '?' */
+    {MESH("v 0 0 0\n\033[2Jred 1 2 3\n"), NULL, {NULL}, 0, 1,
+     "x.json: objects[0].file: m.obj:2: unknown statement '?[2Jred'"},
+    {JSON(", \"objects\": [{\"type\": \"mesh\", \"file\": \"a\\u001b[2Jb.obj\"}]"), NULL,
+     {NULL}, 0, 1, "x.json: objects[0].file: a?[2Jb.obj: asset name contains a control character"},
+    /* one polygon may not stall a worker (ear clipping is quadratic) */
+    {NFF(NFF_V "p 100000\n0 0 0\n"), NULL, {NULL}, 0, 1,
+     "x.nff:7: polygon has 100000 vertices, the limit is 8192"},
     {{{"x.json", MESH_SCENE, 0, TEXT}}, NULL, {NULL}, 0, 1,
      "x.json: objects[0].file: m.obj: cannot open"},
     {JSON(", \"objects\": [{\"type\": \"mesh\", \"file\": \"../m.obj\"}]"), NULL, {NULL}, 0, 1,
