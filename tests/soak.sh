@@ -46,10 +46,10 @@ left() { l=$((deadline - $(date +%s))); [ $l -gt 0 ] || l=1; echo $l; }
 # Each job uses one of these settings (cycled), referenced once each.
 settings() {
     case $(($1 % 4)) in
-    0) echo "--size 96x72" ;;
-    1) echo "--size 120x90 --aa grid:2" ;;
-    2) echo "--size 80x60 --aa whitted --band-rows 3" ;;
-    3) echo "--size 64x96 --depth 3" ;;
+    0) echo "--size 160x120 --aa grid:2" ;;
+    1) echo "--size 200x150 --aa grid:3" ;;
+    2) echo "--size 160x120 --aa whitted --band-rows 3" ;;
+    3) echo "--size 128x192 --depth 3 --aa grid:2" ;;
     esac
 }
 k=0
@@ -83,13 +83,13 @@ ep=$(cat "$tmp/ep")
 n=0
 while [ $n -lt "$NW" ]; do start_worker $n; n=$((n + 1)); done
 
-# Chaos: every 0.2 .. 1.0 s a random worker is SIGKILLed and started again.
+# Chaos: every 0.1 .. 0.5 s a random worker is SIGKILLed and started again.
 (
     seed=$SEED
     kills=0
     while :; do
         seed=$(( (seed * 1103515245 + 12345) % 2147483648 ))
-        sleep "0.$(( 2 + seed % 9 ))"
+        sleep "0.$(( 1 + seed % 5 ))"
         slot=$(( (seed / 16) % NW ))
         p=$(cat "$tmp/wpid.$slot" 2>/dev/null)
         [ -n "$p" ] && kill -9 "$p" 2>/dev/null
