@@ -847,7 +847,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
                                  const ray_pre_t *pre, hit_t *h, counters_t *c, bool any,
                                  const trav_t *tvp, bool fast)
 {
-    const trav_t tv = *tvp;
+    const trav_t *tv = tvp;
     stack_entry_t stack[3 * BVH_MAX_DEPTH + 4];
     int sp = 0;
     uint64_t bound_tests = 0;
@@ -858,7 +858,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
         if (cur.count == 0) {
             const bvh4_node_t *n = &b->n4[cur.child];
             float tn[4];
-            int mask = box4(n, &tv, fast, tbest, h->t, tn);
+            int mask = box4(n, tv, fast, tbest, h->t, tn);
             bound_tests += 4;
             if (mask) {
                 int k0 = ctz4(mask), m1 = mask & (mask - 1);
