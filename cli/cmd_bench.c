@@ -8,6 +8,8 @@
  *                          [--plot FILE.png] [--heatmap FILE.png] [--md FILE]
  *       a reference render, then a ladder of settings with time, rays,
  *       samples per pixel, RMSE and PSNR against the reference.
+ *   rayfarm bench rays SCENE [--size WxH] [--reps N]   (cli/bench_rays.c)
+ *       primary-ray throughput of the native BVH beside Embree's.
  * Timings are printed, never asserted.
  */
 #include <math.h>
@@ -413,6 +415,7 @@ int cmd_bench(int argc, char **argv)
         return bench_rays(argc - 1, argv + 1);
     fprintf(stderr, "usage: rayfarm bench extents [SCENE] [--size WxH] [--threads N] [--md FILE]\n"
                     "       rayfarm bench accuracy SCENE [--size WxH] [--threads N] [--csv F] "
-                    "[--plot F.png] [--heatmap F.png] [--md F]\n");
+                    "[--plot F.png] [--heatmap F.png] [--md F]\n"
+                    "       rayfarm bench rays SCENE [--size WxH] [--reps N]\n");
     return 2;
 }

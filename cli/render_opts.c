@@ -17,7 +17,8 @@ const char render_opts_usage[] =
     "  --depth N              maximum trace depth, eye ray = 1 (scene's, else 5)\n"
     "  --cutoff W             do not trace rays whose weight is below W (0 = off)\n"
     "  --spd                  the SPD testing procedure (pixel corners, depth 5, ...)\n"
-    "  --accel none|sphere|spheres|bvh  acceleration scheme (bvh)\n"
+    "  --accel none|sphere|spheres|bvh|embree  acceleration scheme (bvh; embree:\n"
+    "                         optional, in-process only, not bit-identical)\n"
     "  --texture-filter bilinear|nearest  override every texture's filter\n"
     "  --debug cost|normals   write a debug view instead of the image\n"
     "  --threads N            render threads (default: all cores)\n"
@@ -118,7 +119,7 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
         return parse_double(a, v, 0, 0.999999, &o->rs.cutoff) ? -1 : 1;
     } else if (strcmp(a, "--accel") == 0) {
         if (accel_kind_parse(v, &o->accel)) {
-            fprintf(stderr, "rayfarm: --accel: expected none, sphere, spheres or bvh, got '%s'\n",
+            fprintf(stderr, "rayfarm: --accel: expected none, sphere, spheres, bvh or embree, got '%s'\n",
                     v);
             return -1;
         }

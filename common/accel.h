@@ -1,17 +1,23 @@
 /*
  * accel.h - acceleration structures: none, the seed's bounding spheres, BVH.
  *
- * Built once by scene_commit() and read-only afterwards. Every scheme
- * returns the same closest hit (same t, same primitive, same barycentrics)
- * for the same ray, because all of them call geom_prim_update() with its
- * shared tie-break; images are identical bit for bit across schemes.
+ * Built once by scene_commit() and read-only afterwards. Every native
+ * scheme returns the same closest hit (same t, same primitive, same
+ * barycentrics) for the same ray, because all of them call
+ * geom_prim_update() with its shared tie-break; images are identical bit
+ * for bit across them.
  *
  *  ACCEL_NONE    every ray against every primitive;
  *  ACCEL_SPHERE  one bounding sphere per mesh object (the seed's extent);
  *  ACCEL_SPHERES a bounding sphere per group of an object (a teapot patch)
  *                under the object's sphere (the seed's hierarchy);
- *  ACCEL_BVH     binned SAH BVH over all bounded primitives, flattened
- *                nodes, ordered traversal; planes are tested apart.
+ *  ACCEL_BVH     binned SAH BVH over all bounded primitives, collapsed to
+ *                a 4-wide tree with SSE float box tests (conservative),
+ *                ordered traversal; planes are tested apart (bvh.h).
+ *  ACCEL_EMBREE  optional (built when libembree-dev is present): Intel
+ *                Embree 3 for triangles, our kernels for the rest; float
+ *                arithmetic, so close to but NOT bit-identical with the
+ *                native schemes; refused by the farm (accel_embree.c).
  */
 #ifndef RF_ACCEL_H
 #define RF_ACCEL_H

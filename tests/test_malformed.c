@@ -207,7 +207,7 @@ static const row_t rows[] = {
     {OK_SCENE, NULL, {"--aa", "grid:0"}, 0, 2, "--aa: expected none, whitted or grid:N"},
     {OK_SCENE, NULL, {"--depth", "0"}, 0, 2, "--depth: expected an integer in 1..64, got '0'"},
     {OK_SCENE, NULL, {"--threads", "abc"}, 0, 2, "--threads: expected an integer"},
-    {OK_SCENE, NULL, {"--accel", "foo"}, 0, 2, "--accel: expected none, sphere, spheres or bvh"},
+    {OK_SCENE, NULL, {"--accel", "foo"}, 0, 2, "--accel: expected none, sphere, spheres, bvh or embree"},
     {OK_SCENE, NULL, {"--cutoff", "1"}, 0, 2, "--cutoff: expected a number in [0, 0.999999]"},
     {OK_SCENE, NULL, {"--aa-depth", "9"}, 0, 2, "--aa-depth: expected an integer in 0..6"},
     {OK_SCENE, NULL, {"--aa-threshold", "nan"}, 0, 2, "--aa-threshold: expected a number"},
