@@ -101,11 +101,22 @@ static pid_t spawn(farm_t *f, const char *const *argv, const char *out_path)
         base = base ? base + 1 : argv[0];
         if (vg && strcmp(vg, "1") == 0 &&
             (strcmp(base, "rayfarm-master") == 0 || strcmp(base, "rayfarm-worker") == 0)) {
+            /* Heartbeats 10 x longer: a process 20-50 times slower would
+             * miss them and be dropped again and again. --fair-sched: the
+             * main thread must not starve behind the render threads. */
             const char *vargv[40] = {"valgrind", "-q", "--error-exitcode=99", "--leak-check=full",
-                                     "--errors-for-leak-kinds=definite", "--show-leak-kinds=definite"};
-            int k = 6;
-            for (int i = 0; argv[i] && k < 39; i++)
+                                     "--errors-for-leak-kinds=definite", "--show-leak-kinds=definite",
+                                     "--fair-sched=yes"};
+            int k = 7;
+            static char hb[16];
+            for (int i = 0; argv[i] && k < 39; i++) {
                 vargv[k++] = argv[i];
+                if (strcmp(argv[i], "--heartbeat") == 0 && argv[i + 1]) {
+                    snprintf(hb, sizeof hb, "%ld", 10 * strtol(argv[i + 1], NULL, 10));
+                    vargv[k++] = hb;
+                    i++;
+                }
+            }
             vargv[k] = NULL;
             execvp("valgrind", (char *const *)vargv);
             _exit(127);
