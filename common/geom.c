@@ -301,7 +301,8 @@ static void surface_tri(const scene_t *s, const hit_t *h, surface_t *sf)
     sf->material = tr->material & TRI_MAT_MASK;
 }
 
-static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
+static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                           bool want_uv)
 {
     const sphere_t *sp = &s->spheres[PRIM_INDEX(h->prim)];
     vec3 q = v3_sub(v3_madd(r->o, r->d, h->t), sp->c);
@@ -311,8 +312,12 @@ static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, sur
     sf->p = v3_madd(sp->c, n, sp->r);
     sf->ng = n;
     sf->ns = n;
-    sf->u = angle_u(n.y, n.x);
-    sf->v = acos(clamp1(n.z)) / GEOM_PI;
+    if (want_uv) {
+        sf->u = angle_u(n.y, n.x);
+        sf->v = acos(clamp1(n.z)) / GEOM_PI;
+    } else {
+        sf->u = sf->v = 0;
+    }
     sf->material = sp->material;
 }
 
@@ -330,7 +335,8 @@ static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surf
     sf->material = pl->material;
 }
 
-static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
+static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                         bool want_uv)
 {
     const cone_t *c = &s->cones[PRIM_INDEX(h->prim)];
     vec3 w;
@@ -349,12 +355,18 @@ static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surfa
     /* Gradient of |q_perp| - (rb + k h): outward. */
     sf->ng = v3_norm(v3_madd(radial, w, -k));
     sf->ns = sf->ng;
-    sf->u = angle_u(v3_dot(radial, tv), v3_dot(radial, tu));
+    sf->u = want_uv ? angle_u(v3_dot(radial, tv), v3_dot(radial, tu)) : 0;
     sf->v = hh > 0 ? ht / hh : 0;
     sf->material = c->material;
 }
 
 void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
+{
+    geom_surface_ex(s, r, h, sf, true);
+}
+
+void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                     bool want_uv)
 {
     assert(h->prim != PRIM_NONE); /* only hits have surfaces */
     switch (PRIM_KIND(h->prim)) {
@@ -362,10 +374,10 @@ void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *s
         surface_tri(s, h, sf);
         break;
     case PRIM_SPHERE:
-        surface_sphere(s, r, h, sf);
+        surface_sphere(s, r, h, sf, want_uv);
         break;
     case PRIM_CONE:
-        surface_cone(s, r, h, sf);
+        surface_cone(s, r, h, sf, want_uv);
         break;
     default:
         surface_plane(s, r, h, sf);

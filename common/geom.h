@@ -65,6 +65,12 @@ typedef struct surface {
  * interpolated normals fall back to the geometric normal. */
 void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf);
 
+/* geom_surface() with (u, v) computed only when want_uv (else 0): the
+ * shader asks for them only in scenes with textures, which saves the
+ * atan2 and acos of every sphere and cone hit elsewhere. */
+void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                     bool want_uv);
+
 /* Axis-aligned bounds of a primitive (not for planes). */
 void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi);
 

@@ -88,7 +88,7 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp)
         if (!accel_closest(s->accel, s, &r, &h, ctx->c))
             return tr;
         surface_t sf;
-        geom_surface(s, &r, &h, &sf);
+        geom_surface_ex(s, &r, &h, &sf, false);
         const material_t *m = &s->materials[sf.material];
         if (m->kt <= 0)
             return v3(0, 0, 0);
@@ -174,7 +174,7 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
         ctx->c->eye_hits++;
 
     surface_t sf;
-    geom_surface(s, r, &h, &sf);
+    geom_surface_ex(s, r, &h, &sf, s->effects.textures);
     const material_t *m = &s->materials[sf.material];
 
     /* Which side was hit: normals are turned to face the incoming ray. */
