@@ -1,6 +1,7 @@
 /* proto.c - encode and validating decode of RAYFARM01 messages. See proto.h. */
 #include "proto.h"
 
+#include <inttypes.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -862,8 +863,10 @@ int proto_encode(const proto_msg_t *m, frames_t *fr)
         put_u32(b + 24, (uint32_t)COUNTERS_NFIELDS);
         for (size_t i = 0; i < COUNTERS_NFIELDS; i++)
             put_u64(b + 28 + 8 * i, c[i]);
+        /* microseconds, rounded to nearest so that decode + encode gives
+         * the same bytes; 0 for a time that is not in [0, 1e12) s */
         double us = m->render_s > 0 && m->render_s < 1e12 ? m->render_s * 1e6 : 0;
-        put_u64(b + 28 + 8 * COUNTERS_NFIELDS, (uint64_t)us);
+        put_u64(b + 28 + 8 * COUNTERS_NFIELDS, (uint64_t)llround(us));
         if (frames_add(fr, b, PROTO_RESULT_HEAD_LEN) < 0 ||
             frames_add_ref(fr, m->blob, m->blob_len) < 0)
             goto fail;
@@ -1073,7 +1076,12 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
         for (size_t i = 0; i < COUNTERS_NFIELDS; i++)
             c[i] = get_u64(p->data + 28 + 8 * i);
         memcpy(&m->counters, c, sizeof c);
-        m->render_s = (double)get_u64(p->data + 28 + 8 * COUNTERS_NFIELDS) * 1e-6;
+        uint64_t render_us = get_u64(p->data + 28 + 8 * COUNTERS_NFIELDS);
+        if (render_us >= UINT64_C(1000000000000000000)) { /* 1e12 s: encode's range */
+            snprintf(e, sizeof e, "render time %" PRIu64 " us out of range", render_us);
+            goto bad;
+        }
+        m->render_s = (double)render_us * 1e-6;
         if (m->y0 >= m->y1 || m->y1 > PROTO_MAX_SIDE || m->width < 1 || m->width > PROTO_MAX_SIDE) {
             snprintf(e, sizeof e, "rows %u..%u width %u out of range", m->y0, m->y1, m->width);
             goto bad;
