@@ -1,5 +1,6 @@
 /* bundle.c - scene bundles. See bundle.h. */
 #include "bundle.h"
+#include "le.h"
 
 #include <stdbool.h>
 #include <stdio.h>
@@ -10,34 +11,6 @@
 
 #define HEAD_LEN 12     /* magic + count */
 #define ITEM_HEAD_LEN 12 /* name_len + data_len */
-
-static void put_u32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static void put_u64(uint8_t *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static uint32_t get_u32(const uint8_t *p)
-{
-    uint32_t v = 0;
-    for (int i = 3; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
-
-static uint64_t get_u64(const uint8_t *p)
-{
-    uint64_t v = 0;
-    for (int i = 7; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
 
 void bundle_hash(const uint8_t *blob, size_t len, uint8_t hash[BUNDLE_HASH_LEN])
 {

@@ -1,5 +1,6 @@
 /* proto.c - encode and validating decode of RAYFARM01 messages. See proto.h. */
 #include "proto.h"
+#include "le.h"
 
 #include <inttypes.h>
 #include <math.h>
@@ -151,35 +152,7 @@ void frames_release(frames_t *fr)
     fr->n = 0;
 }
 
-/* ---- little-endian integers and floats ------------------------------------ */
-
-static void put_u32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static void put_u64(uint8_t *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static uint32_t get_u32(const uint8_t *p)
-{
-    uint32_t v = 0;
-    for (int i = 3; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
-
-static uint64_t get_u64(const uint8_t *p)
-{
-    uint64_t v = 0;
-    for (int i = 7; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
+/* ---- little-endian floats (integers: le.h) -------------------------------- */
 
 void proto_put_floats(uint8_t *dst, const float *src, size_t n)
 {

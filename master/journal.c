@@ -1,5 +1,6 @@
 /* journal.c - the master's durable state. See journal.h. */
 #include "journal.h"
+#include "le.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -20,34 +21,6 @@
 #define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)
 #define REC_SUM_LEN 16 /* BLAKE2b-128 of head and pixels, after the pixels */
 #define MAX_FILE ((size_t)PROTO_MAX_MSG)
-
-static void put_u32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static void put_u64(uint8_t *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static uint32_t get_u32(const uint8_t *p)
-{
-    uint32_t v = 0;
-    for (int i = 3; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
-
-static uint64_t get_u64(const uint8_t *p)
-{
-    uint64_t v = 0;
-    for (int i = 7; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
 
 static void job_path(char *buf, size_t len, const char *dir, uint64_t id, const char *file)
 {
