@@ -14,29 +14,10 @@
 #include "geom.h"
 #include "scene.h"
 #include "stats.h"
+#include "support/rng.h"
 
 /* ---- helpers ------------------------------------------------------------ */
 
-static uint64_t rng_next(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-static double rng_unit(uint64_t *s) { return (double)(rng_next(s) >> 11) * 0x1p-53; }
-static double rng_range(uint64_t *s, double a, double b) { return a + (b - a) * rng_unit(s); }
-
-static vec3 rng_dir(uint64_t *s)
-{
-    for (;;) {
-        vec3 v = v3(2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1);
-        double l = v3_len(v);
-        if (l > 0.1 && l <= 1)
-            return v3_scale(v, 1 / l);
-    }
-}
 
 /* A direction that is often axis parallel, with +0 and -0 components. */
 static vec3 rng_dir_axes(uint64_t *s)

@@ -17,26 +17,8 @@
 #include "geom.h"
 #include "ray.h"
 #include "scene.h"
+#include "support/rng.h"
 
-static uint64_t rng_next(uint64_t *s)
-{
-    uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-static double rng_unit(uint64_t *s) { return (double)(rng_next(s) >> 11) * 0x1p-53; }
-
-static vec3 rng_dir(uint64_t *s)
-{
-    for (;;) {
-        vec3 v = v3(2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1, 2 * rng_unit(s) - 1);
-        double l = v3_len(v);
-        if (l > 0.1 && l <= 1)
-            return v3_scale(v, 1 / l);
-    }
-}
 
 /* Two unit vectors perpendicular to unit d. */
 static void perp(vec3 d, vec3 *a, vec3 *b) { v3_frame(d, a, b); }
