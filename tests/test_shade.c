@@ -50,20 +50,40 @@ static void test_refract_snell_and_grazing(void **state)
     }
 }
 
-/* Reflectance plus transmittance is 1 at every angle, from both sides,
- * and reflectance is within [0, 1]; normal incidence gives ((n1-n2)/(n1+n2))^2. */
+/* Transmittance from the Fresnel transmission amplitudes, computed apart
+ * from shade_fresnel(): T = (eta_t cos_t / eta_i cos_i) (t_s^2 + t_p^2) / 2
+ * with t_s = 2 eta_i cos_i / (eta_i cos_i + eta_t cos_t) and
+ * t_p = 2 eta_i cos_i / (eta_t cos_i + eta_i cos_t); 0 past the critical
+ * angle. */
+static double fresnel_transmittance(double cos_i, double eta_i, double eta_t)
+{
+    double sin2_t = (eta_i / eta_t) * (eta_i / eta_t) * (1 - cos_i * cos_i);
+    if (sin2_t >= 1 || cos_i <= 0)
+        return 0;
+    double cos_t = sqrt(1 - sin2_t);
+    double ts = 2 * eta_i * cos_i / (eta_i * cos_i + eta_t * cos_t);
+    double tp = 2 * eta_i * cos_i / (eta_t * cos_i + eta_i * cos_t);
+    return (eta_t * cos_t) / (eta_i * cos_i) * 0.5 * (ts * ts + tp * tp);
+}
+
+/* Reflectance plus transmittance is 1 at every angle, from both sides:
+ * shade_fresnel()'s R against T computed from the transmission amplitudes
+ * (a sign or index slip in either formula breaks the sum). Naive code
+ * using Schlick's approximation misses by up to 0.17 on these pairs. Normal
+ * incidence gives ((n1 - n2) / (n1 + n2))^2. */
 static void test_fresnel_energy(void **state)
 {
     (void)state;
-    const double etas[] = {1.0 / 1.5, 1.5, 1.0 / 1.33, 1.33, 1.0};
-    for (size_t k = 0; k < sizeof etas / sizeof etas[0]; k++) {
-        for (int i = 0; i <= 2000; i++) {
+    const double iors[][2] = {{1, 1.5}, {1.5, 1}, {1, 1.33}, {1.33, 1}, {1.33, 1.5}, {1, 1}};
+    for (size_t k = 0; k < sizeof iors / sizeof iors[0]; k++) {
+        double ei = iors[k][0], et = iors[k][1];
+        for (int i = 1; i <= 2000; i++) {
             double c = i / 2000.0;
-            double r = shade_fresnel(c, etas[k]);
-            double t = 1.0 - r;
+            double r = shade_fresnel(c, ei / et);
+            double t = fresnel_transmittance(c, ei, et);
             assert_true(isfinite(r));
             assert_true(r >= 0 && r <= 1);
-            assert_true(fabs(r + t - 1.0) == 0);
+            assert_true(fabs(r + t - 1.0) < 1e-12);
         }
     }
     double r0 = shade_fresnel(1.0, 1.0 / 1.5);
