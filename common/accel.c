@@ -260,27 +260,47 @@ static bool test_tris(const scene_t *s, uint32_t first, uint32_t n, const ray_t 
     return false;
 }
 
+/* The planes, unbounded, tested apart from the BVH and Embree: cheap, and
+ * often near (a floor) so they tighten h->t first. */
+static bool test_planes(const scene_t *s, const ray_t *r, hit_t *h, counters_t *c, bool any)
+{
+    for (uint32_t i = 0; i < s->nplanes; i++) {
+        double t;
+        if (c)
+            c->tests_plane++;
+        if (!geom_plane(&s->planes[i], r, r->tmax, &t))
+            continue;
+        if (any)
+            return true;
+        geom_hit_update(h, PRIM_ID(PRIM_PLANE, i), t, 0, 0);
+    }
+    return false;
+}
+
 /* Closest (any = false: updates h, returns false) or any hit. */
 static bool query(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c,
                   bool any)
 {
-    ray_pre_t pre;
-    geom_ray_pre(r, &pre);
-    /* Planes first: cheap, and often near (a floor) so they tighten h->t. */
-    for (uint32_t i = 0; i < s->nplanes; i++)
-        if (test_prim(s, PRIM_ID(PRIM_PLANE, i), r, &pre, h, c, any) && any)
+    if (a->info.kind == ACCEL_BVH || a->info.kind == ACCEL_EMBREE) {
+        if (test_planes(s, r, h, c, any))
             return true;
-    switch (a->info.kind) {
-    case ACCEL_BVH:
-        if (any)
-            return bvh_any(a->bvh, s, r, &pre, c);
-        bvh_closest(a->bvh, s, r, &pre, h, c);
-        return false;
-    case ACCEL_EMBREE:
+        if (a->info.kind == ACCEL_BVH) { /* it computes the triangle shear when needed */
+            if (any)
+                return bvh_any(a->bvh, s, r, c);
+            bvh_closest(a->bvh, s, r, h, c);
+            return false;
+        }
         if (any)
             return embree_any(a->emb, s, r, c);
         embree_closest(a->emb, s, r, h, c);
         return false;
+    }
+    ray_pre_t pre;
+    geom_ray_pre(r, &pre);
+    for (uint32_t i = 0; i < s->nplanes; i++)
+        if (test_prim(s, PRIM_ID(PRIM_PLANE, i), r, &pre, h, c, any) && any)
+            return true;
+    switch (a->info.kind) {
     case ACCEL_SPHERE:
     case ACCEL_SPHERES:
         for (uint32_t i = 0; i < a->nloose; i++)

@@ -6,7 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <xmmintrin.h> /* SSE: the x86-64 baseline */
+#include <emmintrin.h> /* SSE2: the x86-64 baseline */
 
 #define BVH_BINS 16
 #define BVH_LEAF_MAX 4
@@ -688,38 +688,60 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
 #endif
 
 typedef struct trav {
-    bool fast;           /* the float SSE test applies */
-    __m128 on[3], of[3]; /* origin for entry / exit planes, per axis */
-    __m128 inv[3];       /* 1 / d per axis, float */
-    int near[3], far[3]; /* index into bvh4_node_t.b of entry / exit plane */
+    __m128 on[3], of[3]; /* origin for entry / exit planes, per axis, in all lanes */
+    __m128 inv[3];       /* 1 / d per axis, float, in all lanes */
     __m128 tmin;
+    size_t near[3], far[3]; /* byte offset in bvh4_node_t.b of the entry / exit plane */
+    bool fast;           /* the float SSE test applies */
     slab_ray_t sr;       /* the double test (fallback) */
 } trav_t;
 
 static void trav_setup(const ray_t *r, trav_t *tv)
 {
-    double o[3] = {r->o.x, r->o.y, r->o.z}, d[3] = {r->d.x, r->d.y, r->d.z};
-    bool fast = r->tmin >= 0;
-    for (int a = 0; a < 3; a++)
-        fast &= fabs(o[a]) <= 0x1p64 && (d[a] == 0 || fabs(d[a]) >= 0x1p-64);
+    const double ox = r->o.x, oy = r->o.y, oz = r->o.z;
+    const double dx = r->d.x, dy = r->d.y, dz = r->d.z;
+    /* & and |, not && and ||: one pass without branches */
+    bool fast = (r->tmin >= 0) & (fabs(ox) <= 0x1p64) & (fabs(oy) <= 0x1p64) &
+                (fabs(oz) <= 0x1p64) & ((dx == 0) | (fabs(dx) >= 0x1p-64)) &
+                ((dy == 0) | (fabs(dy) >= 0x1p-64)) & ((dz == 0) | (fabs(dz) >= 0x1p-64));
     tv->fast = fast;
     if (!fast) {
         slab_setup(r, &tv->sr);
         return;
     }
+    /* The origin in float, lanes x, y, z, 0; |o| <= 2^64, so finite. */
+    __m128 o = _mm_movelh_ps(_mm_cvtpd_ps(_mm_set_pd(oy, ox)), _mm_cvtpd_ps(_mm_set_pd(0, oz)));
+    /* f = RN(o) is within half an ulp of o; delta = |f| 2^-23 + FLT_MIN is
+     * at least one ulp of f (FLT_MIN covers zero and subnormal f), so
+     * f + delta >= o >= f - delta, both rounded to nearest. */
+    const __m128 absmask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    __m128 delta = _mm_add_ps(_mm_mul_ps(_mm_and_ps(o, absmask), _mm_set1_ps(0x1p-23f)),
+                              _mm_set1_ps(FLT_MIN));
+    __m128 up = _mm_add_ps(o, delta), dn = _mm_sub_ps(o, delta);
+    /* 1 / d in double, then rounded to float (+-inf for +-0); the sign
+     * of d (signbit: -0 counts as negative, like -inf) picks the planes. */
+    __m128d inv_xy = _mm_div_pd(_mm_set1_pd(1.0), _mm_set_pd(dy, dx));
+    __m128d inv_z1 = _mm_div_pd(_mm_set1_pd(1.0), _mm_set_pd(1.0, dz));
+    __m128 inv = _mm_movelh_ps(_mm_cvtpd_ps(inv_xy), _mm_cvtpd_ps(inv_z1));
+    __m128 neg = _mm_castsi128_ps(_mm_srai_epi32(_mm_castps_si128(inv), 31));
+    __m128 on = _mm_or_ps(_mm_and_ps(neg, dn), _mm_andnot_ps(neg, up));
+    __m128 of = _mm_or_ps(_mm_and_ps(neg, up), _mm_andnot_ps(neg, dn));
+    tv->on[0] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(0, 0, 0, 0));
+    tv->on[1] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(1, 1, 1, 1));
+    tv->on[2] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(2, 2, 2, 2));
+    tv->of[0] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(0, 0, 0, 0));
+    tv->of[1] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(1, 1, 1, 1));
+    tv->of[2] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(2, 2, 2, 2));
+    tv->inv[0] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(0, 0, 0, 0));
+    tv->inv[1] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(1, 1, 1, 1));
+    tv->inv[2] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(2, 2, 2, 2));
+    int m = _mm_movemask_ps(inv);
     for (int a = 0; a < 3; a++) {
-        int neg = signbit(d[a]) ? 1 : 0;
-        tv->near[a] = a + 3 * neg;
-        tv->far[a] = a + 3 * (1 - neg);
-        /* |o| <= 2^64: the float conversion is finite, one step at most */
-        float f = (float)o[a];
-        float up = (double)f < o[a] ? float_step(f, true) : f;
-        float dn = (double)f > o[a] ? float_step(f, false) : f;
-        tv->on[a] = _mm_set1_ps(neg ? dn : up);
-        tv->of[a] = _mm_set1_ps(neg ? up : dn);
-        tv->inv[a] = _mm_set1_ps((float)(1.0 / d[a]));
+        int na = (m >> a) & 1;
+        tv->near[a] = (size_t)(a + 3 * na) * sizeof(__m128);
+        tv->far[a] = (size_t)(a + 3 * (1 - na)) * sizeof(__m128);
     }
-    tv->tmin = _mm_set1_ps(round_down(r->tmin));
+    tv->tmin = _mm_set1_ps(r->tmin == 0 ? 0.0f : round_down(r->tmin));
 }
 
 /* The limit an entry distance is compared with, for best t tbest (a float
@@ -729,24 +751,21 @@ static inline float trav_limit(float tbest) { return tbest * BVH4_GROW + FLT_MIN
 /* Tests the four child boxes of n against (tmin, best]; returns the mask
  * of lanes hit and their entry distances in tn (floats, never above the
  * exact entry distance plus the margin). */
-static RF_ALWAYS_INLINE int box4(const bvh4_node_t *n, const trav_t *tv, bool fast, float tbest,
+static RF_ALWAYS_INLINE int box4(const bvh4_node_t *n, const trav_t *tv, bool fast, __m128 vbest,
                                  double tbest_d, float tn[4])
 {
     if (fast) {
-        const float(*bb)[4] = n->b;
-        __m128 t0 = tv->tmin, t1 = _mm_set1_ps(tbest);
-        __m128 nx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->near[0]]), tv->on[0]), tv->inv[0]);
-        __m128 fx = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->far[0]]), tv->of[0]), tv->inv[0]);
-        __m128 ny = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->near[1]]), tv->on[1]), tv->inv[1]);
-        __m128 fy = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->far[1]]), tv->of[1]), tv->inv[1]);
-        __m128 nz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->near[2]]), tv->on[2]), tv->inv[2]);
-        __m128 fz = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(bb[tv->far[2]]), tv->of[2]), tv->inv[2]);
-        t0 = _mm_max_ps(nx, t0);
-        t1 = _mm_min_ps(fx, t1);
-        t0 = _mm_max_ps(ny, t0);
-        t1 = _mm_min_ps(fy, t1);
-        t0 = _mm_max_ps(nz, t0);
-        t1 = _mm_min_ps(fz, t1);
+        const char *bb = (const char *)n->b;
+#define BOX4_PLANE(off) _mm_load_ps((const float *)(const void *)(bb + (off)))
+        __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->near[0]), tv->on[0]), tv->inv[0]);
+        __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->far[0]), tv->of[0]), tv->inv[0]);
+        __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->near[1]), tv->on[1]), tv->inv[1]);
+        __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->far[1]), tv->of[1]), tv->inv[1]);
+        __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->near[2]), tv->on[2]), tv->inv[2]);
+        __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->far[2]), tv->of[2]), tv->inv[2]);
+#undef BOX4_PLANE
+        __m128 t0 = _mm_max_ps(nz, _mm_max_ps(ny, _mm_max_ps(nx, tv->tmin)));
+        __m128 t1 = _mm_min_ps(fz, _mm_min_ps(fy, _mm_min_ps(fx, vbest)));
         t1 = _mm_add_ps(_mm_mul_ps(t1, _mm_set1_ps(BVH4_GROW)), _mm_set1_ps(FLT_MIN));
         _mm_storeu_ps(tn, t0);
         return _mm_movemask_ps(_mm_cmple_ps(t0, t1));
@@ -792,9 +811,10 @@ typedef struct stack_entry {
 } stack_entry_t;
 
 /* Tests slots [first, first + count); for any-hit returns true at the
- * first hit. */
+ * first hit. The triangle shear *pre is computed at the first triangle. */
 static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
-                      const ray_t *r, const ray_pre_t *pre, hit_t *h, counters_t *c, bool any)
+                      const ray_t *r, ray_pre_t *pre, bool *have_pre, hit_t *h, counters_t *c,
+                      bool any)
 {
     for (uint32_t i = first, e = first + count; i < e; i++) {
         const bvh_slot_t *tr = &b->slots[i];
@@ -803,17 +823,15 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
             double t, b1, b2;
             if (c)
                 c->tests_tri++;
+            if (!*have_pre) {
+                geom_ray_pre(r, pre);
+                *have_pre = true;
+            }
             if (!geom_tri(tr->p[0], tr->p[1], tr->p[2], r, pre, r->tmax, &t, &b1, &b2))
                 continue;
             if (any)
                 return true;
-            /* The tie-break of geom_prim_update(). */
-            if (t < h->t || (t == h->t && id < h->prim)) {
-                h->t = t;
-                h->prim = id;
-                h->b1 = b1;
-                h->b2 = b2;
-            }
+            geom_hit_update(h, id, t, b1, b2);
         } else if (PRIM_KIND(id) == PRIM_SPHERE) {
             /* the same centre and radius as the scene's: the same bits */
             sphere_t sp = {tr->p[0], tr->p[1].x, 0};
@@ -824,12 +842,7 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
                 continue;
             if (any)
                 return true;
-            if (t < h->t || (t == h->t && id < h->prim)) {
-                h->t = t;
-                h->prim = id;
-                h->b1 = 0;
-                h->b2 = 0;
-            }
+            geom_hit_update(h, id, t, 0, 0);
         } else if (any) {
             hit_t tmp = {r->tmax, PRIM_NONE, 0, 0};
             if (geom_prim_update(s, id, r, pre, &tmp, c))
@@ -843,22 +856,24 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
 
 /* Ordered for closest hit (the nearest hit child next, the others pushed
  * farthest first); in the order of the lanes for any hit. */
-static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t *r,
-                                 const ray_pre_t *pre, hit_t *h, counters_t *c, bool any,
-                                 const trav_t *tvp, bool fast)
+static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
+                                 counters_t *c, bool any, const trav_t *tvp, bool fast)
 {
+    ray_pre_t pre;
+    bool have_pre = false;
     const trav_t *tv = tvp;
     stack_entry_t stack[3 * BVH_MAX_DEPTH + 4];
     int sp = 0;
     uint64_t bound_tests = 0;
     bool found = false;
     float tbest = round_up(h->t), tlim = trav_limit(tbest);
+    __m128 vbest = _mm_set1_ps(tbest);
     stack_entry_t cur = {0, 0, 0};
     for (;;) {
         if (cur.count == 0) {
             const bvh4_node_t *n = &b->n4[cur.child];
             float tn[4];
-            int mask = box4(n, tv, fast, tbest, h->t, tn);
+            int mask = box4(n, tv, fast, vbest, h->t, tn);
             bound_tests += 4;
             if (mask) {
                 int k0 = ctz4(mask), m1 = mask & (mask - 1);
@@ -914,13 +929,14 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
             }
         } else {
             double before = h->t;
-            if (leaf_test(b, cur.child, cur.count, s, r, pre, h, c, any)) {
+            if (leaf_test(b, cur.child, cur.count, s, r, &pre, &have_pre, h, c, any)) {
                 found = true;
                 goto done;
             }
             if (h->t != before) {
                 tbest = round_up(h->t);
                 tlim = trav_limit(tbest);
+                vbest = _mm_set1_ps(tbest);
             }
         }
         /* Pop the nearest pending entry still in reach. */
@@ -940,29 +956,25 @@ done:
     return found;
 }
 
-static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
-                     hit_t *h, counters_t *c, bool any)
+static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c,
+                     bool any)
 {
     if (b->nn4 == 0)
         return false;
     trav_t tv;
     trav_setup(r, &tv);
     if (tv.fast)
-        return any ? walk(b, s, r, pre, h, c, true, &tv, true)
-                   : walk(b, s, r, pre, h, c, false, &tv, true);
-    return any ? walk(b, s, r, pre, h, c, true, &tv, false)
-               : walk(b, s, r, pre, h, c, false, &tv, false);
+        return any ? walk(b, s, r, h, c, true, &tv, true) : walk(b, s, r, h, c, false, &tv, true);
+    return any ? walk(b, s, r, h, c, true, &tv, false) : walk(b, s, r, h, c, false, &tv, false);
 }
 
-void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
-                 hit_t *h, counters_t *c)
+void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c)
 {
-    traverse(b, s, r, pre, h, c, false);
+    traverse(b, s, r, h, c, false);
 }
 
-bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
-             counters_t *c)
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c)
 {
     hit_t h = {r->tmax, PRIM_NONE, 0, 0};
-    return traverse(b, s, r, pre, &h, c, true);
+    return traverse(b, s, r, &h, c, true);
 }

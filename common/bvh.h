@@ -66,12 +66,10 @@ void bvh_info(const bvh_t *b, accel_info_t *info);
 /* Updates *h (initialised by the caller: t = r->tmax or a nearer hit)
  * with every primitive of the tree nearer than h->t, through the shared
  * tie-break. */
-void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
-                 hit_t *h, counters_t *c);
+void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c);
 
 /* True at the first primitive hit in (r->tmin, r->tmax). */
-bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, const ray_pre_t *pre,
-             counters_t *c);
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c);
 
 /* The double slab test (the traversal's fallback) on one box (lo x, y, z, hi x, y, z):
  * true when the ray's interval (r->tmin, tfar] meets the box, with *tn the

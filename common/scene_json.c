@@ -597,7 +597,7 @@ static int get_material(jctx_t *c, const cJSON *obj, uint32_t *index)
     if (!it) {
         if (c->default_mat < 0) {
             material_t m = material_default();
-            uint32_t idx;
+            uint32_t idx = 0;
             if (add_material(c, &m, &idx))
                 return -1;
             c->default_mat = (int)idx;
