@@ -14,7 +14,7 @@
 BUILD ?= build
 BIN ?= bin
 CC ?= cc
-OPT ?= -O2
+OPT ?= -O3
 SAN ?=
 
 CFLAGS_BASE := -std=c11 -Wall -Wextra -Wpedantic -Werror -g -ffp-contract=off \

@@ -36,12 +36,17 @@ typedef struct ray_pre {
 } ray_pre_t;
 
 /* ---- the kernels ------------------------------------------------------ */
-/* Defined here, static inline, so that the traversal loops of every
- * scheme compile them in (they are most of the work of a ray). */
+/* Defined here, inline, so that the traversal loops of every scheme
+ * compile them in (they are most of the work of a ray). */
+#if defined(__GNUC__)
+#define GEOM_INLINE static inline __attribute__((always_inline))
+#else
+#define GEOM_INLINE static inline
+#endif
 
 /* The per-ray shear of the watertight triangle test (Woop, Benthin, Wald
  * 2013); computed once per ray, only when it meets a triangle. */
-static inline void geom_ray_pre(const ray_t *r, ray_pre_t *pre)
+GEOM_INLINE void geom_ray_pre(const ray_t *r, ray_pre_t *pre)
 {
     double ad[3] = {fabs(r->d.x), fabs(r->d.y), fabs(r->d.z)};
     double d[3] = {r->d.x, r->d.y, r->d.z};
@@ -67,7 +72,7 @@ static inline void geom_ray_pre(const ray_t *r, ray_pre_t *pre)
 
 /* Each kernel returns true and sets *t (and barycentrics) for a hit with
  * r->tmin < t < tmax. */
-static inline bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_pre_t *pre, double tmax,
+GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_pre_t *pre, double tmax,
               double *t, double *b1, double *b2)
 {
     /* Vertices relative to the ray origin. */
@@ -119,7 +124,7 @@ static inline bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray
  * by the caller in a stable form, as t0 <= t1 (Ray Tracing Gems ch. 7:
  * q = bh + sign(bh) sqrt(disc), roots c / q and q / a). Returns the number
  * of usable roots (0 when q = 0 and c = 0 make both roots 0/0). */
-static inline int geom_quad_roots(double a, double bh, double c, double disc, double *t0, double *t1)
+GEOM_INLINE int geom_quad_roots(double a, double bh, double c, double disc, double *t0, double *t1)
 {
     double sq = sqrt(disc);
     double q = bh >= 0 ? bh + sq : bh - sq;
@@ -141,7 +146,7 @@ static inline int geom_quad_roots(double a, double bh, double c, double disc, do
     return 2;
 }
 
-static inline bool geom_sphere(const sphere_t *s, const ray_t *r, double tmax, double *t)
+GEOM_INLINE bool geom_sphere(const sphere_t *s, const ray_t *r, double tmax, double *t)
 {
     vec3 f = v3_sub(r->o, s->c);
     double a = v3_dot(r->d, r->d);
@@ -168,7 +173,7 @@ static inline bool geom_sphere(const sphere_t *s, const ray_t *r, double tmax, d
     return false;
 }
 
-static inline bool geom_plane(const plane_t *p, const ray_t *r, double tmax, double *t)
+GEOM_INLINE bool geom_plane(const plane_t *p, const ray_t *r, double tmax, double *t)
 {
     double dn = v3_dot(p->n, r->d);
     if (!(dn != 0))
