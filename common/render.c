@@ -97,6 +97,7 @@ typedef struct job {
     pthread_mutex_t lock;
     pthread_cond_t progressed;
     int next_row;   /* first row not yet handed out */
+    int nthreads;   /* threads started (or 1) */
     int rows_done;  /* rows finished */
     int running;    /* threads still working */
     int failed;
@@ -109,8 +110,12 @@ static void *render_thread(void *arg)
     int w = j->rs->width, h = j->rs->height;
     for (;;) {
         pthread_mutex_lock(&j->lock);
-        int y0 = j->next_row;
-        int y1 = y0 + j->band_rows < h ? y0 + j->band_rows : h;
+        /* Bands of band_rows, shrinking near the end (to a share of what
+         * is left) so that the threads finish together. */
+        int y0 = j->next_row, left = h - y0;
+        int rows = left / (2 * j->nthreads);
+        rows = rows < 1 ? 1 : rows > j->band_rows ? j->band_rows : rows;
+        int y1 = y0 + rows < h ? y0 + rows : h;
         j->next_row = y1;
         pthread_mutex_unlock(&j->lock);
         if (y0 >= h)
@@ -152,6 +157,7 @@ int render_image(const scene_t *s, const render_settings_t *rs, int nthreads, in
     j.rs = rs;
     j.rgb = rgb;
     j.band_rows = band_rows;
+    j.nthreads = nthreads;
     pthread_mutex_init(&j.lock, NULL);
     pthread_cond_init(&j.progressed, NULL);
 

@@ -58,8 +58,9 @@ int tile_render(const scene_t *s, const render_settings_t *rs, int y0, int y1, f
 typedef void (*render_progress_fn)(void *ctx, int rows_done, int rows_total,
                                    const counters_t *sofar);
 
-/* Renders the whole image with nthreads pthreads pulling bands of
- * band_rows rows (0 = automatic) from a shared counter. rgb holds
+/* Renders the whole image with nthreads pthreads pulling bands of at
+ * most band_rows rows (0 = automatic) from a shared counter; bands shrink
+ * towards the end so that the threads finish together. rgb holds
  * width*height*3 floats. 0 / -1. */
 int render_image(const scene_t *s, const render_settings_t *rs, int nthreads, int band_rows,
                  float *rgb, counters_t *c, render_progress_fn progress, void *ctx);
