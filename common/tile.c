@@ -122,15 +122,23 @@ static int render_corners(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
     return 0;
 }
 
+#ifndef TILE_BLOCK
+#define TILE_BLOCK 8
+#endif
+
 static void render_pixels(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
 {
     const render_settings_t *rs = ctx->rs;
     int w = rs->width;
     int n = rs->aa == AA_GRID ? rs->aa_grid : 1;
     double inv = 1.0 / n;
+    /* Blocks of TILE_BLOCK columns down the band: neighbouring rays meet
+     * the same nodes and primitives while they are in cache. */
+    for (int x0 = 0; x0 < w; x0 += TILE_BLOCK)
     for (int y = y0; y < y1; y++) {
         float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
-        for (int x = 0; x < w; x++) {
+        int x1 = x0 + TILE_BLOCK < w ? x0 + TILE_BLOCK : w;
+        for (int x = x0; x < x1; x++) {
             if (rs->debug == DEBUG_COST) {
                 uint64_t before = counters_tests(ctx->c);
                 sample_at(ctx, x + 0.5, y + 0.5);
