@@ -700,10 +700,19 @@ static void trav_setup(const ray_t *r, trav_t *tv)
 {
     const double ox = r->o.x, oy = r->o.y, oz = r->o.z;
     const double dx = r->d.x, dy = r->d.y, dz = r->d.z;
-    /* & and |, not && and ||: one pass without branches */
-    bool fast = (r->tmin >= 0) & (fabs(ox) <= 0x1p64) & (fabs(oy) <= 0x1p64) &
-                (fabs(oz) <= 0x1p64) & ((dx == 0) | (fabs(dx) >= 0x1p-64)) &
-                ((dy == 0) | (fabs(dy) >= 0x1p-64)) & ((dz == 0) | (fabs(dz) >= 0x1p-64));
+    /* The conditions of the fast path, two lanes at a time (a NaN fails
+     * every comparison): |o| <= 2^64, each d either 0 or |d| >= 2^-64. */
+    const __m128d dabs = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
+    __m128d o1 = _mm_and_pd(_mm_set_pd(oy, ox), dabs);
+    __m128d o2 = _mm_and_pd(_mm_set_pd(0, oz), dabs);
+    __m128d d1 = _mm_and_pd(_mm_set_pd(dy, dx), dabs);
+    __m128d d2 = _mm_and_pd(_mm_set_pd(1, dz), dabs);
+    const __m128d big = _mm_set1_pd(0x1p64), tiny = _mm_set1_pd(0x1p-64);
+    const __m128d zero = _mm_setzero_pd();
+    __m128d ok = _mm_and_pd(_mm_cmple_pd(o1, big), _mm_cmple_pd(o2, big));
+    ok = _mm_and_pd(ok, _mm_or_pd(_mm_cmpeq_pd(d1, zero), _mm_cmpge_pd(d1, tiny)));
+    ok = _mm_and_pd(ok, _mm_or_pd(_mm_cmpeq_pd(d2, zero), _mm_cmpge_pd(d2, tiny)));
+    bool fast = _mm_movemask_pd(ok) == 3 && r->tmin >= 0;
     tv->fast = fast;
     if (!fast) {
         slab_setup(r, &tv->sr);
@@ -735,11 +744,15 @@ static void trav_setup(const ray_t *r, trav_t *tv)
     tv->inv[0] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(0, 0, 0, 0));
     tv->inv[1] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(1, 1, 1, 1));
     tv->inv[2] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(2, 2, 2, 2));
-    int m = _mm_movemask_ps(inv);
+    /* Entry / exit plane rows by the signs of d (bit a set: d[a] < 0). */
+    static const uint8_t planes[8][6] = {
+        {0, 1, 2, 3, 4, 5}, {3, 1, 2, 0, 4, 5}, {0, 4, 2, 3, 1, 5}, {3, 4, 2, 0, 1, 5},
+        {0, 1, 5, 3, 4, 2}, {3, 1, 5, 0, 4, 2}, {0, 4, 5, 3, 1, 2}, {3, 4, 5, 0, 1, 2},
+    };
+    const uint8_t *pl = planes[_mm_movemask_ps(inv) & 7];
     for (int a = 0; a < 3; a++) {
-        int na = (m >> a) & 1;
-        tv->near[a] = (size_t)(a + 3 * na) * sizeof(__m128);
-        tv->far[a] = (size_t)(a + 3 * (1 - na)) * sizeof(__m128);
+        tv->near[a] = (size_t)pl[a] * sizeof(__m128);
+        tv->far[a] = (size_t)pl[3 + a] * sizeof(__m128);
     }
     tv->tmin = _mm_set1_ps(r->tmin == 0 ? 0.0f : round_down(r->tmin));
 }
