@@ -236,6 +236,21 @@ void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t
     }
 }
 
+uint32_t geom_material(const scene_t *s, uint32_t id)
+{
+    uint32_t i = PRIM_INDEX(id);
+    switch (PRIM_KIND(id)) {
+    case PRIM_SPHERE:
+        return s->spheres[i].material;
+    case PRIM_CONE:
+        return s->cones[i].material;
+    case PRIM_TRI:
+        return s->tris[i].material & TRI_MAT_MASK;
+    default:
+        return s->planes[i].material;
+    }
+}
+
 /* ---- bounds ----------------------------------------------------------- */
 
 void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi)

@@ -229,6 +229,9 @@ void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *s
 void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
                      bool want_uv);
 
+/* The material index of primitive id (what geom_surface() reports). */
+uint32_t geom_material(const scene_t *s, uint32_t id);
+
 /* Axis-aligned bounds of a primitive (not for planes). */
 void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi);
 

@@ -174,7 +174,9 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
         ctx->c->eye_hits++;
 
     surface_t sf;
-    geom_surface_ex(s, r, &h, &sf, s->effects.textures);
+    /* (u, v) (an atan2 and an acos on spheres) only for textured materials */
+    bool want_uv = s->effects.textures && s->materials[geom_material(s, h.prim)].texture >= 0;
+    geom_surface_ex(s, r, &h, &sf, want_uv);
     const material_t *m = &s->materials[sf.material];
 
     /* Which side was hit: normals are turned to face the incoming ray. */

@@ -262,13 +262,20 @@ static void bilinear_pos(double x, int n, int *i0, int *i1, double *a)
     *a = w;
 }
 
+/* fmod(f, 2) != 0 for a finite integer-valued f, without the division:
+ * below 2^53 the cast is exact; every double from 2^53 up is even. */
+static bool odd_integer(double f)
+{
+    return fabs(f) < 0x1p53 && ((long long)f & 1) != 0;
+}
+
 vec3 texture_eval(const texture_t *t, double u, double v, int filter_override)
 {
     double x = u * t->su, y = v * t->sv;
     if (t->kind == TEX_CHECKER) {
         if (!isfinite(x) || !isfinite(y))
             return t->c0;
-        bool odd = (fmod(floor(x), 2.0) != 0) != (fmod(floor(y), 2.0) != 0);
+        bool odd = odd_integer(floor(x)) != odd_integer(floor(y));
         return odd ? t->c1 : t->c0;
     }
     if (!t->texels || t->w <= 0 || t->h <= 0)
