@@ -14,6 +14,8 @@
 
 #include <cmocka.h>
 
+#include "support/rng.h"
+
 #include "image.h"
 #include "texture.h"
 
@@ -208,6 +210,21 @@ static void test_checker_parity(void **state)
     t->sv = 2;
     assert_true(v3_eq(texture_eval(t, 0.3, 0.1, -1), c1)); /* floor(1.2) + floor(0.2) = 1 */
     assert_true(v3_eq(texture_eval(t, 0.3, 0.6, -1), c0)); /* 1 + 1 */
+    /* the parity is fmod(floor(x), 2) != 0 on each axis, across the range
+     * of doubles: around 2^53 (the last odd integers), above it (all
+     * even), negative and tiny values */
+    t->su = t->sv = 1;
+    uint64_t seed = 12345;
+    for (int i = 0; i < 200000; i++) {
+        double mag = ldexp(1.0, (int)(rng_next(&seed) % 130) - 20); /* 2^-20 .. 2^109 */
+        double u = rng_range(&seed, -mag, mag), v = rng_range(&seed, -mag, mag);
+        if (i % 4 == 0)
+            u = 0x1p53 - (double)(rng_next(&seed) % 8); /* 2^53 - 7 .. 2^53 */
+        bool odd = (fmod(floor(u), 2.0) != 0) != (fmod(floor(v), 2.0) != 0);
+        assert_true(v3_eq(texture_eval(t, u, v, -1), odd ? c1 : c0));
+    }
+    t->su = 4;
+    t->sv = 2;
     /* non-finite: c0 (texel (0, 0) of the pattern) */
     assert_true(v3_eq(texture_eval(t, NAN, 0.6, -1), c0));
     assert_true(v3_eq(texture_eval(t, 0.3, INFINITY, -1), c0));
