@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "mesh.h"
+#include "numparse.h"
 #include "err.h"
 #include "polygon.h"
 
@@ -188,7 +189,7 @@ static int parse_number(obj_t *o, const char *tok, double *x)
 {
     char *end;
     errno = 0;
-    double d = strtod(tok, &end);
+    double d = rf_strtod(tok, &end); /* strtod's result, faster */
     if (end == tok || *end)
         return fail(o, "malformed number '%s'", tok);
     if (!isfinite(d))

@@ -8,8 +8,14 @@
  * and one reused vertex buffer), so a record may be laid out on one line or
  * on several: the generators put all eight numbers of a 'c' on one line,
  * the format description on three. '#' at the start of a token comments
- * out the rest of the line. Numbers are read with strtod() in place (in
- * the C locale: no rayfarm program calls setlocale()).
+ * out the rest of the line. Numbers are read in place with rf_strtod()
+ * (numparse.h): an exact fast path (Clinger's: up to 19 digits and a
+ * decimal exponent within +-22, one multiplication or division by an exact
+ * power of ten) that falls back to strtod() on the same text for anything
+ * else, so every value, end pointer and message is strtod()'s. It exists
+ * because glibc strtod() was the largest single cost of loading the SPD
+ * teapot (load 0.029 -> 0.022 s). Both read numbers as in the C locale:
+ * no rayfarm program calls setlocale().
  *
  * Records and what they become:
  *   v            camera; keyword lines from/at/up/angle/resolution (all
@@ -51,6 +57,7 @@
  * file is reported at the record's own line; a bad token at its own line.
  */
 #include "scene_load.h"
+#include "numparse.h"
 
 #include <errno.h>
 #include <limits.h>
@@ -210,7 +217,7 @@ static int tok_number(nff_t *P, nff_tok_t t, double *out)
 {
     char *endp;
     errno = 0;
-    double v = strtod(t.p, &endp);
+    double v = rf_strtod(t.p, &endp);
     if (endp != t.p + t.len)
         return nff_err(P, t.line, "expected a number, got '%s'", tok_show(t).s);
     if (!isfinite(v))
