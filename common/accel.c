@@ -341,7 +341,12 @@ bool accel_closest(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h,
     h->b1 = h->b2 = 0;
     if (!ray_ok(r))
         return false;
-    query(a, s, r, h, c, false);
+    if (a->info.kind == ACCEL_BVH) { /* the common case, without the dispatch */
+        test_planes(s, r, h, c, false);
+        bvh_closest(a->bvh, s, r, h, c);
+    } else {
+        query(a, s, r, h, c, false);
+    }
     if (h->prim == PRIM_NONE) {
         h->t = r->tmax;
         return false;
@@ -353,6 +358,8 @@ bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c
 {
     if (!ray_ok(r))
         return false;
+    if (a->info.kind == ACCEL_BVH)
+        return test_planes(s, r, NULL, c, true) || bvh_any(a->bvh, s, r, c);
     hit_t h = {r->tmax, PRIM_NONE, 0, 0};
     return query(a, s, r, &h, c, true);
 }

@@ -969,8 +969,8 @@ done:
     return found;
 }
 
-static bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c,
-                     bool any)
+static RF_ALWAYS_INLINE bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
+                                     counters_t *c, bool any)
 {
     if (b->nn4 == 0)
         return false;
