@@ -691,7 +691,8 @@ typedef struct trav {
     __m128 on[3], of[3]; /* origin for entry / exit planes, per axis, in all lanes */
     __m128 inv[3];       /* 1 / d per axis, float, in all lanes */
     __m128 tmin;
-    size_t near[3], far[3]; /* byte offset in bvh4_node_t.b of the entry / exit plane */
+    const size_t *planes; /* byte offsets in bvh4_node_t.b of the entry planes x, y, z,
+                             then of the exit planes */
     bool fast;           /* the float SSE test applies */
     slab_ray_t sr;       /* the double test (fallback) */
 } trav_t;
@@ -745,15 +746,15 @@ static void trav_setup(const ray_t *r, trav_t *tv)
     tv->inv[1] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(1, 1, 1, 1));
     tv->inv[2] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(2, 2, 2, 2));
     /* Entry / exit plane rows by the signs of d (bit a set: d[a] < 0). */
-    static const uint8_t planes[8][6] = {
-        {0, 1, 2, 3, 4, 5}, {3, 1, 2, 0, 4, 5}, {0, 4, 2, 3, 1, 5}, {3, 4, 2, 0, 1, 5},
-        {0, 1, 5, 3, 4, 2}, {3, 1, 5, 0, 4, 2}, {0, 4, 5, 3, 1, 2}, {3, 4, 5, 0, 1, 2},
+#define P4(k) ((k) * sizeof(__m128))
+    static const size_t planes[8][6] = {
+        {P4(0), P4(1), P4(2), P4(3), P4(4), P4(5)}, {P4(3), P4(1), P4(2), P4(0), P4(4), P4(5)},
+        {P4(0), P4(4), P4(2), P4(3), P4(1), P4(5)}, {P4(3), P4(4), P4(2), P4(0), P4(1), P4(5)},
+        {P4(0), P4(1), P4(5), P4(3), P4(4), P4(2)}, {P4(3), P4(1), P4(5), P4(0), P4(4), P4(2)},
+        {P4(0), P4(4), P4(5), P4(3), P4(1), P4(2)}, {P4(3), P4(4), P4(5), P4(0), P4(1), P4(2)},
     };
-    const uint8_t *pl = planes[_mm_movemask_ps(inv) & 7];
-    for (int a = 0; a < 3; a++) {
-        tv->near[a] = (size_t)pl[a] * sizeof(__m128);
-        tv->far[a] = (size_t)pl[3 + a] * sizeof(__m128);
-    }
+#undef P4
+    tv->planes = planes[_mm_movemask_ps(inv) & 7];
     tv->tmin = _mm_set1_ps(r->tmin == 0 ? 0.0f : round_down(r->tmin));
 }
 
@@ -769,13 +770,14 @@ static RF_ALWAYS_INLINE int box4(const bvh4_node_t *n, const trav_t *tv, bool fa
 {
     if (fast) {
         const char *bb = (const char *)n->b;
+        const size_t *pl = tv->planes;
 #define BOX4_PLANE(off) _mm_load_ps((const float *)(const void *)(bb + (off)))
-        __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->near[0]), tv->on[0]), tv->inv[0]);
-        __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->far[0]), tv->of[0]), tv->inv[0]);
-        __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->near[1]), tv->on[1]), tv->inv[1]);
-        __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->far[1]), tv->of[1]), tv->inv[1]);
-        __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->near[2]), tv->on[2]), tv->inv[2]);
-        __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(tv->far[2]), tv->of[2]), tv->inv[2]);
+        __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[0]), tv->on[0]), tv->inv[0]);
+        __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[3]), tv->of[0]), tv->inv[0]);
+        __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[1]), tv->on[1]), tv->inv[1]);
+        __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[4]), tv->of[1]), tv->inv[1]);
+        __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[2]), tv->on[2]), tv->inv[2]);
+        __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[5]), tv->of[2]), tv->inv[2]);
 #undef BOX4_PLANE
         __m128 t0 = _mm_max_ps(nz, _mm_max_ps(ny, _mm_max_ps(nx, tv->tmin)));
         __m128 t1 = _mm_min_ps(fz, _mm_min_ps(fy, _mm_min_ps(fx, vbest)));
