@@ -33,15 +33,60 @@ TABLE="$OUT/table.md"
 printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | accel bytes/prim | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace | CPU s | POV-Ray CPU s | CPU / POV CPU |\n' >> "$TABLE"
 printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
 
+# Each row takes the fastest of BENCH_REPS (default 3) runs of rayfarm and
+# of POV-Ray, alternating, so that a moment of load on a shared machine
+# does not decide a ratio.
+REPS=${BENCH_REPS:-3}
+
+# wall_of JSON: load + build + render seconds of a stats file
+wall_of() {
+    awk "BEGIN{printf \"%.4f\", $(num "$1" load_s) + $(num "$1" build_s) + $(num "$1" render_s)}"
+}
+
 # bench NAME SCENE [render options]: one row of the table
 bench() {
     name=$1; scene=$2; shift 2
     json="$OUT/$name.json"
-    rm -f "$OUT/$name.cpu" "$OUT/$name-pov.cpu"
-    if ! ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name.cpu"} "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$json" "$@"; then
-        echo "bench: $name failed" >&2
-        return
+    rm -f "$OUT/$name.cpu" "$OUT/$name-pov.cpu" "$json"
+    skip_pov=${BENCH_NO_POV:-}
+    case "$name" in teapot-1m*) [ -z "${BENCH_POV_1M:-}" ] && skip_pov=1;; esac
+    case "$name" in *-embree) skip_pov=1;; esac
+    povok=""
+    w=${SIZE%x*}; h=${SIZE#*x}
+    case " $* " in *" --aa "*) povaa="+A0.1 +AM2 +R3";; *) povaa="-A";; esac
+    if command -v povray >/dev/null 2>&1 && [ -z "$skip_pov" ] &&
+        "$RF" export "$scene" -o "$OUT/$name.pov" --size "$SIZE" "$@" 2>/dev/null; then
+        povok=1
     fi
+    best=""; pov="-"; povt="-"
+    rep=0
+    while [ "$rep" -lt "$REPS" ]; do
+        rep=$((rep + 1))
+        rm -f "$OUT/$name.try.cpu" "$OUT/$name.try.json"
+        if ! ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name.try.cpu"} "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$OUT/$name.try.json" "$@"; then
+            echo "bench: $name failed" >&2
+            return
+        fi
+        wall=$(wall_of "$OUT/$name.try.json")
+        if [ -z "$best" ] || awk "BEGIN{exit !($wall < $best)}"; then
+            best=$wall
+            mv "$OUT/$name.try.json" "$json"
+            [ -f "$OUT/$name.try.cpu" ] && mv "$OUT/$name.try.cpu" "$OUT/$name.cpu"
+        fi
+        if [ -n "$povok" ]; then
+            rm -f "$OUT/$name-pov.try.cpu"
+            t0=$(now)
+            ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name-pov.try.cpu"} povray +I"$OUT/$name.pov" +O"$OUT/$name-pov.png" +W"$w" +H"$h" $povaa -D +WT2 \
+                File_Gamma=1.0 >"$OUT/$name-pov.try.log" 2>&1
+            t1=$(now)
+            pw=$(awk "BEGIN{printf \"%.3f\", $t1 - $t0}")
+            if [ "$pov" = "-" ] || awk "BEGIN{exit !($pw < $pov)}"; then
+                pov=$pw
+                mv "$OUT/$name-pov.try.log" "$OUT/$name-pov.log"
+                [ -f "$OUT/$name-pov.try.cpu" ] && mv "$OUT/$name-pov.try.cpu" "$OUT/$name-pov.cpu"
+            fi
+        fi
+    done
     load=$(num "$json" load_s); build=$(num "$json" build_s); render=$(num "$json" render_s)
     rays=$(num "$json" total); prim=$(num "$json" primary); tris=$(num "$json" triangles)
     rss=$(num "$json" peak_rss_bytes); bpt=$(num "$json" bytes_per_triangle)
@@ -50,23 +95,12 @@ bench() {
     mrays=$(awk "BEGIN{printf \"%.2f\", $rays / $render / 1e6}")
     mprim=$(awk "BEGIN{printf \"%.2f\", $prim / $render / 1e6}")
     mb=$(awk "BEGIN{printf \"%.0f\", $rss / 1048576}")
-    pov="-"; ratio="-"; povt="-"; tratio="-"
-    skip_pov=${BENCH_NO_POV:-}
-    case "$name" in teapot-1m*) [ -z "${BENCH_POV_1M:-}" ] && skip_pov=1;; esac
-    case "$name" in *-embree) skip_pov=1;; esac
-    if command -v povray >/dev/null 2>&1 && [ -z "$skip_pov" ]; then
-        w=${SIZE%x*}; h=${SIZE#*x}
-        case " $* " in *" --aa "*) povaa="+A0.1 +AM2 +R3";; *) povaa="-A";; esac
-        if "$RF" export "$scene" -o "$OUT/$name.pov" --size "$SIZE" "$@" 2>/dev/null; then
-            t0=$(now)
-            ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name-pov.cpu"} povray +I"$OUT/$name.pov" +O"$OUT/$name-pov.png" +W"$w" +H"$h" $povaa -D +WT2 \
-                File_Gamma=1.0 >"$OUT/$name-pov.log" 2>&1
-            t1=$(now)
-            pov=$(awk "BEGIN{printf \"%.3f\", $t1 - $t0}")
-            ratio=$(awk "BEGIN{printf \"%.3f\", ($load + $build + $render) / $pov}")
-            povt=$(sed -n 's/.*Trace Time:.*(\([0-9.]*\) seconds).*/\1/p' "$OUT/$name-pov.log" | head -n 1)
-            [ -n "$povt" ] && tratio=$(awk "BEGIN{printf \"%.3f\", $render / $povt}")
-        fi
+    ratio="-"; tratio="-"
+    if [ "$pov" != "-" ]; then
+        ratio=$(awk "BEGIN{printf \"%.3f\", ($load + $build + $render) / $pov}")
+        povt=$(sed -n 's/.*Trace Time:.*(\([0-9.]*\) seconds).*/\1/p' "$OUT/$name-pov.log" | head -n 1)
+        [ -n "$povt" ] && tratio=$(awk "BEGIN{printf \"%.3f\", $render / $povt}")
+        [ -z "$povt" ] && povt="-"
     fi
     cpu=$(cpu_of "$OUT/$name.cpu"); povcpu=$(cpu_of "$OUT/$name-pov.cpu"); cratio="-"
     [ "$cpu" != "-" ] && [ "$povcpu" != "-" ] && cratio=$(awk "BEGIN{printf \"%.3f\", $cpu / $povcpu}")
@@ -103,9 +137,14 @@ done
 # thread scaling on the SPD teapot
 scal=""
 if [ -f "$SPD/teapot-s12.nff" ]; then
-    "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s1.png" --size "$SIZE" --threads 1 -q --stats-json "$OUT/s1.json"
-    "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s2.png" --size "$SIZE" --threads 2 -q --stats-json "$OUT/s2.json"
-    r1=$(num "$OUT/s1.json" render_s); r2=$(num "$OUT/s2.json" render_s)
+    r1=""; r2=""; rep=0
+    while [ "$rep" -lt "$REPS" ]; do # the fastest of REPS runs each, alternating
+        rep=$((rep + 1))
+        "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s1.png" --size "$SIZE" --threads 1 -q --stats-json "$OUT/s1.json"
+        "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s2.png" --size "$SIZE" --threads 2 -q --stats-json "$OUT/s2.json"
+        t=$(num "$OUT/s1.json" render_s); { [ -z "$r1" ] || awk "BEGIN{exit !($t < $r1)}"; } && r1=$t
+        t=$(num "$OUT/s2.json" render_s); { [ -z "$r2" ] || awk "BEGIN{exit !($t < $r2)}"; } && r2=$t
+    done
     scal=$(awk "BEGIN{printf \"1 thread %.3f s, 2 threads %.3f s: %.2fx\", $r1, $r2, $r1 / $r2}")
     echo "thread scaling (spd-teapot): $scal"
 fi
@@ -129,7 +168,8 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     echo "unless the row says so. POV-Ray renders the same scene exported by"
     echo "\`rayfarm export\`, with 2 threads (+WT2): its wall time of the whole run (parse +"
     echo "bounding + trace) beside rayfarm's load + build + render, and its own trace time"
-    echo "beside rayfarm's render time. POV-Ray is skipped on the 1M-triangle scene (parsing"
+    echo "beside rayfarm's render time; each side is the fastest of $REPS runs, alternating."
+    echo "POV-Ray is skipped on the 1M-triangle scene (parsing"
     echo "its 280 MB export alone takes minutes; BENCH_POV_1M=1 includes it)."
     echo "Load average when the run started: $LOAD0, at its end: $(cut -d' ' -f1-3 /proc/loadavg)"
     echo "(the machine may be shared: every ratio below compares runs made within"
