@@ -662,10 +662,12 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
 /* ---- 4-wide traversal ---------------------------------------------------- */
 
 /* The float box test. Each plane distance is (plane - o) * (1 / d) in
- * float, with the origin rounded to float in the direction that makes the
- * entry distance no larger and the exit distance no smaller than with the
- * exact origin: for an entry plane o is rounded up when d >= 0 (down when
- * d < 0), for an exit plane the other way. The subtraction, 1 / d and the
+ * float, with the origin replaced by a float on the side of it that makes
+ * the entry distance no larger and the exit distance no smaller than with
+ * the exact origin: for an entry plane a float >= o when d >= 0 (<= o when
+ * d < 0), for an exit plane the other way (trav_setup() takes the nearest
+ * float and steps it out by at least one ulp, all three axes in one SSE
+ * operation). The subtraction, 1 / d and the
  * product then add at most 3 float roundings (relative 3 * 2^-24, the
  * sign is kept), so for a hit at t* > 0 inside the box the computed entry
  * is <= t* (1 + 3u) and the computed exit >= t* (1 - 3u). The test
