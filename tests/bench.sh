@@ -28,6 +28,8 @@ cpu_of() { # cpu_of FILE: user + sys from a "%U %S" file, or -
     [ -s "$1" ] && awk '{printf "%.3f", $1 + $2}' "$1" || echo "-"
 }
 
+KINDS="$OUT/kinds.md"
+printf '| scene | primary | shadow | reflected | refracted | total | primary Mrays/s | shadow Mrays/s | reflected Mrays/s | refracted Mrays/s | total Mrays/s |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' > "$KINDS"
 TABLE="$OUT/table.md"
 : > "$TABLE"
 printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | accel bytes/prim | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace | CPU s | POV-Ray CPU s | CPU / POV CPU |\n' >> "$TABLE"
@@ -108,6 +110,9 @@ bench() {
         "$name" "$tris" "$load" "$build" "$render" "$mrays" "$mprim" "$mb" "$bpt" "$abpp" "$pov" \
         "$povt" "$ratio" "$tratio" "$cpu" "$povcpu" "$cratio" >> "$TABLE"
     tail -n 1 "$TABLE"
+    shadow=$(num "$json" shadow); refl=$(num "$json" reflected); refr=$(num "$json" refracted)
+    awk -v n="$name" -v p="$prim" -v s="$shadow" -v rl="$refl" -v rr="$refr" -v t="$rays" -v r="$render" \
+        'BEGIN{printf "| %s | %d | %d | %d | %d | %d | %.2f | %.2f | %.2f | %.2f | %.2f |\n", n, p, s, rl, rr, t, p/r/1e6, s/r/1e6, rl/r/1e6, rr/r/1e6, t/r/1e6}' >> "$KINDS"
 }
 
 LOAD0=$(cut -d' ' -f1-3 /proc/loadavg)
@@ -179,6 +184,17 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     cat "$TABLE"
     echo
     [ -n "$scal" ] && echo "Thread scaling on the SPD teapot: $scal." && echo
+    echo "## Rays by kind"
+    echo
+    echo "The same runs: rays traced of each kind, and each count over the render time"
+    echo "(every kind shares that time, so a column is a rate of that kind among the"
+    echo "others, not the speed of tracing it alone)."
+    echo
+    cat "$KINDS"
+    echo
+    echo "How the time went down, change by change, and what was tried and dropped:"
+    echo "\`docs/geometry.md\` (Numbers)."
+    echo
     echo "## Primary rays: native BVH and Embree"
     echo
     echo "\`rayfarm bench rays SCENE --size $SIZE\`: one eye ray through every pixel centre, closest"
