@@ -26,6 +26,19 @@ static bool is_digit(char c) { return c >= '0' && c <= '9'; }
 
 static double fallback(const char *s, char **end) { return strtod(s, end); }
 
+/* Appends decimal digit c to w (leading zeros are not significant);
+ * false beyond 19 significant digits. */
+static bool add_digit(uint64_t *w, int *nsig, char c)
+{
+    if (*w == 0 && c == '0')
+        return true;
+    if (*nsig == 19)
+        return false;
+    *w = *w * 10 + (uint64_t)(c - '0');
+    (*nsig)++;
+    return true;
+}
+
 double rf_strtod(const char *s, char **end)
 {
     const char *p = s;
@@ -42,26 +55,16 @@ double rf_strtod(const char *s, char **end)
     bool any = false;    /* a mantissa digit was seen */
     while (is_digit(*p)) {
         any = true;
-        if (w != 0 || *p != '0') {
-            if (nsig == 19)
-                return fallback(s, end);
-            w = w * 10 + (uint64_t)(*p - '0');
-            nsig++;
-        }
-        p++;
+        if (!add_digit(&w, &nsig, *p++))
+            return fallback(s, end);
     }
     if (*p == '.') {
         p++;
         while (is_digit(*p)) {
             any = true;
-            if (w != 0 || *p != '0') {
-                if (nsig == 19)
-                    return fallback(s, end);
-                w = w * 10 + (uint64_t)(*p - '0');
-                nsig++;
-            }
+            if (!add_digit(&w, &nsig, *p++))
+                return fallback(s, end);
             scale--;
-            p++;
         }
     }
     if (!any) /* ".", "-", "inf", "nan", " 7", "": strtod decides */
