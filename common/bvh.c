@@ -10,6 +10,12 @@
 
 #define BVH_BINS 16
 #define BVH_LEAF_MAX 4
+/* Children per traversal node: 8 (measured against 4 with the same SSE
+ * code: 4-10% faster renders, docs/geometry.md); -DBVH_W=4 builds the
+ * 4-wide tree for comparison. */
+#ifndef BVH_W
+#define BVH_W 8
+#endif
 #define BVH_SAH_DEPTH 32      /* below this depth, unsplittable nodes are cut at the median */
 #define BVH_PAD 0x1p-32       /* relative padding of primitive boxes */
 #define BVH_GROW (1 + 0x1p-40) /* relative margin of the slab test */
@@ -29,20 +35,20 @@ typedef struct bvh_slot {
     uint32_t pad;
 } bvh_slot_t;
 
-/* A node of the 4-wide tree that traversal uses: the boxes of its (up
- * to) four children as float lanes, b[axis][child] lower bounds and
+/* A node of the BVH_W-wide tree that traversal uses: the boxes of its (up
+ * to) BVH_W children as float lanes, b[axis][child] lower bounds and
  * b[3 + axis][child] upper bounds, so that one SSE operation tests a
- * plane of all four. 128 bytes: two cache lines. An empty lane has the
- * box (+inf, -inf), which no ray enters. */
-typedef struct bvh4_node {
-    float b[6][4];      /* lo x, y, z, hi x, y, z; one lane per child */
-    uint32_t child[4];  /* interior child: node index; leaf child: first slot */
-    uint32_t count[4];  /* leaf child: number of slots; 0 for an interior child */
-} bvh4_node_t;
+ * plane of four of them. 256 bytes (8-wide): four cache lines. An empty
+ * lane has the box (+inf, -inf), which no ray enters. */
+typedef struct bvhw_node {
+    float b[6][BVH_W];      /* lo x, y, z, hi x, y, z; one lane per child */
+    uint32_t child[BVH_W];  /* interior child: node index; leaf child: first slot */
+    uint32_t count[BVH_W];  /* leaf child: number of slots; 0 for an interior child */
+} bvhw_node_t;
 
 struct bvh {
-    bvh4_node_t *n4;   /* 64-byte aligned, depth first (a node precedes its subtree) */
-    uint32_t nn4;      /* 4-wide nodes */
+    bvhw_node_t *nw;   /* 64-byte aligned, depth first (a node precedes its subtree) */
+    uint32_t nnw;      /* BVH_W-wide nodes */
     uint32_t nreal;    /* nodes of the binary SAH tree (reported by bvh_info) */
     uint32_t nleaves;
     bvh_slot_t *slots; /* in tree order */
@@ -408,26 +414,26 @@ static void *nodes_alloc(size_t n, size_t size)
     return aligned_alloc(64, bytes ? bytes : 64);
 }
 
-/* ---- collapse to the 4-wide tree ---------------------------------------- */
+/* ---- collapse to the wide tree ------------------------------------------ */
 
 typedef struct collapser {
     const bvh_node_t *bin; /* the binary tree */
-    bvh4_node_t *n4;
-    uint32_t nn4;
+    bvhw_node_t *nw;
+    uint32_t nnw;
 } collapser_t;
 
-/* Makes a 4-wide node of binary interior node bi: its children, then
+/* Makes a wide node of binary interior node bi: its children, then
  * repeatedly the interior child of largest area replaced by its two
- * children (ties: the first), until four or only leaves. The choice
+ * children (ties: the first), until BVH_W or only leaves. The choice
  * depends only on the binary tree, so the result is as deterministic. */
 static uint32_t collapse(collapser_t *c, uint32_t bi)
 {
-    uint32_t me = c->nn4++;
-    uint32_t kid[4];
+    uint32_t me = c->nnw++;
+    uint32_t kid[BVH_W];
     int nk = 2;
     kid[0] = c->bin[bi].index;
     kid[1] = c->bin[bi].index + 1;
-    while (nk < 4) {
+    while (nk < BVH_W) {
         int best = -1;
         double best_a = -1;
         for (int k = 0; k < nk; k++) {
@@ -451,8 +457,8 @@ static uint32_t collapse(collapser_t *c, uint32_t bi)
         kid[best + 1] = first + 1;
         nk++;
     }
-    for (int k = 0; k < 4; k++) {
-        bvh4_node_t *o = &c->n4[me];
+    for (int k = 0; k < BVH_W; k++) {
+        bvhw_node_t *o = &c->nw[me];
         if (k >= nk) {
             for (int a = 0; a < 3; a++) {
                 o->b[a][k] = INFINITY;
@@ -472,7 +478,7 @@ static uint32_t collapse(collapser_t *c, uint32_t bi)
         const bvh_node_t *n = &c->bin[kid[k]];
         if (!n->count) {
             uint32_t ci = collapse(c, kid[k]);
-            c->n4[me].child[k] = ci;
+            c->nw[me].child[k] = ci;
         }
     }
     return me;
@@ -520,15 +526,15 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     t->sah_cost = sah_cost(b.nodes, b.nnodes);
     memcpy(t->root, b.nodes[0].b, sizeof t->root);
 
-    /* The 4-wide tree: at most one node per binary interior node; a
+    /* The wide tree: at most one node per binary interior node; a
      * single-leaf tree gets one node with one lane. */
     uint32_t interior = t->nreal - t->nleaves;
-    t->n4 = nodes_alloc(interior ? interior : 1, sizeof *t->n4);
-    if (!t->n4)
+    t->nw = nodes_alloc(interior ? interior : 1, sizeof *t->nw);
+    if (!t->nw)
         goto oom_build;
     if (interior == 0) {
-        bvh4_node_t *o = &t->n4[0];
-        for (int j = 0; j < 4; j++) {
+        bvhw_node_t *o = &t->nw[0];
+        for (int j = 0; j < BVH_W; j++) {
             for (int a = 0; a < 3; a++) {
                 o->b[a][j] = j ? INFINITY : b.nodes[0].b[a];
                 o->b[3 + a][j] = j ? -INFINITY : b.nodes[0].b[3 + a];
@@ -536,11 +542,11 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
             o->child[j] = j ? 0 : b.nodes[0].index;
             o->count[j] = j ? 0 : b.nodes[0].count;
         }
-        t->nn4 = 1;
+        t->nnw = 1;
     } else {
-        collapser_t c = {b.nodes, t->n4, 0};
+        collapser_t c = {b.nodes, t->nw, 0};
         collapse(&c, 0);
-        t->nn4 = c.nn4;
+        t->nnw = c.nnw;
     }
     free(b.nodes);
     b.nodes = NULL;
@@ -580,7 +586,7 @@ void bvh_destroy(bvh_t **b)
 {
     if (!b || !*b)
         return;
-    free((*b)->n4);
+    free((*b)->nw);
     free((*b)->slots);
     free(*b);
     *b = NULL;
@@ -593,7 +599,7 @@ void bvh_info(const bvh_t *b, accel_info_t *info)
     if (b->depth > info->depth)
         info->depth = b->depth;
     info->sah_cost += b->sah_cost;
-    info->bytes += sizeof *b + (size_t)b->nn4 * sizeof *b->n4 +
+    info->bytes += sizeof *b + (size_t)b->nnw * sizeof *b->nw +
                    (size_t)b->nslots * sizeof *b->slots;
 }
 
@@ -659,7 +665,7 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
     return slab(&n, &sr, tfar, tn);
 }
 
-/* ---- 4-wide traversal ---------------------------------------------------- */
+/* ---- wide traversal ------------------------------------------------------ */
 
 /* The float box test. Each plane distance is (plane - o) * (1 / d) in
  * float, with the origin replaced by a float on the side of it that makes
@@ -679,7 +685,7 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
  * tmin >= 0, |o| <= 2^64 and every |d| either 0 or >= 2^-64 (so that
  * nothing overflows to a wrong infinity); other rays take the double slab
  * test above on the same boxes. */
-#define BVH4_GROW (1.0f + 0x1p-20f)
+#define BVHW_GROW (1.0f + 0x1p-20f)
 
 /* The traversal loop is compiled twice, for the float and the double box
  * test, so that the choice is not a branch per node. */
@@ -693,7 +699,7 @@ typedef struct trav {
     __m128 on[3], of[3]; /* origin for entry / exit planes, per axis, in all lanes */
     __m128 inv[3];       /* 1 / d per axis, float, in all lanes */
     __m128 tmin;
-    const size_t *planes; /* byte offsets in bvh4_node_t.b of the entry planes x, y, z,
+    const size_t *planes; /* byte offsets in bvhw_node_t.b of the entry planes x, y, z,
                              then of the exit planes */
     bool fast;           /* the float SSE test applies */
     slab_ray_t sr;       /* the double test (fallback) */
@@ -748,7 +754,7 @@ static void trav_setup(const ray_t *r, trav_t *tv)
     tv->inv[1] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(1, 1, 1, 1));
     tv->inv[2] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(2, 2, 2, 2));
     /* Entry / exit plane rows by the signs of d (bit a set: d[a] < 0). */
-#define P4(k) ((k) * sizeof(__m128))
+#define P4(k) ((k) * BVH_W * sizeof(float))
     static const size_t planes[8][6] = {
         {P4(0), P4(1), P4(2), P4(3), P4(4), P4(5)}, {P4(3), P4(1), P4(2), P4(0), P4(4), P4(5)},
         {P4(0), P4(4), P4(2), P4(3), P4(1), P4(5)}, {P4(3), P4(4), P4(2), P4(0), P4(1), P4(5)},
@@ -762,33 +768,44 @@ static void trav_setup(const ray_t *r, trav_t *tv)
 
 /* The limit an entry distance is compared with, for best t tbest (a float
  * rounded up). */
-static inline float trav_limit(float tbest) { return tbest * BVH4_GROW + FLT_MIN; }
+static inline float trav_limit(float tbest) { return tbest * BVHW_GROW + FLT_MIN; }
 
-/* Tests the four child boxes of n against (tmin, best]; returns the mask
- * of lanes hit and their entry distances in tn (floats, never above the
- * exact entry distance plus the margin). */
-static RF_ALWAYS_INLINE int box4(const bvh4_node_t *n, const trav_t *tv, bool fast, __m128 vbest,
-                                 double tbest_d, float tn[4])
+/* Four lanes of a node, from bb (the node's boxes, or 16 bytes on for
+ * lanes 4-7): the mask of lanes hit and their entry distances in tn. */
+static RF_ALWAYS_INLINE int box_test4(const char *bb, const size_t *pl, const trav_t *tv,
+                                      __m128 vbest, float *tn)
+{
+#define BOX_PLANE(off) _mm_load_ps((const float *)(const void *)(bb + (off)))
+    __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[0]), tv->on[0]), tv->inv[0]);
+    __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[3]), tv->of[0]), tv->inv[0]);
+    __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[1]), tv->on[1]), tv->inv[1]);
+    __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[4]), tv->of[1]), tv->inv[1]);
+    __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[2]), tv->on[2]), tv->inv[2]);
+    __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[5]), tv->of[2]), tv->inv[2]);
+#undef BOX_PLANE
+    __m128 t0 = _mm_max_ps(nz, _mm_max_ps(ny, _mm_max_ps(nx, tv->tmin)));
+    __m128 t1 = _mm_min_ps(fz, _mm_min_ps(fy, _mm_min_ps(fx, vbest)));
+    t1 = _mm_add_ps(_mm_mul_ps(t1, _mm_set1_ps(BVHW_GROW)), _mm_set1_ps(FLT_MIN));
+    _mm_storeu_ps(tn, t0);
+    return _mm_movemask_ps(_mm_cmple_ps(t0, t1));
+}
+
+/* Tests the child boxes of n against (tmin, best]; returns the mask of
+ * lanes hit and their entry distances in tn (floats, never above the exact
+ * entry distance plus the margin). */
+static RF_ALWAYS_INLINE int box_test(const bvhw_node_t *n, const trav_t *tv, bool fast, __m128 vbest,
+                                 double tbest_d, float tn[BVH_W])
 {
     if (fast) {
         const char *bb = (const char *)n->b;
-        const size_t *pl = tv->planes;
-#define BOX4_PLANE(off) _mm_load_ps((const float *)(const void *)(bb + (off)))
-        __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[0]), tv->on[0]), tv->inv[0]);
-        __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[3]), tv->of[0]), tv->inv[0]);
-        __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[1]), tv->on[1]), tv->inv[1]);
-        __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[4]), tv->of[1]), tv->inv[1]);
-        __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[2]), tv->on[2]), tv->inv[2]);
-        __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX4_PLANE(pl[5]), tv->of[2]), tv->inv[2]);
-#undef BOX4_PLANE
-        __m128 t0 = _mm_max_ps(nz, _mm_max_ps(ny, _mm_max_ps(nx, tv->tmin)));
-        __m128 t1 = _mm_min_ps(fz, _mm_min_ps(fy, _mm_min_ps(fx, vbest)));
-        t1 = _mm_add_ps(_mm_mul_ps(t1, _mm_set1_ps(BVH4_GROW)), _mm_set1_ps(FLT_MIN));
-        _mm_storeu_ps(tn, t0);
-        return _mm_movemask_ps(_mm_cmple_ps(t0, t1));
+        int m = box_test4(bb, tv->planes, tv, vbest, tn);
+#if BVH_W == 8
+        m |= box_test4(bb + 16, tv->planes, tv, vbest, tn + 4) << 4;
+#endif
+        return m;
     }
     int mask = 0;
-    for (int k = 0; k < 4; k++) {
+    for (int k = 0; k < BVH_W; k++) {
         bvh_node_t one;
         for (int a = 0; a < 6; a++)
             one.b[a] = n->b[a][k];
@@ -804,20 +821,23 @@ static RF_ALWAYS_INLINE int box4(const bvh4_node_t *n, const trav_t *tv, bool fa
 #if defined(__GNUC__)
 #define PREFETCH_NODE(p)                                                                    \
     do {                                                                                    \
-        __builtin_prefetch((const char *)(p));                                              \
-        __builtin_prefetch((const char *)(p) + 64);                                         \
+        for (size_t pf_ = 0; pf_ < sizeof(bvhw_node_t); pf_ += 64)                          \
+            __builtin_prefetch((const char *)(p) + pf_);                                    \
     } while (0)
 #else
 #define PREFETCH_NODE(p) ((void)0)
 #endif
 
-/* Index of the lowest set bit of a non-zero 4-bit mask. */
-static inline int ctz4(int m)
+/* Index of the lowest set bit of a non-zero lane mask. */
+static inline int ctz_mask(int m)
 {
 #if defined(__GNUC__)
     return __builtin_ctz((unsigned)m);
 #else
-    return (m & 1) ? 0 : (m & 2) ? 1 : (m & 4) ? 2 : 3;
+    int k = 0;
+    while (!(m & (1 << k)))
+        k++;
+    return k;
 #endif
 }
 
@@ -879,7 +899,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
     ray_pre_t pre;
     bool have_pre = false;
     const trav_t *tv = tvp;
-    stack_entry_t stack[3 * BVH_MAX_DEPTH + 4];
+    stack_entry_t stack[(BVH_W - 1) * BVH_MAX_DEPTH + BVH_W];
     int sp = 0;
     uint64_t bound_tests = 0;
     bool found = false;
@@ -888,19 +908,19 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
     stack_entry_t cur = {0, 0, 0};
     for (;;) {
         if (cur.count == 0) {
-            const bvh4_node_t *n = &b->n4[cur.child];
-            float tn[4];
-            int mask = box4(n, tv, fast, vbest, h->t, tn);
-            bound_tests += 4;
+            const bvhw_node_t *n = &b->nw[cur.child];
+            float tn[BVH_W];
+            int mask = box_test(n, tv, fast, vbest, h->t, tn);
+            bound_tests += BVH_W;
             if (mask) {
-                int k0 = ctz4(mask), m1 = mask & (mask - 1);
+                int k0 = ctz_mask(mask), m1 = mask & (mask - 1);
                 if (!m1) { /* one child hit: no stack */
                     cur.child = n->child[k0];
                     cur.count = n->count[k0];
                     continue;
                 }
                 if (!(m1 & (m1 - 1))) { /* two: the farther waits */
-                    int k1 = ctz4(m1);
+                    int k1 = ctz_mask(m1);
                     if (!any && tn[k1] < tn[k0]) {
                         int t = k0;
                         k0 = k1;
@@ -908,7 +928,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
                     }
                     stack_entry_t far = {n->child[k1], n->count[k1], tn[k1]};
                     if (!far.count)
-                        PREFETCH_NODE(&b->n4[far.child]);
+                        PREFETCH_NODE(&b->nw[far.child]);
                     stack[sp++] = far;
                     cur.child = n->child[k0];
                     cur.count = n->count[k0];
@@ -916,15 +936,15 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
                 }
             }
             if (mask) {
-                stack_entry_t e[4];
+                stack_entry_t e[BVH_W];
                 int ne = 0;
                 for (int m = mask; m; m &= m - 1) {
-                    int k = ctz4(m);
+                    int k = ctz_mask(m);
                     e[ne].child = n->child[k];
                     e[ne].count = n->count[k];
                     e[ne].tn = tn[k];
                     if (!e[ne].count)
-                        PREFETCH_NODE(&b->n4[e[ne].child]);
+                        PREFETCH_NODE(&b->nw[e[ne].child]);
                     ne++;
                 }
                 if (!any) {
@@ -976,7 +996,7 @@ done:
 static RF_ALWAYS_INLINE bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
                                      counters_t *c, bool any)
 {
-    if (b->nn4 == 0)
+    if (b->nnw == 0)
         return false;
     trav_t tv;
     trav_setup(r, &tv);

@@ -15,18 +15,18 @@
  * split is cut at its median (centroid, then id), which bounds the depth
  * by BVH_MAX_DEPTH.
  *
- * Layout: the binary SAH tree is collapsed into a 4-wide tree (each
+ * Layout: the binary SAH tree is collapsed into an 8-wide tree (each
  * node takes the children of its binary node and opens the largest
- * interior one until it has four): 128-byte nodes holding the four child
+ * interior one until it has eight): 256-byte nodes holding the eight child
  * boxes as float lanes (SoA) and the children's indices, 64-byte aligned,
  * depth first. accel_info() reports the binary tree (nodes, leaves,
- * depth, SAH cost) and the memory of the 4-wide one. Leaves refer to a
+ * depth, SAH cost) and the memory of the 8-wide one. Leaves refer to a
  * range of slots; each slot holds a primitive id and, for triangles, a
  * copy of the three vertex positions (the same doubles as the scene's, so
  * the kernel's results are bit for bit those of geom_prim_update()).
  *
- * Traversal: the four boxes of a node are tested at once with SSE in
- * float, conservatively (directed rounding of the origin, a relative
+ * Traversal: the eight boxes of a node are tested with SSE in float,
+ * four lanes per operation, conservatively (directed rounding of the origin, a relative
  * margin of 2^-20 and an absolute FLT_MIN; the proof is in bvh.c); rays
  * the float test cannot bound (tmin < 0, |o| > 2^64, a direction
  * component below 2^-64 in magnitude) take the double slab test on the
@@ -37,7 +37,7 @@
  * visits in lane order and stops at the first hit. Zero and -0 direction
  * components give IEEE infinities; the NaN of 0 * inf (a ray lying in a
  * box face) is ignored by the min/max ordering, which keeps such boxes.
- * Box tests are counted 4 per 4-wide node visited.
+ * Box tests are counted 8 per node visited.
  */
 #ifndef RF_BVH_H
 #define RF_BVH_H

@@ -215,7 +215,7 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     echo "positions, normals and uv) is the \`bytes/tri\` column. The native BVH adds the"
     echo "\`accel bytes/prim\` column: an 80-byte leaf slot per primitive (the id and a copy of"
     echo "the three vertex positions in double, so the kernel reads one cache line pair) and"
-    echo "the 4-wide nodes (128 bytes, about 0.25 per primitive, 32 bytes a primitive). The"
+    echo "the 8-wide nodes (256 bytes, about 0.17 per primitive, 44 bytes a primitive). The"
     echo "Embree rows count what Embree allocates (its memory monitor) for the same scene."
     echo
     echo "## Bounding volumes"

@@ -555,7 +555,7 @@ static void test_commit_builds(void **state)
     scene_destroy(&s);
 }
 
-/* ---- the 4-wide float box test: far origins, tiny components, tmin ----- */
+/* ---- the wide float box test: far origins, tiny components, tmin ------- */
 
 /* Small triangles and spheres around a point at offset 3e6, where a float
  * ulp of the origin (0.25) is far larger than the primitives (0.02), and
@@ -563,7 +563,7 @@ static void test_commit_builds(void **state)
  * the BVH must still equal brute force bit for bit. Directions with
  * components of 2^-64 (the fast path's limit), 1e-30 and 1e-300 (the double
  * fallback), 0 and -0, and rays with tmin > 0 and tmin < 0 are mixed in. */
-static void test_bvh4_float_edge_rays(void **state)
+static void test_bvh_float_edge_rays(void **state)
 {
     (void)state;
     const double off = 3e6;
@@ -684,7 +684,7 @@ int main(void)
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),
         cmocka_unit_test(test_commit_builds),
-        cmocka_unit_test(test_bvh4_float_edge_rays),
+        cmocka_unit_test(test_bvh_float_edge_rays),
         cmocka_unit_test(test_embree_backend),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
