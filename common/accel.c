@@ -277,29 +277,24 @@ static bool test_planes(const scene_t *s, const ray_t *r, hit_t *h, counters_t *
     return false;
 }
 
-/* Closest (any = false: updates h, returns false) or any hit. */
+/* Closest (any = false: updates h, returns false) or any hit, for the
+ * schemes other than the BVH (accel_closest() and accel_any() call the
+ * BVH themselves, without this dispatch). */
 static bool query(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c,
                   bool any)
 {
-    if (a->info.kind == ACCEL_BVH || a->info.kind == ACCEL_EMBREE) {
+    if (a->info.kind == ACCEL_EMBREE) {
         if (test_planes(s, r, h, c, any))
             return true;
-        if (a->info.kind == ACCEL_BVH) { /* it computes the triangle shear when needed */
-            if (any)
-                return bvh_any(a->bvh, s, r, c);
-            bvh_closest(a->bvh, s, r, h, c);
-            return false;
-        }
         if (any)
             return embree_any(a->emb, s, r, c);
         embree_closest(a->emb, s, r, h, c);
         return false;
     }
+    if (test_planes(s, r, h, c, any))
+        return true;
     ray_pre_t pre;
     geom_ray_pre(r, &pre);
-    for (uint32_t i = 0; i < s->nplanes; i++)
-        if (test_prim(s, PRIM_ID(PRIM_PLANE, i), r, &pre, h, c, any) && any)
-            return true;
     switch (a->info.kind) {
     case ACCEL_SPHERE:
     case ACCEL_SPHERES:
@@ -341,7 +336,8 @@ bool accel_closest(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h,
     h->b1 = h->b2 = 0;
     if (!ray_ok(r))
         return false;
-    if (a->info.kind == ACCEL_BVH) { /* the common case, without the dispatch */
+    if (a->info.kind == ACCEL_BVH) { /* the common case, without the dispatch; the
+                                       * BVH computes the triangle shear if needed */
         test_planes(s, r, h, c, false);
         bvh_closest(a->bvh, s, r, h, c);
     } else {
