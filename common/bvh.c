@@ -1,11 +1,14 @@
 /* bvh.c - binned SAH BVH: build and traversal. See bvh.h. */
+#define _DEFAULT_SOURCE /* madvise(MADV_HUGEPAGE) */
 #include "bvh.h"
 
 #include <float.h>
+#include <pthread.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <emmintrin.h> /* SSE2: the x86-64 baseline */
 
 #define BVH_BINS 16
@@ -67,11 +70,24 @@ typedef struct bref {
 } bref_t;
 
 typedef struct builder {
-    bref_t *refs;
-    bvh_node_t *nodes;
-    uint32_t nnodes, nleaves; /* nodes used (the next free pair), leaves */
-    int depth;
+    bref_t *refs;      /* each subtree sorts its own range */
+    bvh_node_t *nodes; /* each subtree writes its own reserved slots */
+    bool parallel;     /* large subtrees may build their halves in threads */
 } builder_t;
+
+/* What a subtree's build reports: summed (and max-ed) by its parent, so
+ * the totals do not depend on which thread built what. */
+typedef struct bstat {
+    uint32_t nodes, leaves; /* binary nodes (the subtree's root included), leaves */
+    int depth;
+} bstat_t;
+
+/* Subtrees of at least this many primitives, down to depth BVH_PAR_DEPTH,
+ * build their right half in a thread of their own (up to 2^BVH_PAR_DEPTH
+ * threads). Every node's slots are reserved by the size of its range, so
+ * the tree is the same bit for bit whatever runs in parallel. */
+#define BVH_PAR_MIN 16384
+#define BVH_PAR_DEPTH 2
 
 /* The float next to f towards +inf (up) or -inf; f finite. Bit steps
  * instead of nextafterf(): the traversal rounds a few values per ray. */
@@ -248,14 +264,33 @@ static void sort_leaf(bref_t *refs, uint32_t n)
     }
 }
 
+typedef struct build_job {
+    builder_t *b;
+    uint32_t ni, begin, end, pairs;
+    int depth;
+    bstat_t st;
+} build_job_t;
+
+static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, int depth,
+                         uint32_t pairs);
+
+static void *build_thread(void *arg)
+{
+    build_job_t *j = arg;
+    j->st = build_rec(j->b, j->ni, j->begin, j->end, j->depth, j->pairs);
+    return NULL;
+}
+
 /* Builds the subtree of refs [begin, end) into node ni (already
- * allocated); an interior node allocates its pair of children. */
-static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, int depth)
+ * allocated). Its interior nodes' pairs of children go to the slots from
+ * pairs on: at most end - begin - 1 pairs, the left child's subtree first
+ * (its slots reserved by the size of its range, holes where it needs
+ * fewer), so that both halves can be built at the same time. */
+static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, int depth,
+                         uint32_t pairs)
 {
     bvh_node_t *node = &b->nodes[ni];
     uint32_t n = end - begin;
-    if (depth > b->depth)
-        b->depth = depth;
 
     /* Node box and centroid bounds. */
     float lo[4], hi[4], clo[4], chi[4];
@@ -362,9 +397,11 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
                 }
             }
             mid = i;
-        } else {
+        }
+        if (mid == begin || mid == end) {
             /* Median cut on the widest centroid axis: halves the count, so
-             * the depth stays bounded whatever the input. */
+             * the depth stays bounded whatever the input (and no side is
+             * ever empty, should the partition disagree with the bins). */
             int axis = 0;
             for (int k = 1; k < 3; k++)
                 if ((double)chi[k] - clo[k] > (double)chi[axis] - clo[axis])
@@ -378,39 +415,61 @@ static void build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, i
         sort_leaf(b->refs + begin, n);
         node->index = begin;
         node->count = n;
-        b->nleaves++;
-        return;
+        return (bstat_t){1, 1, depth};
     }
-    uint32_t kids = b->nnodes;
-    b->nnodes += 2;
+    uint32_t kids = pairs;
     node->index = kids;
     node->count = 0;
-    build_rec(b, kids, begin, mid, depth + 1);
-    build_rec(b, kids + 1, mid, end, depth + 1);
+    /* the left subtree's pairs: at most mid - begin - 1 of them, 2 slots each */
+    uint32_t left_pairs = kids + 2, right_pairs = kids + 2 + 2 * (mid - begin - 1);
+    build_job_t right = {b, kids + 1, mid, end, right_pairs, depth + 1, {0, 0, 0}};
+    pthread_t tid;
+    bool threaded = b->parallel && n >= BVH_PAR_MIN && depth <= BVH_PAR_DEPTH &&
+                    pthread_create(&tid, NULL, build_thread, &right) == 0;
+    bstat_t l = build_rec(b, kids, begin, mid, depth + 1, left_pairs);
+    if (threaded)
+        pthread_join(tid, NULL);
+    else
+        right.st = build_rec(b, kids + 1, mid, end, depth + 1, right_pairs);
+    bstat_t r = right.st;
+    return (bstat_t){1 + l.nodes + r.nodes, l.leaves + r.leaves,
+                     l.depth > r.depth ? l.depth : r.depth};
 }
 
-static double sah_cost(const bvh_node_t *nodes, uint32_t nnodes)
+/* SAH cost of the subtree of node i, areas relative to root (depth first,
+ * left before right: the same sum whatever the build's threads did). */
+static double sah_rec(const bvh_node_t *nodes, uint32_t i, double root)
 {
-    if (nnodes == 0)
-        return 0;
-    double root = half_area(nodes[0].b, nodes[0].b + 3);
-    if (!(root > 0))
-        return 0;
-    double cost = 0;
-    for (uint32_t i = 0; i < nnodes; i++) {
-        if (i == 1)
-            continue; /* padding */
-        const bvh_node_t *n = &nodes[i];
-        double a = half_area(n->b, n->b + 3) / root;
-        cost += n->count ? a * n->count * BVH_COST_PRIM : a * BVH_COST_TRAV;
-    }
-    return cost;
+    const bvh_node_t *n = &nodes[i];
+    double a = half_area(n->b, n->b + 3) / root;
+    if (n->count)
+        return a * n->count * BVH_COST_PRIM;
+    return a * BVH_COST_TRAV + sah_rec(nodes, n->index, root) + sah_rec(nodes, n->index + 1, root);
 }
 
-/* n nodes of size bytes each, 64-byte aligned (NULL on OOM). */
+static double sah_cost(const bvh_node_t *nodes)
+{
+    double root = half_area(nodes[0].b, nodes[0].b + 3);
+    return root > 0 ? sah_rec(nodes, 0, root) : 0;
+}
+
+/* n elements of size bytes each, 64-byte aligned (NULL on OOM). Large
+ * arrays are aligned to 2 MB and offered to the kernel for transparent
+ * huge pages (Linux, THP in "madvise" mode): building 1M triangles
+ * otherwise spends a fifth of its time in page faults on first touch. */
+#define BVH_HUGE (2u << 20)
 static void *nodes_alloc(size_t n, size_t size)
 {
     size_t bytes = (n * size + 63) & ~(size_t)63;
+#if defined(MADV_HUGEPAGE)
+    if (bytes >= 2 * (size_t)BVH_HUGE) {
+        void *p = NULL;
+        if (posix_memalign(&p, BVH_HUGE, bytes) != 0)
+            return NULL;
+        (void)madvise(p, (bytes + BVH_HUGE - 1) & ~((size_t)BVH_HUGE - 1), MADV_HUGEPAGE);
+        return p;
+    }
+#endif
     return aligned_alloc(64, bytes ? bytes : 64);
 }
 
@@ -486,6 +545,11 @@ static uint32_t collapse(collapser_t *c, uint32_t bi)
 
 bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
 {
+    return bvh_build_ex(s, true, err, errlen);
+}
+
+bvh_t *bvh_build_ex(const scene_t *s, bool parallel, char *err, size_t errlen)
+{
     bvh_t *t = calloc(1, sizeof *t);
     if (!t)
         goto oom;
@@ -501,7 +565,8 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
         return t;
 
     builder_t b = {0};
-    b.refs = malloc((size_t)n * sizeof *b.refs);
+    b.parallel = parallel;
+    b.refs = nodes_alloc(n, sizeof *b.refs);
     /* Root, a padding node so that sibling pairs start at even indices
      * (one 64-byte line each), and at most n - 1 pairs. */
     b.nodes = nodes_alloc(2 * (size_t)n, sizeof *b.nodes);
@@ -516,14 +581,13 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     for (uint32_t i = 0; i < s->ntris; i++)
         make_ref(s, PRIM_ID(PRIM_TRI, i), &b.refs[k++]);
 
-    b.nnodes = 2;
-    build_rec(&b, 0, 0, n, 1);
+    bstat_t st = build_rec(&b, 0, 0, n, 1, 2);
 
-    t->nreal = b.nnodes - 1;
-    t->nleaves = b.nleaves;
-    t->depth = b.depth;
+    t->nreal = st.nodes;
+    t->nleaves = st.leaves;
+    t->depth = st.depth;
     t->nslots = n;
-    t->sah_cost = sah_cost(b.nodes, b.nnodes);
+    t->sah_cost = sah_cost(b.nodes);
     memcpy(t->root, b.nodes[0].b, sizeof t->root);
 
     /* The wide tree: at most one node per binary interior node; a
@@ -551,7 +615,7 @@ bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
     free(b.nodes);
     b.nodes = NULL;
 
-    t->slots = malloc((size_t)n * sizeof *t->slots);
+    t->slots = nodes_alloc(n, sizeof *t->slots);
     if (!t->slots)
         goto oom_build;
     for (uint32_t i = 0; i < n; i++) {

@@ -13,7 +13,11 @@
  * leaf primitives are sorted by id, so the tree does not depend on the
  * order the primitives were added. Below depth 32 a node that SAH cannot
  * split is cut at its median (centroid, then id), which bounds the depth
- * by BVH_MAX_DEPTH.
+ * by BVH_MAX_DEPTH. Subtrees of 16384 primitives or more near the root
+ * build their two halves in parallel threads; each node's slots are
+ * reserved by the size of its range, so the tree does not depend on that
+ * either. Large arrays are offered to the kernel for transparent huge
+ * pages (madvise), which saves most of the page faults of a big build.
  *
  * Layout: the binary SAH tree is collapsed into an 8-wide tree (each
  * node takes the children of its binary node and opens the largest
@@ -58,6 +62,10 @@ typedef struct bvh bvh_t;
 /* NULL with err set on OOM. A scene without bounded primitives gives an
  * empty tree (no nodes). */
 bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen);
+
+/* bvh_build() with the threads of the build on (the default) or off: the
+ * tree is the same either way, bit for bit (for tests). */
+bvh_t *bvh_build_ex(const scene_t *s, bool parallel, char *err, size_t errlen);
 void bvh_destroy(bvh_t **b);
 
 /* Adds nodes, leaves, depth, sah_cost and bytes to *info. */

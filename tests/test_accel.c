@@ -431,6 +431,70 @@ static void test_bvh_order_independent(void **state)
     free(perm);
 }
 
+/* A build large enough to run its top subtrees in threads (>= 16384
+ * primitives) gives the same tree as the serial build: the same info, and
+ * for every ray the same hit after the same number of box tests. */
+static void test_bvh_parallel_build_identical(void **state)
+{
+    (void)state;
+    enum { N = 60000 };
+    uint64_t seed = 4242;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    for (int i = 0; i < N; i++) {
+        /* clusters of small triangles: an uneven tree */
+        double k = (double)(i % 7);
+        vec3 c = v3(rng_range(&seed, -10, 10) * (1 + k), rng_range(&seed, -2, 2) * k,
+                    rng_range(&seed, -10, 10));
+        add_tri(s, v3_add(c, v3_scale(rng_dir(&seed), 0.2)),
+                v3_add(c, v3_scale(rng_dir(&seed), 0.2)), v3_add(c, v3_scale(rng_dir(&seed), 0.2)),
+                m);
+        if (i % 9 == 0)
+            assert_true(scene_add_sphere(s, c, 0.1, m, NULL, 0) >= 0);
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    bvh_t *ser = bvh_build_ex(s, false, err, sizeof err);
+    bvh_t *par = bvh_build_ex(s, true, err, sizeof err);
+    assert_non_null(ser);
+    assert_non_null(par);
+    accel_info_t is, ip;
+    memset(&is, 0, sizeof is);
+    memset(&ip, 0, sizeof ip);
+    bvh_info(ser, &is);
+    bvh_info(par, &ip);
+    assert_int_equal(is.nodes, ip.nodes);
+    assert_int_equal(is.leaves, ip.leaves);
+    assert_int_equal(is.depth, ip.depth);
+    assert_int_equal(is.bytes, ip.bytes);
+    assert_true(is.sah_cost == ip.sah_cost && is.sah_cost > 1);
+    counters_t cs, cp;
+    memset(&cs, 0, sizeof cs);
+    memset(&cp, 0, sizeof cp);
+    long mismatches = 0, hits = 0;
+    for (int i = 0; i < 20000; i++) {
+        ray_t r = random_ray(&seed);
+        r.o = v3_scale(r.o, 4);
+        if (i % 2) /* aimed at a vertex */
+            r.d = v3_norm(v3_sub(s->pos[rng_next(&seed) % s->nverts], r.o));
+        hit_t hs = {r.tmax, PRIM_NONE, 0, 0}, hp = hs;
+        bvh_closest(ser, s, &r, &hs, &cs);
+        bvh_closest(par, s, &r, &hp, &cp);
+        mismatches += !same_hit(&hs, &hp);
+        hits += hs.prim != PRIM_NONE;
+        mismatches += bvh_any(ser, s, &r, &cs) != bvh_any(par, s, &r, &cp);
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 1000);
+    assert_int_equal(cs.tests_bound, cp.tests_bound);
+    assert_int_equal(cs.tests_tri, cp.tests_tri);
+    assert_int_equal(cs.tests_sphere, cp.tests_sphere);
+    bvh_destroy(&ser);
+    bvh_destroy(&par);
+    scene_destroy(&s);
+}
+
 /* ---- info and edge cases ------------------------------------------------ */
 
 static void test_info(void **state)
@@ -680,6 +744,7 @@ int main(void)
         cmocka_unit_test(test_slab_zero_components),
         cmocka_unit_test(test_slab_faces_direct),
         cmocka_unit_test(test_bvh_order_independent),
+        cmocka_unit_test(test_bvh_parallel_build_identical),
         cmocka_unit_test(test_info),
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),
