@@ -113,6 +113,7 @@ bench() {
     shadow=$(num "$json" shadow); refl=$(num "$json" reflected); refr=$(num "$json" refracted)
     awk -v n="$name" -v p="$prim" -v s="$shadow" -v rl="$refl" -v rr="$refr" -v t="$rays" -v r="$render" \
         'BEGIN{printf "| %s | %d | %d | %d | %d | %d | %.2f | %.2f | %.2f | %.2f | %.2f |\n", n, p, s, rl, rr, t, p/r/1e6, s/r/1e6, rl/r/1e6, rr/r/1e6, t/r/1e6}' >> "$KINDS"
+    echo "  rays by kind: $(tail -n 1 "$KINDS")"
 }
 
 LOAD0=$(cut -d' ' -f1-3 /proc/loadavg)
