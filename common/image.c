@@ -120,8 +120,10 @@ static void png_on_warning(png_structp png, png_const_charp msg)
     (void)msg;
 }
 
-/* Encodes img into sink. 0 / -1 with the reason in sink->msg. */
-static int encode(const image_t *img, int bits, png_sink_t *sink)
+/* Encodes img into sink, calling tick(ctx) (if set) after every row.
+ * 0 / -1 with the reason in sink->msg. */
+static int encode(const image_t *img, int bits, png_sink_t *sink, void (*tick)(void *),
+                  void *ctx)
 {
     size_t bpc = bits == 16 ? 2 : 1;
     size_t rowbytes = (size_t)img->w * 3 * bpc;
@@ -167,6 +169,8 @@ static int encode(const image_t *img, int bits, png_sink_t *sink)
             }
         }
         png_write_row(png, row);
+        if (tick)
+            tick(ctx);
     }
     png_write_end(png, NULL);
     png_destroy_write_struct(&png, &info);
@@ -190,11 +194,17 @@ static int check_args(const image_t *img, int bits, char *err, size_t errlen, co
 int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, char *err,
                      size_t errlen)
 {
+    return image_encode_png_tick(img, bits, out, len, NULL, NULL, err, errlen);
+}
+
+int image_encode_png_tick(const image_t *img, int bits, uint8_t **out, size_t *len,
+                          void (*tick)(void *ctx), void *ctx, char *err, size_t errlen)
+{
     if (check_args(img, bits, err, errlen, "png"))
         return -1;
     png_sink_t sink;
     memset(&sink, 0, sizeof sink);
-    if (encode(img, bits, &sink)) {
+    if (encode(img, bits, &sink, tick, ctx)) {
         free(sink.buf);
         err_set(err, errlen, "png: encoding failed: %s", sink.msg);
         return -1;

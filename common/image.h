@@ -29,6 +29,12 @@ int image_write_png(const image_t *img, const char *path, int bits, char *err, s
 int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, char *err,
                      size_t errlen);
 
+/* The same, calling tick(ctx) after every row: a long encode (a large
+ * image) lets its caller keep other duties going, such as the master's
+ * heartbeats. tick must not touch img. */
+int image_encode_png_tick(const image_t *img, int bits, uint8_t **out, size_t *len,
+                          void (*tick)(void *ctx), void *ctx, char *err, size_t errlen);
+
 /* Decodes a PNG (8-bit RGB/RGBA as written here, or any) into a float
  * image, for tests and comparisons. NULL with err on failure. */
 image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t errlen);

@@ -109,6 +109,7 @@ typedef struct master {
     uint64_t max_pixels;         /* --max-image: largest width x height */
     int max_w, max_h;            /* --max-image WxH: largest sides (0 = PROTO_MAX_SIDE) */
     int heartbeat_ms, liveness;
+    double next_hb;              /* when the next heartbeats go out */
     const char *state_dir;
     bool quiet;
     job_t **jobs;
@@ -355,9 +356,19 @@ static void job_status(const master_t *m, const job_t *j, double now, proto_job_
     snprintf(s->error, sizeof s->error, "%s", j->error);
 }
 
+static void heartbeat_due(master_t *m);
+
+/* Row by row during a PNG encode: a large image takes seconds, longer
+ * than the workers wait for a silent master, so the heartbeats go on. */
+static void encode_tick(void *ctx)
+{
+    heartbeat_due(ctx);
+}
+
 /* Encodes the image the way `rayfarm render` writes it (the cost view as
  * a heat map). malloc'd PNG in *out. 0 / -1 with err. */
-static int encode_image(const job_t *j, uint8_t **out, size_t *len, char *err, size_t errlen)
+static int encode_image(master_t *m, const job_t *j, uint8_t **out, size_t *len, char *err,
+                        size_t errlen)
 {
     const image_t *img = j->img;
     image_t *heat = NULL;
@@ -378,7 +389,7 @@ static int encode_image(const job_t *j, uint8_t **out, size_t *len, char *err, s
         }
         img = heat;
     }
-    int rc = image_encode_png(img, j->spec.bits, out, len, err, errlen);
+    int rc = image_encode_png_tick(img, j->spec.bits, out, len, encode_tick, m, err, errlen);
     image_destroy(&heat);
     return rc;
 }
@@ -400,7 +411,7 @@ static void job_finish(master_t *m, job_t *j, int state, double now)
 static void job_complete(master_t *m, job_t *j, double now)
 {
     char err[512];
-    if (encode_image(j, &j->png, &j->png_len, err, sizeof err) < 0) {
+    if (encode_image(m, j, &j->png, &j->png_len, err, sizeof err) < 0) {
         snprintf(j->error, sizeof j->error, "encoding the PNG: %.200s", err);
         job_finish(m, j, JOB_FAILED, now);
         logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
@@ -956,7 +967,7 @@ static void on_fetch(master_t *m, const uint8_t *ident, size_t ilen, const proto
         uint8_t *png = NULL;
         size_t len = 0;
         char err[256];
-        if (encode_image(j, &png, &len, err, sizeof err) == 0) {
+        if (encode_image(m, j, &png, &len, err, sizeof err) == 0) {
             r.ok = true;
             send_reply(m, ident, ilen, &r, png, len);
             free(png);
@@ -1252,6 +1263,16 @@ static void heartbeat_all(master_t *m)
         send_to(m, m->workers[i]->ident, m->workers[i]->ident_len, &hb);
 }
 
+/* Heartbeats to every worker when their time has come. */
+static void heartbeat_due(master_t *m)
+{
+    double now = stats_now();
+    if (now >= m->next_hb) {
+        heartbeat_all(m);
+        m->next_hb = now + m->heartbeat_ms / 1000.0;
+    }
+}
+
 static void purge(master_t *m, double now)
 {
     for (size_t i = 0; i < m->nworkers;) {
@@ -1264,11 +1285,10 @@ static void purge(master_t *m, double now)
 
 static int run(master_t *m)
 {
-    double interval = m->heartbeat_ms / 1000.0;
-    double next_hb = stats_now() + interval;
+    m->next_hb = stats_now() + m->heartbeat_ms / 1000.0;
     while (!stop_flag) {
         double now = stats_now();
-        long timeout = (long)((next_hb - now) * 1000.0) + 1;
+        long timeout = (long)((m->next_hb - now) * 1000.0) + 1;
         if (timeout < 0)
             timeout = 0;
         net_pollitem_t items[2] = {{m->sock, -1, false}, {NULL, -1, false}};
@@ -1302,12 +1322,10 @@ static int run(master_t *m)
                 break;
             handle(m, &fr, net_user(m->sock), stats_now());
             frames_release(&fr);
+            heartbeat_due(m); /* a long burst of messages does not silence them */
         }
+        heartbeat_due(m);
         now = stats_now();
-        if (now >= next_hb) {
-            heartbeat_all(m);
-            next_hb = now + interval;
-        }
         purge(m, now);
         dispatch(m);
     }

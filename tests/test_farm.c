@@ -1402,6 +1402,62 @@ static void test_idle_liveness(void **state)
     }
 }
 
+static int start_master_args(farm_t *f, const char *const *extra);
+
+/* The id of the only worker the master lists. */
+static uint64_t only_worker_id(farm_t *f)
+{
+    proto_msg_t req, rep;
+    frames_t fr;
+    proto_msg_init(&req, PROTO_WORKERS);
+    assert_int_equal(call(f, &req, &fr, &rep), 0);
+    assert_int_equal(rep.reply.nworkers, 1);
+    uint64_t id = rep.reply.workers[0].id;
+    proto_msg_release(&rep);
+    frames_release(&fr);
+    return id;
+}
+
+/* A large image: the master encodes the PNG in its own loop, which takes
+ * longer than the worker waits for a silent master here (heartbeat 100
+ * ms, liveness 2), yet the worker is never dropped and re-admitted: the
+ * heartbeats go on row by row during the encode. */
+static void test_encode_heartbeats(void **state)
+{
+    farm_t *f = *state;
+    if (deadline_scale > 1) /* under valgrind a 200 ms window means nothing */
+        skip();
+    const char *extra[] = {"--heartbeat", "100", "--liveness", "2", NULL};
+    start_master_args(f, extra);
+    start_worker(f, "2");
+    wait_workers(f, 1);
+    uint64_t before = only_worker_id(f);
+    /* cheap to trace (a plane, a sphere, one light), not cheap to
+     * compress (16 bits, shading gradients, a fine checkerboard) */
+    char *scene = path_in(f, "floor.json");
+    FILE *fp = fopen(scene, "wb");
+    assert_non_null(fp);
+    fputs("{\"camera\": {\"eye\": [0, -8, 3], \"look_at\": [0, 0, 0], \"up\": [0, 0, 1],"
+          " \"fov\": 50, \"width\": 64, \"height\": 48},"
+          " \"materials\": {\"floor\": {\"texture\": {\"type\": \"checker\","
+          " \"colors\": [[0.9, 0.9, 0.85], [0.15, 0.2, 0.35]], \"scale\": [0.3, 0.7]}}},"
+          " \"lights\": [{\"position\": [4, -6, 9]}],"
+          " \"objects\": [{\"type\": \"plane\", \"point\": [0, 0, 0], \"normal\": [0, 0, 1],"
+          " \"material\": \"floor\"}, {\"type\": \"sphere\", \"center\": [0, 0, 1],"
+          " \"radius\": 1}]}\n",
+          fp);
+    assert_int_equal(fclose(fp), 0);
+    const char *argv[] = {bin("rayfarm"), "submit", "--master", f->ep, scene, "-o",
+                          path_in(f, "big.png"), "--size", "4000x3000", "--16bit", NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+    size_t len;
+    uint8_t *png = slurp(path_in(f, "big.png"), &len);
+    assert_non_null(png);
+    assert_true(len > 100000);
+    free(png);
+    assert_true(only_worker_id(f) == before);
+}
+
 /* (12) CURVE: with --keys the farm works for members and refuses anyone
  * else (no keys, or a key that is not in the allowlist). */
 static void test_curve(void **state)
@@ -2098,6 +2154,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),
         cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
         cmocka_unit_test_setup_teardown(test_idle_liveness, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_encode_heartbeats, setup, teardown),
         cmocka_unit_test_setup_teardown(test_curve, setup, teardown),
         cmocka_unit_test_setup_teardown(test_scene_failures, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),
