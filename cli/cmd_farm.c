@@ -449,6 +449,25 @@ typedef struct submit_opts {
     void *alive_ctx;
 } submit_opts_t;
 
+/* A random key for one submission (PROTO_TOKEN_LEN hex digits), so that
+ * the master answers a resent SUBMIT with the job the first one made.
+ * Empty when /dev/urandom cannot be read: the job is then submitted
+ * without one, as before. */
+static void new_token(char out[PROTO_TOKEN_LEN + 1])
+{
+    uint8_t b[PROTO_TOKEN_LEN / 2];
+    out[0] = 0;
+    FILE *f = fopen("/dev/urandom", "rb");
+    if (!f)
+        return;
+    size_t n = fread(b, 1, sizeof b, f);
+    fclose(f);
+    if (n != sizeof b)
+        return;
+    for (size_t i = 0; i < sizeof b; i++)
+        snprintf(out + 2 * i, 3, "%02x", b[i]);
+}
+
 static int submit_run(const submit_opts_t *so)
 {
     const render_opts_t *o = so->o;
@@ -483,6 +502,7 @@ static int submit_run(const submit_opts_t *so)
     j->bits = o->bits;
     j->band_rows = o->band_rows > j->rs.height ? j->rs.height : o->band_rows;
     j->priority = so->priority;
+    new_token(j->token);
     if (assets.nitems == 0 || snprintf(j->scene, sizeof j->scene, "%s", assets.items[0].name) >=
                                   (int)sizeof j->scene) {
         fprintf(stderr, "rayfarm: %s: scene name too long\n", o->scene);

@@ -258,6 +258,12 @@ int proto_job_check(const proto_job_t *j, char *err, size_t errlen)
         seterr(err, errlen, "job: priority %d out of -1000..1000", j->priority);
         return -1;
     }
+    size_t nt = strnlen(j->token, sizeof j->token);
+    if (nt > PROTO_TOKEN_LEN || strspn(j->token, "0123456789abcdef") != nt) {
+        seterr(err, errlen, "job: token must be at most %d lower-case hex digits",
+               PROTO_TOKEN_LEN);
+        return -1;
+    }
     size_t n = strnlen(j->scene, sizeof j->scene);
     if (n == 0 || n > PROTO_MAX_TEXT || j->scene[0] == '/' || strstr(j->scene, "..")) {
         seterr(err, errlen, "job: bad scene name");
@@ -395,7 +401,8 @@ static cJSON *job_to_cjson(const proto_job_t *j)
                                       accel >= 0 && accel <= 3 ? accel_names[accel] : "?") &&
               js_add_num(o, "bits", j->bits) && js_add_num(o, "band_rows", j->band_rows) &&
               js_add_num(o, "priority", j->priority) &&
-              cJSON_AddStringToObject(o, "scene", j->scene);
+              cJSON_AddStringToObject(o, "scene", j->scene) &&
+              (!j->token[0] || cJSON_AddStringToObject(o, "token", j->token));
     if (!ok) {
         cJSON_Delete(o);
         return NULL;
@@ -467,6 +474,8 @@ static int job_from_cjson(const cJSON *o, proto_job_t *j, char *err, size_t errl
         goto bad;
     j->priority = (int)v;
     if (js_str(o, "scene", false, j->scene, sizeof j->scene, e, sizeof e) < 0)
+        goto bad;
+    if (js_str(o, "token", true, j->token, sizeof j->token, e, sizeof e) < 0)
         goto bad;
     return proto_job_check(j, err, errlen);
 bad:

@@ -48,6 +48,7 @@
 #define PROTO_MAX_FRAMES 8                /* more frames: the message is refused */
 #define PROTO_MAX_JSON (64 * 1024)        /* JSON payload, bytes */
 #define PROTO_MAX_TEXT 255                /* reason strings, names */
+#define PROTO_TOKEN_LEN 32                /* hex digits of a SUBMIT's token */
 #define PROTO_MAX_MSG (512u * 1024 * 1024) /* ZMQ_MAXMSGSIZE default, bytes */
 #define PROTO_MAX_SIDE 32768              /* image width / height */
 #define PROTO_MAX_PIXELS (1u << 26)       /* width * height (64 Mpixel) */
@@ -163,6 +164,11 @@ typedef struct proto_job {
     int band_rows;                    /* rows per band (0 = master decides) */
     int priority;                     /* higher first; -1000..1000 */
     char scene[PROTO_MAX_TEXT + 1];   /* name of the main scene file in the bundle */
+    /* SUBMIT: the client's key for this submission, lower-case hex of up
+     * to PROTO_TOKEN_LEN digits, or empty: a SUBMIT that is sent again
+     * (after no reply came) gets the job the first one made. Never sent
+     * to workers. */
+    char token[PROTO_TOKEN_LEN + 1];
 } proto_job_t;
 
 /* Fills a job with render_settings_default(), BVH, 8 bits, 320x240. */

@@ -618,6 +618,7 @@ static int send_task(master_t *m, worker_t *w, job_t *j, uint32_t band)
     t.y1 = j->bands[band].y1;
     memcpy(t.hash, j->hash, PROTO_HASH_LEN);
     t.jobspec = j->spec;
+    t.jobspec.token[0] = 0; /* the client's business, not the workers' */
     return send_to(m, w->ident, w->ident_len, &t);
 }
 
@@ -864,6 +865,28 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
         reply_error(m, ident, ilen, "bundle's main file is %s, job names %s", main_name,
                     msg->jobspec.scene);
         return;
+    }
+    if (msg->jobspec.token[0]) {
+        /* sent again (its reply was lost, or this master restarted from
+         * --state after journalling it): the job it made, not a second one */
+        for (size_t i = 0; i < m->njobs; i++) {
+            const job_t *o = m->jobs[i];
+            if (strcmp(o->spec.token, msg->jobspec.token) != 0)
+                continue;
+            if (memcmp(o->hash, msg->hash, PROTO_HASH_LEN) != 0) {
+                reply_error(m, ident, ilen, "token %s is job %llu's, with another scene",
+                            msg->jobspec.token, (unsigned long long)o->id);
+                return;
+            }
+            logf_(m, "job %llu: SUBMIT received again (token %.12s), no new job",
+                  (unsigned long long)o->id, msg->jobspec.token);
+            proto_reply_t r;
+            memset(&r, 0, sizeof r);
+            r.ok = true;
+            r.job = o->id;
+            send_reply(m, ident, ilen, &r, NULL, 0);
+            return;
+        }
     }
     forget_old_jobs(m);
     size_t active = 0;

@@ -1523,8 +1523,10 @@ static void test_curve(void **state)
     assert_int_equal(stop(f, f->master), 0);
 }
 
-/* Submits a one-file bundle holding text as NAME; returns the job id. */
-static uint64_t submit_raw_scene(farm_t *f, const char *name, const char *text)
+/* Submits a one-file bundle holding text as NAME with SUBMIT token (NULL:
+ * none); returns the job id, or 0 when the master refused it. */
+static uint64_t submit_raw_token(farm_t *f, const char *name, const char *text,
+                                 const char *token)
 {
     assets_t a;
     assets_init_bundle(&a);
@@ -1542,13 +1544,53 @@ static uint64_t submit_raw_scene(farm_t *f, const char *name, const char *text)
     req.jobspec.rs.width = 32;
     req.jobspec.rs.height = 24;
     snprintf(req.jobspec.scene, sizeof req.jobspec.scene, "%s", name);
+    if (token)
+        snprintf(req.jobspec.token, sizeof req.jobspec.token, "%s", token);
     assert_int_equal(call(f, &req, &fr, &rep), 0);
     free(blob);
-    assert_true(rep.reply.ok);
-    uint64_t id = rep.reply.job;
+    uint64_t id = rep.reply.ok ? rep.reply.job : 0;
     proto_msg_release(&rep);
     frames_release(&fr);
     return id;
+}
+
+/* Submits a one-file bundle holding text as NAME; returns the job id. */
+static uint64_t submit_raw_scene(farm_t *f, const char *name, const char *text)
+{
+    uint64_t id = submit_raw_token(f, name, text, NULL);
+    assert_true(id != 0);
+    return id;
+}
+
+/* A SUBMIT sent again with its token (its reply lost, or the master
+ * restarted from --state in between) gets the job the first one made;
+ * without a token, or with another, it is a new job; a token reused with
+ * another scene is refused. */
+static void test_submit_token(void **state)
+{
+    farm_t *f = *state;
+    char *dir = path_in(f, "state");
+    start_master_full(f, "tcp://127.0.0.1:*", "200", NULL, dir);
+    const char *a = "{\"objects\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 1}]}";
+    const char *b = "{\"objects\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 2}]}";
+    const char *t1 = "00112233445566778899aabbccddeeff", *t2 = "ffeeddccbbaa99887766554433221100";
+    uint64_t id1 = submit_raw_token(f, "a.json", a, t1);
+    assert_true(id1 != 0);
+    assert_true(submit_raw_token(f, "a.json", a, t1) == id1);
+    uint64_t id2 = submit_raw_token(f, "a.json", a, t2);
+    assert_true(id2 != 0 && id2 != id1);
+    uint64_t id3 = submit_raw_token(f, "a.json", a, NULL), id4 = submit_raw_token(f, "a.json", a, NULL);
+    assert_true(id3 != 0 && id4 != 0 && id3 != id4 && id3 != id1 && id3 != id2);
+    assert_true(submit_raw_token(f, "b.json", b, t1) == 0);
+    /* a master killed and restarted from its journal still knows the token */
+    kill(f->master, SIGKILL);
+    assert_true(reap(f, f->master, 10) >= 0);
+    char ep[256];
+    snprintf(ep, sizeof ep, "%s", f->ep);
+    start_master_full(f, ep, "200", NULL, dir);
+    assert_true(submit_raw_token(f, "a.json", a, t1) == id1);
+    assert_true(submit_raw_token(f, "a.json", a, t2) == id2);
+    assert_int_equal(stop(f, f->master), 0);
 }
 
 static void wait_failed(farm_t *f, uint64_t id, proto_job_status_t *st)
@@ -2155,6 +2197,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
         cmocka_unit_test_setup_teardown(test_idle_liveness, setup, teardown),
         cmocka_unit_test_setup_teardown(test_encode_heartbeats, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_submit_token, setup, teardown),
         cmocka_unit_test_setup_teardown(test_curve, setup, teardown),
         cmocka_unit_test_setup_teardown(test_scene_failures, setup, teardown),
         cmocka_unit_test_setup_teardown(test_no_master, setup, teardown),

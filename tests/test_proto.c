@@ -42,6 +42,7 @@ static void assert_job_equal(const proto_job_t *a, const proto_job_t *b)
     assert_int_equal(a->band_rows, b->band_rows);
     assert_int_equal(a->priority, b->priority);
     assert_string_equal(a->scene, b->scene);
+    assert_string_equal(a->token, b->token);
 }
 
 static proto_job_t sample_job(void)
@@ -64,6 +65,7 @@ static proto_job_t sample_job(void)
     j.band_rows = 13;
     j.priority = -7;
     snprintf(j.scene, sizeof j.scene, "dir/scene.json");
+    snprintf(j.token, sizeof j.token, "0123456789abcdef0123456789abcdef");
     return j;
 }
 
@@ -322,6 +324,14 @@ static void test_job_json(void **state)
     assert_int_equal(proto_job_from_json(s, strlen(s), &k, err, sizeof err), 0);
     assert_job_equal(&j, &k);
     free(s);
+    /* without a token: none in the JSON, none after the round trip */
+    j.token[0] = 0;
+    s = proto_job_to_json(&j);
+    assert_non_null(s);
+    assert_null(strstr(s, "token"));
+    assert_int_equal(proto_job_from_json(s, strlen(s), &k, err, sizeof err), 0);
+    assert_string_equal(k.token, "");
+    free(s);
 }
 
 static void test_frames(void **state)
@@ -556,6 +566,11 @@ static void test_reject_json(void **state)
         "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"tex_filter\":2}",
         "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"debug\":\"x\"}",
         "{\"width\":\"10\",\"height\":10,\"scene\":\"a.json\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"token\":\"ABCDEF\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"token\":\"12 4\"}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\",\"token\":7}",
+        "{\"width\":10,\"height\":10,\"scene\":\"a.json\","
+        "\"token\":\"0123456789abcdef0123456789abcdef0\"}", /* 33 digits */
     };
     uint8_t hash[PROTO_HASH_LEN] = {0};
     for (size_t i = 0; i < sizeof bad_jobs / sizeof bad_jobs[0]; i++) {
