@@ -827,6 +827,16 @@ static void forget_old_jobs(master_t *m)
     }
 }
 
+/* SUBMIT's answer: ok, job id. */
+static void reply_job(master_t *m, const uint8_t *ident, size_t ilen, uint64_t id)
+{
+    proto_reply_t r;
+    memset(&r, 0, sizeof r);
+    r.ok = true;
+    r.job = id;
+    send_reply(m, ident, ilen, &r, NULL, 0);
+}
+
 static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
                       double now)
 {
@@ -880,11 +890,7 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
             }
             logf_(m, "job %llu: SUBMIT received again (token %.12s), no new job",
                   (unsigned long long)o->id, msg->jobspec.token);
-            proto_reply_t r;
-            memset(&r, 0, sizeof r);
-            r.ok = true;
-            r.job = o->id;
-            send_reply(m, ident, ilen, &r, NULL, 0);
+            reply_job(m, ident, ilen, o->id);
             return;
         }
     }
@@ -935,11 +941,7 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
     logf_(m, "job %llu queued: %s %dx%d, bundle %.12s (%zu bytes), priority %d",
           (unsigned long long)j->id, j->spec.scene, j->spec.rs.width, j->spec.rs.height, hex,
           j->bundle_len, j->spec.priority);
-    proto_reply_t r;
-    memset(&r, 0, sizeof r);
-    r.ok = true;
-    r.job = j->id;
-    send_reply(m, ident, ilen, &r, NULL, 0);
+    reply_job(m, ident, ilen, j->id);
 }
 
 static void on_status(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
