@@ -149,7 +149,6 @@ static void surface_tri(const scene_t *s, const hit_t *h, surface_t *sf)
         sf->u = h->b1;
         sf->v = h->b2;
     }
-    sf->material = tr->material & TRI_MAT_MASK;
 }
 
 static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
@@ -169,7 +168,6 @@ static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, sur
     } else {
         sf->u = sf->v = 0;
     }
-    sf->material = sp->material;
 }
 
 static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
@@ -183,7 +181,6 @@ static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surf
     sf->ns = pl->n;
     sf->u = v3_dot(q, pl->tu);
     sf->v = v3_dot(q, pl->tv);
-    sf->material = pl->material;
 }
 
 static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
@@ -208,7 +205,6 @@ static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surfa
     sf->ns = sf->ng;
     sf->u = want_uv ? angle_u(v3_dot(radial, tv), v3_dot(radial, tu)) : 0;
     sf->v = hh > 0 ? ht / hh : 0;
-    sf->material = c->material;
 }
 
 void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
@@ -234,6 +230,7 @@ void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t
         surface_plane(s, r, h, sf);
         break;
     }
+    sf->material = geom_material(s, h->prim);
 }
 
 uint32_t geom_material(const scene_t *s, uint32_t id)

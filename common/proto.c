@@ -696,6 +696,24 @@ oom:
     return NULL;
 }
 
+/* The optional list at key of a reply: *arr NULL when absent, else an
+ * array of *n <= PROTO_MAX_JOBS_LISTED items. */
+static int js_list(const cJSON *o, const char *key, const cJSON **arr, int *n, char *err,
+                   size_t errlen)
+{
+    *arr = cJSON_GetObjectItemCaseSensitive(o, key);
+    *n = 0;
+    if (!*arr)
+        return 0;
+    *n = cJSON_GetArraySize(*arr);
+    if (!cJSON_IsArray(*arr) || *n < 0 || *n > PROTO_MAX_JOBS_LISTED) {
+        seterr(err, errlen, "reply: %s: expected an array of at most %d", key,
+               PROTO_MAX_JOBS_LISTED);
+        return -1;
+    }
+    return 0;
+}
+
 static int reply_from_cjson(const cJSON *o, proto_reply_t *r, char *err, size_t errlen)
 {
     const cJSON *ok = cJSON_GetObjectItemCaseSensitive(o, "ok");
@@ -710,20 +728,16 @@ static int reply_from_cjson(const cJSON *o, proto_reply_t *r, char *err, size_t 
     if (js_int(o, "job", 0, 9007199254740992LL, true, &v, err, errlen) < 0)
         return -1;
     r->job = (uint64_t)v;
-    const cJSON *jobs = cJSON_GetObjectItemCaseSensitive(o, "jobs");
+    const cJSON *jobs, *ws, *it;
+    int n;
+    if (js_list(o, "jobs", &jobs, &n, err, errlen) < 0)
+        return -1;
     if (jobs) {
-        int n = cJSON_GetArraySize(jobs);
-        if (!cJSON_IsArray(jobs) || n < 0 || n > PROTO_MAX_JOBS_LISTED) {
-            seterr(err, errlen, "reply: jobs: expected an array of at most %d",
-                   PROTO_MAX_JOBS_LISTED);
-            return -1;
-        }
         r->jobs = calloc((size_t)n + 1, sizeof *r->jobs);
         if (!r->jobs) {
             seterr(err, errlen, "out of memory");
             return -1;
         }
-        const cJSON *it;
         cJSON_ArrayForEach(it, jobs)
         {
             if (status_from_cjson(it, &r->jobs[r->njobs], err, errlen) < 0)
@@ -731,20 +745,14 @@ static int reply_from_cjson(const cJSON *o, proto_reply_t *r, char *err, size_t 
             r->njobs++;
         }
     }
-    const cJSON *ws = cJSON_GetObjectItemCaseSensitive(o, "workers");
+    if (js_list(o, "workers", &ws, &n, err, errlen) < 0)
+        return -1;
     if (ws) {
-        int n = cJSON_GetArraySize(ws);
-        if (!cJSON_IsArray(ws) || n < 0 || n > PROTO_MAX_JOBS_LISTED) {
-            seterr(err, errlen, "reply: workers: expected an array of at most %d",
-                   PROTO_MAX_JOBS_LISTED);
-            return -1;
-        }
         r->workers = calloc((size_t)n + 1, sizeof *r->workers);
         if (!r->workers) {
             seterr(err, errlen, "out of memory");
             return -1;
         }
-        const cJSON *it;
         cJSON_ArrayForEach(it, ws)
         {
             if (worker_from_cjson(it, &r->workers[r->nworkers], err, errlen) < 0)

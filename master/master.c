@@ -968,24 +968,40 @@ static void on_status(master_t *m, const uint8_t *ident, size_t ilen, const prot
     free(r.jobs);
 }
 
+/* The job a FETCH or CANCEL names, or NULL after answering "no job N". */
+static job_t *job_or_reply(master_t *m, const uint8_t *ident, size_t ilen, uint64_t id)
+{
+    job_t *j = job_find(m, id);
+    if (!j)
+        reply_error(m, ident, ilen, "no job %llu", (unsigned long long)id);
+    return j;
+}
+
+/* Sends r about job j: with j's status, and png (NULL: none) as its data. */
+static void reply_status(master_t *m, const uint8_t *ident, size_t ilen, proto_reply_t *r,
+                         const job_t *j, double now, const uint8_t *png, size_t len)
+{
+    proto_job_status_t st;
+    job_status(m, j, now, &st);
+    r->jobs = &st;
+    r->njobs = 1;
+    r->job = j->id;
+    send_reply(m, ident, ilen, r, png, len);
+    r->jobs = NULL;
+    r->njobs = 0;
+}
+
 static void on_fetch(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
                      double now)
 {
-    job_t *j = job_find(m, msg->job);
-    if (!j) {
-        reply_error(m, ident, ilen, "no job %llu", (unsigned long long)msg->job);
+    job_t *j = job_or_reply(m, ident, ilen, msg->job);
+    if (!j)
         return;
-    }
     proto_reply_t r;
-    proto_job_status_t st;
     memset(&r, 0, sizeof r);
-    job_status(m, j, now, &st);
-    r.jobs = &st;
-    r.njobs = 1;
-    r.job = j->id;
     if (j->state == JOB_DONE) {
         r.ok = true;
-        send_reply(m, ident, ilen, &r, j->png, j->png_len);
+        reply_status(m, ident, ilen, &r, j, now, j->png, j->png_len);
         return;
     }
     if (job_active(j) && (msg->flags & PROTO_FETCH_PARTIAL) && j->img) {
@@ -994,7 +1010,7 @@ static void on_fetch(master_t *m, const uint8_t *ident, size_t ilen, const proto
         char err[256];
         if (encode_image(m, j, &png, &len, err, sizeof err) == 0) {
             r.ok = true;
-            send_reply(m, ident, ilen, &r, png, len);
+            reply_status(m, ident, ilen, &r, j, now, png, len);
             free(png);
             return;
         }
@@ -1003,19 +1019,16 @@ static void on_fetch(master_t *m, const uint8_t *ident, size_t ilen, const proto
         snprintf(r.error, sizeof r.error, "job %llu is %s", (unsigned long long)j->id,
                  proto_job_state_name(j->state));
     }
-    send_reply(m, ident, ilen, &r, NULL, 0);
+    reply_status(m, ident, ilen, &r, j, now, NULL, 0);
 }
 
 static void on_cancel(master_t *m, const uint8_t *ident, size_t ilen, const proto_msg_t *msg,
                       double now)
 {
-    job_t *j = job_find(m, msg->job);
-    if (!j) {
-        reply_error(m, ident, ilen, "no job %llu", (unsigned long long)msg->job);
+    job_t *j = job_or_reply(m, ident, ilen, msg->job);
+    if (!j)
         return;
-    }
     proto_reply_t r;
-    proto_job_status_t st;
     memset(&r, 0, sizeof r);
     if (job_active(j)) {
         snprintf(j->error, sizeof j->error, "cancelled");
@@ -1026,11 +1039,7 @@ static void on_cancel(master_t *m, const uint8_t *ident, size_t ilen, const prot
         snprintf(r.error, sizeof r.error, "job %llu is already %s", (unsigned long long)j->id,
                  proto_job_state_name(j->state));
     }
-    job_status(m, j, now, &st);
-    r.jobs = &st;
-    r.njobs = 1;
-    r.job = j->id;
-    send_reply(m, ident, ilen, &r, NULL, 0);
+    reply_status(m, ident, ilen, &r, j, now, NULL, 0);
 }
 
 static void on_workers(master_t *m, const uint8_t *ident, size_t ilen, double now)
