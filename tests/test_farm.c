@@ -357,6 +357,9 @@ static int teardown(void **state)
     return bad ? -1 : 0;
 }
 
+static void wait_endpoint(farm_t *f, const char *epfile);
+static int start_master_args(farm_t *f, const char *const *extra);
+
 static void start_master_full(farm_t *f, const char *bind, const char *heartbeat,
                               const char *maxmsg, const char *state_dir)
 {
@@ -375,6 +378,13 @@ static void start_master_full(farm_t *f, const char *bind, const char *heartbeat
     }
     argv[n] = NULL;
     f->master = spawn(f, argv, NULL);
+    wait_endpoint(f, epfile);
+}
+
+/* Waits for the master just spawned to write its endpoint line to epfile
+ * and keeps it in f->ep. */
+static void wait_endpoint(farm_t *f, const char *epfile)
+{
     double deadline = stats_now() + DEADLINE_S;
     for (;;) {
         size_t len;
@@ -1367,22 +1377,8 @@ static void test_state_resume(void **state)
 static void test_idle_liveness(void **state)
 {
     farm_t *f = *state;
-    char *epfile = path_in(f, "endpoint");
-    const char *margv[] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
-                           "--endpoint-file", epfile, "--heartbeat", "150", "--liveness", "6",
-                           NULL};
-    f->master = spawn(f, margv, NULL);
-    double deadline = stats_now() + DEADLINE_S;
-    size_t len;
-    uint8_t *b;
-    while (!(b = slurp(epfile, &len)) || len < 7 || b[len - 1] != '\n') {
-        free(b);
-        assert_true(stats_now() < deadline);
-        sleep_ms(20);
-    }
-    b[len - 1] = 0;
-    snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
-    free(b);
+    const char *extra[] = {"--heartbeat", "150", "--liveness", "6", NULL};
+    start_master_args(f, extra);
     start_worker(f, "1");
     wait_workers(f, 1);
     proto_msg_t req, rep;
@@ -1401,8 +1397,6 @@ static void test_idle_liveness(void **state)
         sleep_ms(100);
     }
 }
-
-static int start_master_args(farm_t *f, const char *const *extra);
 
 /* The id of the only worker the master lists. */
 static uint64_t only_worker_id(farm_t *f)
@@ -1471,21 +1465,8 @@ static void test_curve(void **state)
     struct stat sb;
     assert_int_equal(stat(path_in(f, "keys/client.key"), &sb), 0);
     assert_int_equal(sb.st_mode & 077, 0); /* secret keys are private */
-    char *epfile = path_in(f, "endpoint");
-    const char *margv[] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
-                           "--endpoint-file", epfile, "--heartbeat", "200", "--keys", keys, NULL};
-    f->master = spawn(f, margv, NULL);
-    double deadline = stats_now() + DEADLINE_S;
-    size_t len;
-    uint8_t *b;
-    while (!(b = slurp(epfile, &len)) || len < 7 || b[len - 1] != '\n') {
-        free(b);
-        assert_true(stats_now() < deadline);
-        sleep_ms(20);
-    }
-    b[len - 1] = 0;
-    snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
-    free(b);
+    const char *mextra[] = {"--keys", keys, NULL};
+    start_master_args(f, mextra);
     const char *wargv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1", "--keys",
                            keys, NULL};
     spawn(f, wargv, NULL);
@@ -1660,21 +1641,8 @@ static int start_master_args(farm_t *f, const char *const *extra)
     argv[n] = NULL;
     int idx = f->npids;
     f->master = spawn(f, argv, NULL);
-    double deadline = stats_now() + DEADLINE_S;
-    for (;;) {
-        size_t len;
-        uint8_t *b = slurp(epfile, &len);
-        if (b && len > 6 && b[len - 1] == '\n') {
-            b[len - 1] = 0;
-            snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
-            free(b);
-            return idx;
-        }
-        free(b);
-        assert_true(waitpid(f->master, NULL, WNOHANG) == 0);
-        assert_true(stats_now() < deadline);
-        sleep_ms(20);
-    }
+    wait_endpoint(f, epfile);
+    return idx;
 }
 
 /* A copy of keys/master.pub into dir (a directory of strangers). */
