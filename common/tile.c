@@ -126,33 +126,40 @@ static int render_corners(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
 #define TILE_BLOCK 8
 #endif
 
+/* Pixel (x, y) into px[0..2]: n x n samples (or the cost view). */
+static void render_pixel(const shade_ctx_t *ctx, int x, int y, int n, float *px)
+{
+    const render_settings_t *rs = ctx->rs;
+    if (rs->debug == DEBUG_COST) {
+        uint64_t before = counters_tests(ctx->c);
+        sample_at(ctx, x + 0.5, y + 0.5);
+        put(px, v3((double)(counters_tests(ctx->c) - before), 0, 0));
+        return;
+    }
+    double inv = 1.0 / n;
+    vec3 sum = v3(0, 0, 0);
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i < n; i++)
+            sum = v3_add(sum, sample_at(ctx, x + (i + 0.5) * inv, y + (j + 0.5) * inv));
+    vec3 c = v3_scale(sum, 1.0 / (n * n));
+    if (rs->debug == DEBUG_SAMPLES)
+        c.x = (double)(n * n);
+    put(px, c);
+}
+
 static void render_pixels(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
 {
     const render_settings_t *rs = ctx->rs;
     int w = rs->width;
     int n = rs->aa == AA_GRID ? rs->aa_grid : 1;
-    double inv = 1.0 / n;
     /* Blocks of TILE_BLOCK columns down the band: neighbouring rays meet
      * the same nodes and primitives while they are in cache. */
-    for (int x0 = 0; x0 < w; x0 += TILE_BLOCK)
-    for (int y = y0; y < y1; y++) {
-        float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
+    for (int x0 = 0; x0 < w; x0 += TILE_BLOCK) {
         int x1 = x0 + TILE_BLOCK < w ? x0 + TILE_BLOCK : w;
-        for (int x = x0; x < x1; x++) {
-            if (rs->debug == DEBUG_COST) {
-                uint64_t before = counters_tests(ctx->c);
-                sample_at(ctx, x + 0.5, y + 0.5);
-                put(out + (size_t)x * 3, v3((double)(counters_tests(ctx->c) - before), 0, 0));
-                continue;
-            }
-            vec3 sum = v3(0, 0, 0);
-            for (int j = 0; j < n; j++)
-                for (int i = 0; i < n; i++)
-                    sum = v3_add(sum, sample_at(ctx, x + (i + 0.5) * inv, y + (j + 0.5) * inv));
-            vec3 px = v3_scale(sum, 1.0 / (n * n));
-            if (rs->debug == DEBUG_SAMPLES)
-                px.x = (double)(n * n);
-            put(out + (size_t)x * 3, px);
+        for (int y = y0; y < y1; y++) {
+            float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
+            for (int x = x0; x < x1; x++)
+                render_pixel(ctx, x, y, n, out + (size_t)x * 3);
         }
     }
 }
