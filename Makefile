@@ -4,7 +4,7 @@
 #   make deps       install the Debian packages needed (as root, apt-get)
 #   make demo       render scenes/seed.json with a local farm -> out/seed.png
 #   make test       unit + integration tests, then again under ASan/UBSan
-#   make check      the tests once, in this build (no sanitizer pass)
+#   make check      the layer check, then the tests once, in this build (no sanitizer pass)
 #   make bench      benchmarks (timings are printed, never asserted)
 #   make bench-deps POV-Ray and gnuplot, the peers and plots of the benchmarks
 #
@@ -34,7 +34,8 @@ ifeq ($(HAVE_EMBREE),1)
   LDLIBS += -lembree3
 endif
 
-COMMON_SRC := $(wildcard common/*.c)
+LAYERS := base scene load accel render farm
+COMMON_SRC := $(foreach l,$(LAYERS),$(wildcard common/$(l)/*.c))
 COMMON_OBJ := $(COMMON_SRC:%.c=$(BUILD)/%.o)
 LIB := $(BUILD)/librayfarm.a
 
@@ -55,7 +56,7 @@ TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 TEST_SUPPORT := $(wildcard tests/support/*.c)
 TEST_SUPPORT_OBJ := $(TEST_SUPPORT:%.c=$(BUILD)/%.o)
 
-.PHONY: all deps bench-deps demo test check bench clean
+.PHONY: all deps bench-deps demo test check layers bench clean
 all: $(PROGS)
 
 $(BUILD)/%.o: %.c
@@ -102,7 +103,12 @@ demo: all
 	@mkdir -p out
 	$(BIN)/rayfarm render scenes/seed.json -o out/seed.png $(DEMO_FLAGS)
 
-check: all $(TEST_BIN)
+# common/ is used one way only: base < scene < load, accel < render < farm
+# (docs/layers.md); an upward include fails the check before any test runs.
+layers:
+	sh scripts/check-layers.sh
+
+check: layers all $(TEST_BIN)
 	RAYFARM_BIN=$(BIN) sh tests/run.sh $(TEST_BIN)
 
 test: check
@@ -164,7 +170,7 @@ fuzz: $(FUZZ_BINS)
 	if [ -n "$$failed" ]; then echo "fuzz: crashes in:$$failed (see $(FUZZ_DIR)/crashes/)"; exit 1; fi; \
 	echo "fuzz: no crashes"
 
--include $(wildcard $(FUZZ_DIR)/obj/common/*.d $(FUZZ_DIR)/obj/tests/fuzz/*.d)
+-include $(wildcard $(FUZZ_DIR)/obj/common/*/*.d $(FUZZ_DIR)/obj/tests/fuzz/*.d)
 
 # ---- valgrind: the farm's integration tests under valgrind ------------------
 #

@@ -17,10 +17,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "accel.h"
-#include "bvh.h"
+#include "accel/accel.h"
+#include "accel/bvh.h"
 #include "cli.h"
-#include "render.h"
+#include "render/render.h"
 #include "render_opts.h"
 
 /* Seconds to trace all n rays with a; hits counted in *nhit, hit
@@ -73,7 +73,8 @@ int bench_rays(int argc, char **argv)
     char err[512];
     assets_t assets;
     render_times_t t;
-    scene_t *s = render_opts_load_scene(scene, ACCEL_BVH, 0, &assets, &t, err, sizeof err);
+    accel_t *bvh = NULL;
+    scene_t *s = render_opts_load_scene(scene, ACCEL_BVH, &bvh, 0, &assets, &t, err, sizeof err);
     if (!s) {
         fprintf(stderr, "rayfarm bench rays: %s\n", err);
         assets_release(&assets);
@@ -82,6 +83,7 @@ int bench_rays(int argc, char **argv)
     render_settings_t rs = o.rs;
     if (render_settings_resolve(&rs, s, err, sizeof err)) {
         fprintf(stderr, "rayfarm bench rays: %s\n", err);
+        accel_destroy(&bvh);
         scene_destroy(&s);
         assets_release(&assets);
         return 1;
@@ -93,6 +95,7 @@ int bench_rays(int argc, char **argv)
     if (!rays || !pn || !pe) {
         fprintf(stderr, "rayfarm bench rays: out of memory\n");
         free(rays), free(pn), free(pe);
+        accel_destroy(&bvh);
         scene_destroy(&s);
         assets_release(&assets);
         return 1;
@@ -117,7 +120,7 @@ int bench_rays(int argc, char **argv)
         if (emb)
             raw = embree_build(s, eerr, sizeof eerr);
     }
-    const accel_info_t *ni = accel_info(s->accel);
+    const accel_info_t *ni = accel_info(bvh);
     uint32_t ntri = s->ntris;
     printf("bench rays %s: %dx%d primary rays, 1 thread, closest hit, best of %d\n", scene, w,
            hgt, reps);
@@ -127,7 +130,7 @@ int bench_rays(int argc, char **argv)
     double best_n = INFINITY, best_e = INFINITY, best_r = INFINITY;
     uint64_t hits_n = 0, hits_e = 0, hits_r = 0;
     for (int k = 0; k < reps; k++) {
-        double dt = trace_all(s->accel, s, rays, n, k == 0 ? pn : NULL, &hits_n);
+        double dt = trace_all(bvh, s, rays, n, k == 0 ? pn : NULL, &hits_n);
         best_n = dt < best_n ? dt : best_n;
         if (emb) {
             dt = trace_all(emb, s, rays, n, k == 0 ? pe : NULL, &hits_e);
@@ -167,6 +170,7 @@ int bench_rays(int argc, char **argv)
                eerr[0] ? eerr : "rayfarm built without Embree; install libembree-dev and rebuild");
     }
     accel_destroy(&emb);
+    accel_destroy(&bvh);
     embree_destroy(&raw);
     free(rays);
     free(pn);

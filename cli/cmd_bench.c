@@ -18,12 +18,12 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "accel.h"
+#include "accel/accel.h"
 #include "cli.h"
-#include "image.h"
-#include "render.h"
+#include "render/image.h"
+#include "render/render.h"
 #include "render_opts.h"
-#include "report.h"
+#include "render/report.h"
 
 typedef struct run {
     image_t *img;
@@ -32,7 +32,8 @@ typedef struct run {
 } run_t;
 
 /* Renders s with rs (resolved here); 0 / -1. */
-static int bench_render(const scene_t *s, render_settings_t rs, int threads, run_t *out)
+static int bench_render(const scene_t *s, const accel_t *a, render_settings_t rs, int threads,
+                        run_t *out)
 {
     char err[256];
     memset(out, 0, sizeof *out);
@@ -44,7 +45,7 @@ static int bench_render(const scene_t *s, render_settings_t rs, int threads, run
     if (!out->img)
         return -1;
     double t0 = stats_now();
-    int rc = render_image(s, &rs, threads, 0, out->img->rgb, &out->c, NULL, NULL);
+    int rc = render_image(s, a, &rs, threads, 0, out->img->rgb, &out->c, NULL, NULL);
     out->render_s = stats_now() - t0;
     return rc;
 }
@@ -105,22 +106,29 @@ static int bench_extents(int argc, char **argv)
     const image_t *ref = NULL;
     int identical = 1;
     printf("bench extents: %s at %dx%d, %d thread(s)\n", scene, o.rs.width, o.rs.height, o.threads);
+    char err[1024];
+    render_times_t t = {0};
+    assets_t assets;
+    scene_t *s = render_opts_load_scene(scene, ACCEL_NONE, NULL, 0, &assets, &t, err, sizeof err);
+    assets_release(&assets);
+    if (!s) {
+        fprintf(stderr, "rayfarm bench: %s\n", err);
+        return 1;
+    }
     for (int k = 0; k < 4; k++) {
-        char err[1024];
-        render_times_t t = {0};
-        assets_t assets;
-        scene_t *s = render_opts_load_scene(scene, rows[k].kind, 0, &assets, &t, err, sizeof err);
-        assets_release(&assets);
-        if (!s) {
-            fprintf(stderr, "rayfarm bench: %s\n", err);
-            return 1;
-        }
-        build[k] = t.build_s;
-        if (bench_render(s, o.rs, o.threads, &runs[k])) {
+        accel_t *a = accel_build(s, rows[k].kind, err, sizeof err);
+        if (!a) {
+            fprintf(stderr, "rayfarm bench: %s: %s\n", scene, err);
             scene_destroy(&s);
             return 1;
         }
-        scene_destroy(&s);
+        build[k] = s->build_s + accel_info(a)->build_s;
+        int rc = bench_render(s, a, o.rs, o.threads, &runs[k]);
+        accel_destroy(&a);
+        if (rc) {
+            scene_destroy(&s);
+            return 1;
+        }
         if (!ref)
             ref = runs[0].img;
         else if (memcmp(ref->rgb, runs[k].img->rgb,
@@ -128,6 +136,7 @@ static int bench_extents(int argc, char **argv)
             identical = 0;
         fprintf(stderr, "  %-8s %.3f s\n", accel_kind_name(rows[k].kind), runs[k].render_s);
     }
+    scene_destroy(&s);
     char table[4096];
     size_t n = 0;
     n += (size_t)snprintf(table + n, sizeof table - n,
@@ -226,7 +235,8 @@ static int bench_accuracy(int argc, char **argv)
     char err[1024];
     render_times_t t = {0};
     assets_t assets;
-    scene_t *s = render_opts_load_scene(scene, ACCEL_BVH, 0, &assets, &t, err, sizeof err);
+    accel_t *bvh = NULL;
+    scene_t *s = render_opts_load_scene(scene, ACCEL_BVH, &bvh, 0, &assets, &t, err, sizeof err);
     assets_release(&assets);
     if (!s) {
         fprintf(stderr, "rayfarm bench: %s\n", err);
@@ -287,7 +297,8 @@ static int bench_accuracy(int argc, char **argv)
     ref_rs.max_depth = 16;
     run_t ref;
     fprintf(stderr, "rendering the reference (grid 16x16, depth 16)...\n");
-    if (bench_render(s, ref_rs, o.threads, &ref)) {
+    if (bench_render(s, bvh, ref_rs, o.threads, &ref)) {
+        accel_destroy(&bvh);
         scene_destroy(&s);
         return 1;
     }
@@ -312,23 +323,19 @@ static int bench_accuracy(int argc, char **argv)
            ref.render_s, (unsigned long long)ref.c.primary, (unsigned long long)ref.c.shadow,
            (unsigned long long)ref.c.reflected, (unsigned long long)ref.c.refracted,
            (double)ref.c.samples / (w * h), "0", "inf");
-    scene_t *by_accel[4] = {NULL, NULL, NULL, NULL};
+    accel_t *by_accel[4] = {NULL, NULL, NULL, NULL};
     for (int i = 0; i < n; i++) {
         run_t r;
-        const scene_t *si = s;
+        const accel_t *ai = bvh;
         if (ladder[i].accel != ACCEL_BVH) {
             int k = (int)ladder[i].accel;
-            if (!by_accel[k]) {
-                render_times_t tk = {0};
-                by_accel[k] = render_opts_load_scene(scene, ladder[i].accel, 0, &assets, &tk,
-                                                     err, sizeof err);
-                assets_release(&assets);
-            }
+            if (!by_accel[k])
+                by_accel[k] = accel_build(s, ladder[i].accel, err, sizeof err);
             if (!by_accel[k])
                 continue;
-            si = by_accel[k];
+            ai = by_accel[k];
         }
-        if (bench_render(si, ladder[i].rs, o.threads, &r))
+        if (bench_render(s, ai, ladder[i].rs, o.threads, &r))
             continue;
         double e = rmse(r.img, ref.img), p = psnr(e);
         double spp = (double)r.c.samples / (w * h);
@@ -361,7 +368,7 @@ static int bench_accuracy(int argc, char **argv)
         hs.aa_depth = 3;
         hs.debug = DEBUG_SAMPLES;
         run_t r;
-        if (bench_render(s, hs, o.threads, &r) == 0) {
+        if (bench_render(s, bvh, hs, o.threads, &r) == 0) {
             double *v = malloc(sizeof(double) * (size_t)w * (size_t)h);
             if (v) {
                 for (size_t i = 0; i < (size_t)w * (size_t)h; i++)
@@ -402,8 +409,9 @@ static int bench_accuracy(int argc, char **argv)
         }
     }
     for (int k = 0; k < 4; k++)
-        scene_destroy(&by_accel[k]);
+        accel_destroy(&by_accel[k]);
     image_destroy(&ref.img);
+    accel_destroy(&bvh);
     scene_destroy(&s);
     return 0;
 }

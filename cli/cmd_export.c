@@ -16,8 +16,8 @@
 
 #include "cli.h"
 #include "render_opts.h"
-#include "scene.h"
-#include "texture.h"
+#include "scene/scene.h"
+#include "scene/texture.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -161,7 +161,7 @@ int cmd_export(int argc, char **argv)
     char err[1024];
     render_times_t t = {0};
     assets_t assets;
-    scene_t *s = render_opts_load_scene(o.scene, ACCEL_NONE, 0, &assets, &t, err, sizeof err);
+    scene_t *s = render_opts_load_scene(o.scene, ACCEL_NONE, NULL, 0, &assets, &t, err, sizeof err);
     assets_release(&assets);
     if (!s) {
         fprintf(stderr, "rayfarm: %s\n", err);

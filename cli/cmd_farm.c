@@ -21,14 +21,14 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "bundle.h"
+#include "farm/bundle.h"
 #include "cli.h"
-#include "net.h"
-#include "proto.h"
+#include "farm/net.h"
+#include "farm/proto.h"
 #include "render_opts.h"
-#include "report.h"
-#include "scene_load.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "load/scene_load.h"
+#include "render/report.h"
 
 #define DEFAULT_TIMEOUT_S 30.0 /* per request */
 #define POLL_MS 20             /* status polling while waiting */
@@ -426,7 +426,7 @@ static int wait_job(client_t *cl, uint64_t id, wait_opts_t *wo)
     if (wo->stats_json) {
         char err[512];
         if (report_write_json(wo->stats_json, st.width, st.height, &st.counters, &wo->times,
-                              wo->scene, err, sizeof err) < 0) {
+                              wo->scene, NULL, err, sizeof err) < 0) {
             fprintf(stderr, "rayfarm: %s\n", err);
             return 1;
         }
@@ -479,7 +479,7 @@ static int submit_run(const submit_opts_t *so)
     assets_t assets;
     /* Load here with a recording reader: validates the scene and collects
      * every file it reads into the bundle. */
-    scene_t *s = render_opts_load_scene(o->scene, o->accel, 1, &assets, &t, err, sizeof err);
+    scene_t *s = render_opts_load_scene(o->scene, o->accel, NULL, 1, &assets, &t, err, sizeof err);
     if (!s) {
         assets_release(&assets);
         fprintf(stderr, "rayfarm: %s\n", err);

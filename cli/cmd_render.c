@@ -11,11 +11,11 @@
 #include <unistd.h>
 
 #include "cli.h"
-#include "image.h"
-#include "render.h"
+#include "render/image.h"
+#include "render/render.h"
 #include "render_opts.h"
-#include "report.h"
-#include "scene_load.h"
+#include "load/scene_load.h"
+#include "render/report.h"
 
 static void usage(FILE *f)
 {
@@ -49,7 +49,8 @@ static void on_progress(void *ctx, int done, int total, const counters_t *c)
 
 /* Writes the image (or debug view) and the stats. 0 / -1. */
 static int finish(const render_opts_t *o, const render_settings_t *rs, image_t *img,
-                  const counters_t *c, const render_times_t *t, const scene_t *s)
+                  const counters_t *c, const render_times_t *t, const scene_t *s,
+                  const accel_t *a)
 {
     char err[512];
     image_t *out = img;
@@ -78,7 +79,7 @@ static int finish(const render_opts_t *o, const render_settings_t *rs, image_t *
         return -1;
     }
     if (o->stats_json &&
-        report_write_json(o->stats_json, rs->width, rs->height, c, t, s, err, sizeof err)) {
+        report_write_json(o->stats_json, rs->width, rs->height, c, t, s, a, err, sizeof err)) {
         fprintf(stderr, "rayfarm: %s\n", err);
         return -1;
     }
@@ -119,7 +120,8 @@ int cmd_render(int argc, char **argv)
     char err[1024];
     render_times_t t = {0};
     assets_t assets;
-    scene_t *s = render_opts_load_scene(o.scene, o.accel, 0, &assets, &t, err, sizeof err);
+    accel_t *a = NULL;
+    scene_t *s = render_opts_load_scene(o.scene, o.accel, &a, 0, &assets, &t, err, sizeof err);
     assets_release(&assets);
     if (!s) {
         fprintf(stderr, "rayfarm: %s\n", err);
@@ -128,12 +130,14 @@ int cmd_render(int argc, char **argv)
     render_settings_t rs = o.rs;
     if (render_settings_resolve(&rs, s, err, sizeof err)) {
         fprintf(stderr, "rayfarm: %s\n", err);
+        accel_destroy(&a);
         scene_destroy(&s);
         return 1;
     }
     image_t *img = image_new(rs.width, rs.height);
     if (!img) {
         fprintf(stderr, "rayfarm: out of memory for a %dx%d image\n", rs.width, rs.height);
+        accel_destroy(&a);
         scene_destroy(&s);
         return 1;
     }
@@ -142,14 +146,15 @@ int cmd_render(int argc, char **argv)
     progress_t p = {stats_now(), isatty(2), -1};
     bool show = !o.quiet && p.tty;
     double t0 = stats_now();
-    int rc = render_image(s, &rs, o.threads, o.band_rows, img->rgb, &c,
+    int rc = render_image(s, a, &rs, o.threads, o.band_rows, img->rgb, &c,
                           show ? on_progress : NULL, &p);
     t.render_s = stats_now() - t0;
     if (rc == 0)
-        rc = finish(&o, &rs, img, &c, &t, s);
+        rc = finish(&o, &rs, img, &c, &t, s, a);
     else
         fprintf(stderr, "rayfarm: render failed\n");
     image_destroy(&img);
+    accel_destroy(&a);
     scene_destroy(&s);
     return rc ? 1 : 0;
 }

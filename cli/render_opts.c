@@ -5,8 +5,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "scene_load.h"
-#include "texture.h"
+#include "load/scene_load.h"
+#include "scene/texture.h"
 
 const char render_opts_usage[] =
     "  -o, --output FILE      output PNG (required)\n"
@@ -152,8 +152,9 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     return 1;
 }
 
-scene_t *render_opts_load_scene(const char *path, enum accel_kind accel, int record,
-                                assets_t *assets, render_times_t *t, char *err, size_t errlen)
+scene_t *render_opts_load_scene(const char *path, enum accel_kind kind, accel_t **accel,
+                                int record, assets_t *assets, render_times_t *t, char *err,
+                                size_t errlen)
 {
     const char *slash = strrchr(path, '/');
     char dir[4096];
@@ -177,11 +178,12 @@ scene_t *render_opts_load_scene(const char *path, enum accel_kind accel, int rec
     if (!s)
         return NULL;
     char cerr[512];
-    if (scene_commit(s, accel, cerr, sizeof cerr)) {
+    if (scene_commit(s, cerr, sizeof cerr) < 0 ||
+        (accel && !(*accel = accel_build(s, kind, cerr, sizeof cerr)))) {
         snprintf(err, errlen, "%s: %s", name, cerr);
         scene_destroy(&s);
         return NULL;
     }
-    t->build_s = s->build_s;
+    t->build_s = s->build_s + (accel ? accel_info(*accel)->build_s : 0);
     return s;
 }

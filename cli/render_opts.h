@@ -6,8 +6,8 @@
 
 #include <stdbool.h>
 
-#include "render.h"
-#include "scene.h"
+#include "render/render.h"
+#include "scene/scene.h"
 
 typedef struct render_opts {
     const char *scene;       /* scene file path */
@@ -36,11 +36,15 @@ extern const char render_opts_usage[];
 
 #ifndef RF_RENDER_OPTS_LOAD
 #define RF_RENDER_OPTS_LOAD
-#include "assets.h"
+#include "accel/accel.h"
+#include "load/assets.h"
 /* Loads the scene file at path (its assets relative to its directory,
  * through assets: initialised here with assets_init_fs(dir, record); the
- * caller releases it) and commits it with accel. Times go to t->load_s
- * and t->build_s. NULL with err ("FILE:LINE: reason") on failure. */
-scene_t *render_opts_load_scene(const char *path, enum accel_kind accel, int record,
-                                assets_t *assets, render_times_t *t, char *err, size_t errlen);
+ * caller releases it) and commits it; when accel is not NULL, also builds
+ * an acceleration structure of the given kind into *accel (the caller
+ * destroys it before the scene). Times go to t->load_s and t->build_s
+ * (commit plus build). NULL with err ("FILE:LINE: reason") on failure. */
+scene_t *render_opts_load_scene(const char *path, enum accel_kind kind, accel_t **accel,
+                                int record, assets_t *assets, render_times_t *t, char *err,
+                                size_t errlen);
 #endif

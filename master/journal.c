@@ -1,6 +1,6 @@
 /* journal.c - the master's durable state. See journal.h. */
 #include "journal.h"
-#include "le.h"
+#include "base/le.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -13,9 +13,9 @@
 
 #include <sodium.h>
 
-#include "assets.h"
-#include "bundle.h"
-#include "report.h"
+#include "farm/bundle.h"
+#include "load/assets.h"
+#include "render/report.h"
 
 #define REC_MAGIC "RFB2"
 #define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)

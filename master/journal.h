@@ -28,8 +28,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "proto.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "farm/proto.h"
 
 /* Creates DIR and DIR/jobs if needed. 0 / -1 with err. */
 int journal_open(const char *dir, char *err, size_t errlen);

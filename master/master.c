@@ -23,13 +23,13 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "bundle.h"
-#include "image.h"
+#include "farm/bundle.h"
+#include "render/image.h"
 #include "journal.h"
-#include "net.h"
-#include "proto.h"
-#include "report.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "farm/net.h"
+#include "farm/proto.h"
+#include "render/report.h"
 
 #define MAX_COPIES 2          /* workers rendering the same band at once */
 #define MAX_JOBS_KEPT 256     /* finished jobs kept for clients; oldest forgotten */

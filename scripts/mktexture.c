@@ -13,7 +13,7 @@
  */
 #include <stdio.h>
 
-#include "image.h"
+#include "render/image.h"
 
 static void put(image_t *img, int x, int y, float r, float g, float b)
 {

@@ -9,11 +9,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "accel.h"
-#include "bvh.h"
-#include "geom.h"
-#include "scene.h"
-#include "stats.h"
+#include "accel/accel.h"
+#include "accel/bvh.h"
+#include "base/stats.h"
+#include "scene/geom.h"
+#include "scene/scene.h"
 #include "support/rng.h"
 
 /* ---- helpers ------------------------------------------------------------ */
@@ -107,7 +107,7 @@ static scene_t *random_scene(uint64_t seed, int nsph, int ncone, int ntri)
     add_mesh_sphere(s, v3(-4, 5, -3), 1.5, 8, 32, m);
     assert_true(scene_add_plane(s, v3(0, 0, -9.5), v3(0.1, 0.2, 1), m, NULL, 0) >= 0);
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     return s;
 }
 
@@ -270,7 +270,7 @@ static void test_slab_zero_components(void **state)
                             0);
             }
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
     uint64_t seed = 11;
     long mismatches = 0, hits = 0;
@@ -397,8 +397,8 @@ static void test_bvh_order_independent(void **state)
         add_tri(sb, tv[perm[i]][0], tv[perm[i]][1], tv[perm[i]][2], mb);
     }
     char err[256];
-    assert_int_equal(scene_commit(sa, ACCEL_NONE, err, sizeof err), 0);
-    assert_int_equal(scene_commit(sb, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(sa, err, sizeof err), 0);
+    assert_int_equal(scene_commit(sb, err, sizeof err), 0);
     accel_t *a = build(sa, ACCEL_BVH), *b = build(sb, ACCEL_BVH);
     const accel_info_t *ia = accel_info(a), *ib = accel_info(b);
     assert_int_equal(ia->nodes, ib->nodes);
@@ -454,7 +454,7 @@ static void test_bvh_parallel_build_identical(void **state)
             assert_true(scene_add_sphere(s, c, 0.1, m, NULL, 0) >= 0);
     }
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     bvh_t *ser = bvh_build_ex(s, false, err, sizeof err);
     bvh_t *par = bvh_build_ex(s, true, err, sizeof err);
     assert_non_null(ser);
@@ -583,7 +583,7 @@ static void test_coincident_prims(void **state)
     for (int i = 0; i < 2000; i++)
         add_tri(s, v3(-1, -1, 0), v3(1, -1, 0), v3(0, 1, 0), m);
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     accel_t *a = build(s, ACCEL_BVH), *n = build(s, ACCEL_NONE);
     assert_true(accel_info(a)->depth <= 64);
     ray_t r = {v3(1, 2, 10), v3(0, 0, -1), 0, INFINITY};
@@ -600,7 +600,8 @@ static void test_coincident_prims(void **state)
     scene_destroy(&s);
 }
 
-/* scene_commit builds the structure it is asked for. */
+/* One committed scene carries structures of several kinds at once, each
+ * built by the caller, and they agree. */
 static void test_commit_builds(void **state)
 {
     (void)state;
@@ -609,14 +610,38 @@ static void test_commit_builds(void **state)
     uint32_t m = add_material(s);
     add_mesh_sphere(s, v3(0, 0, 0), 1, 10, 20, m);
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
-    assert_non_null(s->accel);
-    assert_int_equal(accel_info(s->accel)->kind, ACCEL_BVH);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
+    accel_t *bvh = accel_build(s, ACCEL_BVH, err, sizeof err);
+    accel_t *sph = accel_build(s, ACCEL_SPHERES, err, sizeof err);
+    assert_non_null(bvh);
+    assert_non_null(sph);
+    assert_int_equal(accel_info(bvh)->kind, ACCEL_BVH);
+    assert_int_equal(accel_info(sph)->kind, ACCEL_SPHERES);
     ray_t r = {v3(0.1, 0.2, 5), v3(0, 0, -1), 0, INFINITY};
-    hit_t h;
-    assert_true(accel_closest(s->accel, s, &r, &h, NULL));
+    hit_t h, h2;
+    assert_true(accel_closest(bvh, s, &r, &h, NULL));
     assert_true(fabs(h.t - 4) < 0.05);
+    assert_true(accel_closest(sph, s, &r, &h2, NULL));
+    assert_int_equal(h.prim, h2.prim);
+    assert_true(h.t == h2.t);
+    accel_destroy(&sph);
+    accel_destroy(&bvh);
     scene_destroy(&s);
+}
+
+/* Kind names: every kind has one, each parses back, nothing else does. */
+static void test_kind_names(void **state)
+{
+    (void)state;
+    for (int k = 0; k < ACCEL_NKINDS; k++) {
+        enum accel_kind back;
+        assert_int_equal(accel_kind_parse(accel_kind_name((enum accel_kind)k), &back), 0);
+        assert_int_equal((int)back, k);
+    }
+    enum accel_kind x;
+    assert_int_equal(accel_kind_parse("BVH", &x), -1);
+    assert_int_equal(accel_kind_parse("", &x), -1);
+    assert_string_equal(accel_kind_name((enum accel_kind)ACCEL_NKINDS), "?");
 }
 
 /* ---- the wide float box test: far origins, tiny components, tmin ------- */
@@ -646,7 +671,7 @@ static void test_bvh_float_edge_rays(void **state)
             assert_true(scene_add_sphere(s, v3_add(c, v3(0.03, 0, 0)), size, m, NULL, 0) >= 0);
     }
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
     const double tiny[] = {0x1p-64, -0x1p-64, 1e-30, -1e-300, 0.0, -0.0};
     long mismatches = 0, hits = 0, anys = 0;
@@ -749,6 +774,7 @@ int main(void)
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),
         cmocka_unit_test(test_commit_builds),
+        cmocka_unit_test(test_kind_names),
         cmocka_unit_test(test_bvh_float_edge_rays),
         cmocka_unit_test(test_embree_backend),
     };

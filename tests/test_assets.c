@@ -11,7 +11,7 @@
 
 #include <cmocka.h>
 
-#include "assets.h"
+#include "load/assets.h"
 
 /* A fresh directory under /tmp with a file "a.txt" and "sub/b.txt". */
 typedef struct fixture {

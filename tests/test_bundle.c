@@ -11,10 +11,11 @@
 
 #include <stdio.h>
 
-#include "assets.h"
-#include "bundle.h"
-#include "render.h"
-#include "scene_load.h"
+#include "farm/bundle.h"
+#include "load/assets.h"
+#include "load/scene_load.h"
+#include "render/render.h"
+#include "support/commit.h"
 
 static void put_u32(uint8_t *p, uint32_t v)
 {
@@ -214,8 +215,7 @@ static void test_scene_from_bundle(void **state)
     if (!s2)
         fail_msg("%s", err);
     assets_release(&bun);
-    assert_int_equal(scene_commit(s1, ACCEL_BVH, err, sizeof err), 0);
-    assert_int_equal(scene_commit(s2, ACCEL_BVH, err, sizeof err), 0);
+    accel_t *a1 = test_commit(s1, ACCEL_BVH), *a2 = test_commit(s2, ACCEL_BVH);
     assert_int_equal(s1->ntris, s2->ntris);
     assert_int_equal(s1->ntextures, s2->ntextures);
     render_settings_t rs;
@@ -228,12 +228,14 @@ static void test_scene_from_bundle(void **state)
     counters_t c1, c2;
     memset(&c1, 0, sizeof c1);
     memset(&c2, 0, sizeof c2);
-    assert_int_equal(tile_render(s1, &rs, 20, 28, p1, &c1), 0);
-    assert_int_equal(tile_render(s2, &rs, 20, 28, p2, &c2), 0);
+    assert_int_equal(tile_render(s1, a1, &rs, 20, 28, p1, &c1), 0);
+    assert_int_equal(tile_render(s2, a2, &rs, 20, 28, p2, &c2), 0);
     assert_memory_equal(p1, p2, n * sizeof *p1);
     assert_memory_equal(&c1, &c2, sizeof c1);
     free(p1);
     free(p2);
+    accel_destroy(&a1);
+    accel_destroy(&a2);
     scene_destroy(&s1);
     scene_destroy(&s2);
     free(blob);

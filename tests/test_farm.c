@@ -33,12 +33,12 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "assets.h"
-#include "bundle.h"
-#include "image.h"
-#include "net.h"
-#include "proto.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "farm/bundle.h"
+#include "farm/net.h"
+#include "farm/proto.h"
+#include "load/assets.h"
+#include "render/image.h"
 
 #define SCENE "scenes/seed.json"
 #define MAX_PIDS 32

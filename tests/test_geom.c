@@ -8,9 +8,9 @@
 #include <math.h>
 #include <string.h>
 
-#include "geom.h"
-#include "scene.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "scene/geom.h"
+#include "scene/scene.h"
 #include "support/rng.h"
 
 /* ---- helpers ------------------------------------------------------------ */
@@ -445,7 +445,7 @@ static void test_surface_tri(void **state)
     assert_int_equal(scene_add_tri(s, 3, 4, 5, m, NULL, 0), 1);
     assert_int_equal(scene_add_tri(s, 6, 7, 8, m, NULL, 0), 2);
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
 
     ray_t r = mkray(v3(0.25, 0.5, 2), v3(0, 0, -1));
     hit_t h = {2, PRIM_ID(PRIM_TRI, 0), 0.25, 0.5};
@@ -485,7 +485,7 @@ static void test_surface_sphere_plane_cone(void **state)
     scene_add_plane(s, v3(0, 0, -3), v3(0, 0, 2), m, NULL, 0);
     scene_add_cone(s, v3(0, 0, 0), 1, v3(0, 0, 2), 1, m, NULL, 0);
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
 
     /* Sphere poles: no NaN, v = 0 / 1, u in [0, 1). */
     ray_t r = mkray(v3(1, 1, 10), v3(0, 0, -1));
@@ -546,7 +546,7 @@ static void test_surface_cone_slope(void **state)
     uint32_t m = add_default_material(s);
     scene_add_cone(s, v3(0, 0, 0), 1, v3(0, 0, 1), 0, m, NULL, 0);
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     ray_t r = mkray(v3(5, 0, 0.5), v3(-1, 0, 0));
     hit_t h = {4.5, PRIM_ID(PRIM_CONE, 0), 0, 0};
     surface_t sf;

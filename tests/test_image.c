@@ -15,8 +15,8 @@
 
 #include <cmocka.h>
 
-#include "assets.h"
-#include "image.h"
+#include "load/assets.h"
+#include "render/image.h"
 
 /* Number of entries in dir other than "." and "..". */
 static int count_entries(const char *dir)

@@ -15,10 +15,10 @@
 
 #include <cmocka.h>
 
-#include "assets.h"
-#include "image.h"
-#include "scene_load.h"
-#include "texture.h"
+#include "load/assets.h"
+#include "load/scene_load.h"
+#include "render/image.h"
+#include "scene/texture.h"
 
 /* ---- helpers ------------------------------------------------------------ */
 
@@ -171,7 +171,7 @@ static void test_every_object_type(void **state)
     assert_int_equal(s->objects[1].group_size, 64);
 
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     assert_true(s->effects.textures && s->effects.refraction && s->effects.reflection);
     scene_destroy(&s);
 }
@@ -466,7 +466,7 @@ static void load_example(const char *name, bool want_textures, bool want_refract
     scene_t *s = scene_load(name, &a, NULL, err, sizeof err);
     if (!s)
         fail_msg("%s: %s", name, err);
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     assert_int_equal(s->effects.textures, want_textures);
     assert_int_equal(s->effects.refraction, want_refraction);
     assert_int_equal(s->effects.reflection, want_reflection);

@@ -15,8 +15,9 @@
 
 #include <cmocka.h>
 
-#include "accel.h"
-#include "mesh.h"
+#include "accel/accel.h"
+#include "scene/mesh.h"
+#include "support/commit.h"
 
 /* ---- helpers --------------------------------------------------------------- */
 
@@ -273,8 +274,7 @@ static void test_teapot_watertight(void **state)
     material_t m = material_default();
     assert_int_equal(scene_add_material(s, &m, err, sizeof err), 0);
     assert_int_equal(mesh_add_teapot(s, 12, NULL, 0, err, sizeof err), 0);
-    if (scene_commit(s, ACCEL_BVH, err, sizeof err) != 0)
-        fail_msg("commit: %s", err);
+    accel_t *acc = test_commit(s, ACCEL_BVH);
     assert_true(s->effects.smooth);
     for (uint32_t t = 0; t < s->ntris; t++)
         assert_true((s->tris[t].material & (TRI_SMOOTH | TRI_UV)) == (TRI_SMOOTH | TRI_UV));
@@ -290,7 +290,7 @@ static void test_teapot_watertight(void **state)
                        sin(el));
             ray_t r = {c, d, 0, INFINITY};
             hit_t h;
-            assert_true(accel_closest(s->accel, s, &r, &h, NULL));
+            assert_true(accel_closest(acc, s, &r, &h, NULL));
             assert_int_equal(PRIM_KIND(h.prim), PRIM_TRI);
             vec3 ng = tri_normal(s, PRIM_INDEX(h.prim));
             assert_true(v3_dot(ng, d) > 0); /* leaving through the back */
@@ -301,13 +301,14 @@ static void test_teapot_watertight(void **state)
                 continue;
             vec3 far = v3_madd(c, d, 10);
             ray_t back = {far, v3_neg(d), 0, INFINITY};
-            assert_true(accel_closest(s->accel, s, &back, &h, NULL));
+            assert_true(accel_closest(acc, s, &back, &h, NULL));
             if (!(v3_dot(tri_normal(s, PRIM_INDEX(h.prim)), back.d) < 0))
                 fail_msg("az %d el %d: back face %u (patch %u)", ia, ie, (unsigned)PRIM_INDEX(h.prim),
                          (unsigned)(PRIM_INDEX(h.prim) / 288));
         }
     }
     assert_int_equal(rays, 120 * 25);
+    accel_destroy(&acc);
     scene_destroy(&s);
 }
 

@@ -15,8 +15,8 @@
 
 #include <cmocka.h>
 
-#include "scene_load.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "load/scene_load.h"
 
 /* ---- helpers ------------------------------------------------------------ */
 

@@ -17,7 +17,7 @@
 
 #include <cmocka.h>
 
-#include "numparse.h"
+#include "base/numparse.h"
 #include "support/rng.h"
 
 /* 1 when rf_strtod agrees with strtod on s (value bits, end, errno);

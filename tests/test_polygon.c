@@ -10,8 +10,8 @@
 
 #include <cmocka.h>
 
-#include "polygon.h"
-#include "xform.h"
+#include "base/xform.h"
+#include "scene/polygon.h"
 
 #define PI 3.14159265358979323846
 

@@ -12,8 +12,8 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "net.h"
-#include "proto.h"
+#include "farm/net.h"
+#include "farm/proto.h"
 
 /* Encodes m, decodes it into out; returns the decode status. fr keeps the
  * frames alive for blobs in out (release both). */

@@ -10,9 +10,10 @@
 #include <cmocka.h>
 #include <math.h>
 
-#include "render.h"
-#include "scene.h"
-#include "texture.h"
+#include "render/render.h"
+#include "support/commit.h"
+#include "scene/scene.h"
+#include "scene/texture.h"
 
 enum { W = 48, H = 36 };
 
@@ -70,14 +71,14 @@ static scene_t *scene_all_effects(void)
     return s;
 }
 
-static float *render_bands(const scene_t *s, const render_settings_t *rs, int band,
-                           counters_t *c)
+static float *render_bands(const scene_t *s, const accel_t *a, const render_settings_t *rs,
+                           int band, counters_t *c)
 {
     float *rgb = calloc((size_t)rs->width * rs->height * 3, sizeof(float));
     assert_non_null(rgb);
     for (int y = 0; y < rs->height; y += band) {
         int y1 = y + band < rs->height ? y + band : rs->height;
-        assert_int_equal(tile_render(s, rs, y, y1, rgb + (size_t)y * rs->width * 3, c), 0);
+        assert_int_equal(tile_render(s, a, rs, y, y1, rgb + (size_t)y * rs->width * 3, c), 0);
     }
     return rgb;
 }
@@ -91,7 +92,7 @@ static void test_band_and_thread_independence(void **state)
     (void)state;
     scene_t *s = scene_all_effects();
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    accel_t *acc = test_commit(s, ACCEL_BVH);
     const char *modes[] = {"none", "whitted", "grid:3"};
     for (int m = 0; m < 3; m++) {
         for (int spd = 0; spd < 2; spd++) {
@@ -102,17 +103,17 @@ static void test_band_and_thread_independence(void **state)
             rs.spd = spd;
             assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
             counters_t c1 = {0}, c7 = {0}, cH = {0}, ct1 = {0}, ct2 = {0};
-            float *a = render_bands(s, &rs, 1, &c1);
-            float *b = render_bands(s, &rs, 7, &c7);
-            float *c = render_bands(s, &rs, H, &cH);
+            float *a = render_bands(s, acc, &rs, 1, &c1);
+            float *b = render_bands(s, acc, &rs, 7, &c7);
+            float *c = render_bands(s, acc, &rs, H, &cH);
             size_t bytes = sizeof(float) * 3 * W * H;
             assert_memory_equal(a, b, bytes);
             assert_memory_equal(a, c, bytes);
             assert_memory_equal(&c1, &c7, sizeof c1);
             assert_memory_equal(&c1, &cH, sizeof c1);
             float *t1 = calloc(1, bytes), *t2 = calloc(1, bytes);
-            assert_int_equal(render_image(s, &rs, 1, 0, t1, &ct1, NULL, NULL), 0);
-            assert_int_equal(render_image(s, &rs, 2, 3, t2, &ct2, NULL, NULL), 0);
+            assert_int_equal(render_image(s, acc, &rs, 1, 0, t1, &ct1, NULL, NULL), 0);
+            assert_int_equal(render_image(s, acc, &rs, 2, 3, t2, &ct2, NULL, NULL), 0);
             assert_memory_equal(a, t1, bytes);
             assert_memory_equal(a, t2, bytes);
             assert_memory_equal(&c1, &ct2, sizeof c1);
@@ -127,6 +128,7 @@ static void test_band_and_thread_independence(void **state)
             free(t2);
         }
     }
+    accel_destroy(&acc);
     scene_destroy(&s);
 }
 
@@ -145,20 +147,21 @@ static void test_only_effects_called_for(void **state)
     scene_add_sphere(s, v3(0, 0, 0), 1, (uint32_t)mi, err, sizeof err);
     scene_add_plane(s, v3(0, -1, 0), v3(0, 1, 0), (uint32_t)mi, err, sizeof err);
     scene_add_light(s, v3(3, 3, 3), v3(1, 1, 1), err, sizeof err);
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    accel_t *acc = test_commit(s, ACCEL_BVH);
     assert_false(s->effects.reflection);
     assert_false(s->effects.refraction);
     render_settings_t rs;
     render_settings_default(&rs);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
     counters_t c = {0};
-    float *img = render_bands(s, &rs, H, &c);
+    float *img = render_bands(s, acc, &rs, H, &c);
     assert_true(c.eye_hits > 0);
     assert_true(c.shadow > 0);
     assert_int_equal(c.reflected, 0);
     assert_int_equal(c.refracted, 0);
     assert_int_equal(c.texture_lookups, 0);
     free(img);
+    accel_destroy(&acc);
     scene_destroy(&s);
 
     /* same scene, no light: no shadow rays */
@@ -167,28 +170,30 @@ static void test_only_effects_called_for(void **state)
     s->camera.height = H;
     mi = scene_add_material(s, &m, err, sizeof err);
     scene_add_sphere(s, v3(0, 0, 0), 1, (uint32_t)mi, err, sizeof err);
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    acc = test_commit(s, ACCEL_BVH);
     assert_false(s->effects.shadows);
     memset(&c, 0, sizeof c);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
-    img = render_bands(s, &rs, H, &c);
+    img = render_bands(s, acc, &rs, H, &c);
     assert_true(c.eye_hits > 0);
     assert_int_equal(c.shadow, 0);
     free(img);
+    accel_destroy(&acc);
     scene_destroy(&s);
 
     /* the full scene does use them all */
     s = scene_all_effects();
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    acc = test_commit(s, ACCEL_BVH);
     memset(&c, 0, sizeof c);
     render_settings_default(&rs);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
-    img = render_bands(s, &rs, H, &c);
+    img = render_bands(s, acc, &rs, H, &c);
     assert_true(c.reflected > 0);
     assert_true(c.refracted > 0);
     assert_true(c.shadow > 0);
     assert_true(c.texture_lookups > 0);
     free(img);
+    accel_destroy(&acc);
     scene_destroy(&s);
 }
 
@@ -201,13 +206,13 @@ static void test_schemes_identical(void **state)
     counters_t cref = {0};
     for (int k = ACCEL_NONE; k <= ACCEL_BVH; k++) {
         scene_t *s = scene_all_effects();
-        assert_int_equal(scene_commit(s, (enum accel_kind)k, err, sizeof err), 0);
+        accel_t *acc = test_commit(s, (enum accel_kind)k);
         render_settings_t rs;
         render_settings_default(&rs);
         rs.aa = AA_WHITTED;
         assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
         counters_t c = {0};
-        float *img = render_bands(s, &rs, 5, &c);
+        float *img = render_bands(s, acc, &rs, 5, &c);
         if (!ref) {
             ref = img;
             cref = c;
@@ -217,6 +222,7 @@ static void test_schemes_identical(void **state)
             assert_int_equal(c.reflected, cref.reflected);
             free(img);
         }
+        accel_destroy(&acc);
         scene_destroy(&s);
     }
     free(ref);
@@ -228,20 +234,21 @@ static void test_finite_and_depth_limited(void **state)
     (void)state;
     char err[256];
     scene_t *s = scene_all_effects();
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    accel_t *acc = test_commit(s, ACCEL_BVH);
     for (int d = 1; d <= 8; d++) {
         render_settings_t rs;
         render_settings_default(&rs);
         rs.max_depth = d;
         assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
         counters_t c = {0};
-        float *img = render_bands(s, &rs, H, &c);
+        float *img = render_bands(s, acc, &rs, H, &c);
         for (size_t i = 0; i < (size_t)W * H * 3; i++)
             assert_true(isfinite(img[i]));
         if (d == 1)
             assert_int_equal(c.reflected + c.refracted, 0);
         free(img);
     }
+    accel_destroy(&acc);
     scene_destroy(&s);
 }
 

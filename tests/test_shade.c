@@ -7,7 +7,7 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "shade.h"
+#include "render/shade.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846

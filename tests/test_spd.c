@@ -28,10 +28,10 @@
 
 #include <cmocka.h>
 
-#include "assets.h"
-#include "render.h"
-#include "scene_load.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "load/assets.h"
+#include "load/scene_load.h"
+#include "render/render.h"
 
 #define SPD_DIR "../shared/spd"
 
@@ -88,7 +88,8 @@ static void render_spd(const char *file, counters_t *c)
     }
     double t1 = stats_now();
     assert_true(s->spd_lights_default); /* both files give lights without colour */
-    if (scene_commit(s, ACCEL_BVH, err, sizeof err)) {
+    accel_t *acc = NULL;
+    if (scene_commit(s, err, sizeof err) < 0 || !(acc = accel_build(s, ACCEL_BVH, err, sizeof err))) {
         scene_destroy(&s);
         assets_release(&assets);
         fail_msg("%s: %s", file, err);
@@ -105,7 +106,7 @@ static void render_spd(const char *file, counters_t *c)
     float *rgb = calloc((size_t)rs.width * (size_t)rs.height * 3, sizeof *rgb);
     assert_non_null(rgb);
     memset(c, 0, sizeof *c);
-    int rc = render_image(s, &rs, render_ncpus(), 0, rgb, c, NULL, NULL);
+    int rc = render_image(s, acc, &rs, render_ncpus(), 0, rgb, c, NULL, NULL);
     double t3 = stats_now();
     print_message("%s: read %.3f s, build %.3f s, trace %.3f s\n", file, t1 - t0, t2 - t1,
                   t3 - t2);
@@ -114,6 +115,7 @@ static void render_spd(const char *file, counters_t *c)
     for (size_t i = 0; i < (size_t)rs.width * (size_t)rs.height * 3; i++)
         sum += rgb[i];
     free(rgb);
+    accel_destroy(&acc);
     scene_destroy(&s);
     assets_release(&assets);
     assert_int_equal(rc, 0);

@@ -13,10 +13,10 @@
 #include <math.h>
 #include <string.h>
 
-#include "accel.h"
-#include "geom.h"
-#include "ray.h"
-#include "scene.h"
+#include "accel/accel.h"
+#include "base/ray.h"
+#include "scene/geom.h"
+#include "scene/scene.h"
 #include "support/rng.h"
 
 
@@ -289,7 +289,7 @@ static void test_bvh_far_from_origin(void **state)
         assert_true(scene_add_sphere(s, c, 0.3 * rng_unit(&seed) + 1e-3, 0, NULL, 0) >= 0);
     }
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     accel_t *none = accel_build(s, ACCEL_NONE, err, sizeof err);
     accel_t *bvh = accel_build(s, ACCEL_BVH, err, sizeof err);
     assert_non_null(none);
@@ -336,7 +336,7 @@ static void test_bvh_extreme_scales(void **state)
         assert_true(scene_add_sphere(s, c, 1e30 * (0.1 + rng_unit(&seed)), 0, NULL, 0) >= 0);
     }
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     accel_t *none = accel_build(s, ACCEL_NONE, err, sizeof err);
     accel_t *bvh = accel_build(s, ACCEL_BVH, err, sizeof err);
     assert_non_null(none);

@@ -10,8 +10,9 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "accel.h"
-#include "scene.h"
+#include "accel/accel.h"
+#include "scene/scene.h"
+#include "support/commit.h"
 
 /* Icosphere with shared vertices: level 4 = 5120 triangles. */
 typedef struct ico {
@@ -119,7 +120,7 @@ static void test_no_escape(void **state)
             assert_true(scene_add_tri(s, (uint32_t)m.f[i][0], (uint32_t)m.f[i][1],
                                       (uint32_t)m.f[i][2], 0, err, sizeof err) >= 0);
         assert_int_equal(scene_add_object(s, 0, 256, "icosphere", err, sizeof err), 0);
-        assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+        accel_t *acc = test_commit(s, ACCEL_BVH);
         int escaped = 0, aimed = 0;
         for (int i = 0; i < m.nf; i++) {
             for (int k = 0; k < 3; k++) {
@@ -130,7 +131,7 @@ static void test_no_escape(void **state)
                     ray_t ray = {c, v3_norm(v3_sub(targets[j], c)), 0, INFINITY};
                     hit_t h;
                     aimed++;
-                    if (!accel_closest(s->accel, s, &ray, &h, NULL) || !isfinite(h.t))
+                    if (!accel_closest(acc, s, &ray, &h, NULL) || !isfinite(h.t))
                         escaped++;
                     else
                         assert_true(fabs(h.t - r) < 0.01 * r); /* on the sphere */
@@ -139,6 +140,7 @@ static void test_no_escape(void **state)
         }
         assert_int_equal(aimed, 5120 * 6);
         assert_int_equal(escaped, 0);
+        accel_destroy(&acc);
         scene_destroy(&s);
     }
     free(m.v);

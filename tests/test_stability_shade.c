@@ -11,8 +11,8 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "render.h"
-#include "scene.h"
+#include "render/render.h"
+#include "scene/scene.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -26,6 +26,7 @@ static int add_mat(scene_t *s, material_t m)
     return i;
 }
 
+/* Renders the committed scene s over a BVH built for the call. */
 static float *render(scene_t *s, render_settings_t *rs, counters_t *c)
 {
     char err[256];
@@ -33,7 +34,10 @@ static float *render(scene_t *s, render_settings_t *rs, counters_t *c)
     float *rgb = calloc((size_t)rs->width * rs->height * 3, sizeof(float));
     assert_non_null(rgb);
     memset(c, 0, sizeof *c);
-    assert_int_equal(tile_render(s, rs, 0, rs->height, rgb, c), 0);
+    accel_t *a = accel_build(s, ACCEL_BVH, err, sizeof err);
+    assert_non_null(a);
+    assert_int_equal(tile_render(s, a, rs, 0, rs->height, rgb, c), 0);
+    accel_destroy(&a);
     return rgb;
 }
 
@@ -71,7 +75,7 @@ static void test_glass_sphere_grazing(void **state)
         int mg = add_mat(s, g);
         assert_true(scene_add_sphere(s, v3(0, 0, 0), k, (uint32_t)mg, err, sizeof err) >= 0);
         s->background = v3(0.5, 0.5, 0.5);
-        assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+        assert_int_equal(scene_commit(s, err, sizeof err), 0);
         render_settings_t rs;
         render_settings_default(&rs);
         rs.max_depth = 3;
@@ -119,7 +123,7 @@ static void test_glass_cube_tir(void **state)
     for (int i = 0; i < 12; i++)
         assert_true(scene_add_tri(s, (uint32_t)f[i][0], (uint32_t)f[i][1], (uint32_t)f[i][2],
                                   (uint32_t)mg, err, sizeof err) >= 0);
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     render_settings_t rs;
     render_settings_default(&rs);
     rs.max_depth = 3;
@@ -159,7 +163,7 @@ static void test_facing_mirrors(void **state)
                                         sizeof err) >= 0);
             assert_true(scene_add_plane(s, v3(0, 0, -k), v3(0, 0, 1), (uint32_t)mi, err,
                                         sizeof err) >= 0);
-            assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+            assert_int_equal(scene_commit(s, err, sizeof err), 0);
             render_settings_t rs;
             render_settings_default(&rs);
             rs.max_depth = depth;
@@ -217,7 +221,7 @@ static void test_degenerate_scene_finite(void **state)
     scene_add_cone(s, v3(1, -1, -1), 0.5, v3(1, -1, 0.5), 0, (uint32_t)mg, err, sizeof err);
     scene_add_light(s, v3(0, -5, 0), v3(1, 1, 1), err, sizeof err);
     scene_add_light(s, v3(0, 0, 0), v3(1, 1, 1), err, sizeof err); /* on two surfaces */
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     const char *modes[] = {"none", "whitted", "grid:2"};
     for (int k = 0; k < 3; k++) {
         render_settings_t rs;
@@ -264,7 +268,7 @@ static scene_t *grid_scene(int reverse)
         scene_add_tri(s, (uint32_t)a, (uint32_t)c, (uint32_t)d, (uint32_t)mi, err, sizeof err);
     }
     scene_add_light(s, v3(5, -5, 10), v3(1, 1, 1), err, sizeof err);
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     return s;
 }
 
@@ -324,7 +328,7 @@ static void test_terminator(void **state)
             }
         vec3 L = v3_norm(v3(1, -0.35, 0.2));
         scene_add_light(s, v3_scale(L, 1e4), v3(1, 1, 1), err, sizeof err);
-        assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+        assert_int_equal(scene_commit(s, err, sizeof err), 0);
         render_settings_t rs;
         render_settings_default(&rs);
         counters_t c;

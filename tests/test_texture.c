@@ -16,8 +16,8 @@
 
 #include "support/rng.h"
 
-#include "image.h"
-#include "texture.h"
+#include "render/image.h"
+#include "scene/texture.h"
 
 /* ---- a tiny PNG writer (stored deflate, no compression) ----------------- */
 

@@ -7,9 +7,9 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "ray.h"
-#include "vec3.h"
-#include "xform.h"
+#include "base/ray.h"
+#include "base/vec3.h"
+#include "base/xform.h"
 
 static void test_basic_ops(void **state)
 {

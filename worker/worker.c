@@ -31,13 +31,13 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "assets.h"
-#include "bundle.h"
-#include "net.h"
-#include "proto.h"
-#include "render.h"
-#include "scene_load.h"
-#include "stats.h"
+#include "base/stats.h"
+#include "farm/bundle.h"
+#include "farm/net.h"
+#include "farm/proto.h"
+#include "load/assets.h"
+#include "load/scene_load.h"
+#include "render/render.h"
 
 #define CACHE_BUNDLES 4      /* bundles (scenes) kept in memory */
 #define NACCEL 4             /* enum accel_kind values */
@@ -72,9 +72,12 @@ typedef struct entry {
     size_t len;
     int refs;                     /* queued or running tasks using it */
     uint64_t last_used;
-    scene_t *scene[NACCEL];
-    int state[NACCEL];            /* enum slot_state */
-    char err[NACCEL][PROTO_MAX_TEXT + 1];
+    /* Slot 0 is the scene, parsed once from the blob; slot 1 + k the
+     * acceleration structure of kind k over it, built when a task asks. */
+    scene_t *scene;
+    accel_t *accel[NACCEL];
+    int state[1 + NACCEL];        /* enum slot_state */
+    char err[1 + NACCEL][PROTO_MAX_TEXT + 1];
 } entry_t;
 
 typedef struct worker {
@@ -128,7 +131,7 @@ static bool entry_busy(const entry_t *e)
 {
     if (e->refs > 0)
         return true;
-    for (int k = 0; k < NACCEL; k++)
+    for (int k = 0; k < 1 + NACCEL; k++)
         if (e->state[k] == SLOT_LOADING)
             return true;
     return false;
@@ -137,7 +140,8 @@ static bool entry_busy(const entry_t *e)
 static void entry_clear(entry_t *e)
 {
     for (int k = 0; k < NACCEL; k++)
-        scene_destroy(&e->scene[k]);
+        accel_destroy(&e->accel[k]);
+    scene_destroy(&e->scene);
     free(e->blob);
     memset(e, 0, sizeof *e);
 }
@@ -165,47 +169,84 @@ static int cache_insert(worker_t *w, const uint8_t *hash, uint8_t *blob, size_t 
     return 0;
 }
 
-/* Loads (once) the scene of e for accel; called with mu held, releases it
- * while loading. Returns the scene or NULL with err. */
-static const scene_t *cache_scene(worker_t *w, entry_t *e, const proto_job_t *spec, char *err,
-                                  size_t errlen)
+/* Waits while slot k of e is being filled (mu held). Returns its state; an
+ * empty slot is claimed (SLOT_LOADING) and reported as SLOT_EMPTY: the
+ * caller fills it, with mu released, and then calls slot_fill(). */
+static int slot_claim(worker_t *w, entry_t *e, int k, char *err, size_t errlen)
 {
-    int k = (int)spec->accel;
-    e->last_used = ++w->clock;
     while (e->state[k] == SLOT_LOADING)
         pthread_cond_wait(&w->cv_cache, &w->mu);
-    if (e->state[k] == SLOT_READY)
-        return e->scene[k];
-    if (e->state[k] == SLOT_FAILED) {
+    if (e->state[k] == SLOT_FAILED)
         snprintf(err, errlen, "%s", e->err[k]);
-        return NULL;
-    }
-    e->state[k] = SLOT_LOADING;
-    const uint8_t *blob = e->blob; /* stable: a busy entry is never evicted */
-    size_t len = e->len;
-    uint8_t hash[PROTO_HASH_LEN];
-    memcpy(hash, e->hash, PROTO_HASH_LEN);
-    pthread_mutex_unlock(&w->mu);
+    if (e->state[k] == SLOT_EMPTY)
+        e->state[k] = SLOT_LOADING;
+    else
+        return e->state[k];
+    return SLOT_EMPTY;
+}
 
-    char lerr[512] = "";
-    assets_t a;
-    scene_t *s = NULL;
-    if (bundle_unpack(blob, len, hash, &a, lerr, sizeof lerr) == 0) {
-        s = scene_load(spec->scene, &a, &w->limits, lerr, sizeof lerr);
-        if (s && scene_commit(s, spec->accel, lerr, sizeof lerr) < 0)
-            scene_destroy(&s);
-        assets_release(&a);
-    }
-
-    pthread_mutex_lock(&w->mu);
-    e->scene[k] = s;
-    e->state[k] = s ? SLOT_READY : SLOT_FAILED;
-    if (!s) {
+/* Ends the filling of slot k (mu held again): ready when ok, else failed
+ * with lerr, which is also copied to err. */
+static void slot_fill(worker_t *w, entry_t *e, int k, bool ok, const char *lerr, char *err,
+                      size_t errlen)
+{
+    e->state[k] = ok ? SLOT_READY : SLOT_FAILED;
+    if (!ok) {
         snprintf(e->err[k], sizeof e->err[k], "%.250s", lerr);
         snprintf(err, errlen, "%s", e->err[k]);
     }
     pthread_cond_broadcast(&w->cv_cache);
-    return s;
+}
+
+/* The scene of e (parsed once per bundle, whatever the acceleration kinds
+ * asked for) and its acceleration structure of spec's kind (built once per
+ * kind). Called with mu held; releases it while loading or building.
+ * Returns the scene, with *a set, or NULL with err. */
+static const scene_t *cache_scene(worker_t *w, entry_t *e, const proto_job_t *spec,
+                                  const accel_t **a, char *err, size_t errlen)
+{
+    e->last_used = ++w->clock;
+    int st = slot_claim(w, e, 0, err, errlen);
+    if (st == SLOT_FAILED)
+        return NULL;
+    if (st == SLOT_EMPTY) {
+        const uint8_t *blob = e->blob; /* stable: a busy entry is never evicted */
+        size_t len = e->len;
+        uint8_t hash[PROTO_HASH_LEN];
+        memcpy(hash, e->hash, PROTO_HASH_LEN);
+        pthread_mutex_unlock(&w->mu);
+        char lerr[512] = "";
+        assets_t as;
+        scene_t *s = NULL;
+        if (bundle_unpack(blob, len, hash, &as, lerr, sizeof lerr) == 0) {
+            s = scene_load(spec->scene, &as, &w->limits, lerr, sizeof lerr);
+            if (s && scene_commit(s, lerr, sizeof lerr) < 0)
+                scene_destroy(&s);
+            assets_release(&as);
+        }
+        pthread_mutex_lock(&w->mu);
+        e->scene = s;
+        slot_fill(w, e, 0, s != NULL, lerr, err, errlen);
+        if (!s)
+            return NULL;
+    }
+    int k = (int)spec->accel;
+    st = slot_claim(w, e, 1 + k, err, errlen);
+    if (st == SLOT_FAILED)
+        return NULL;
+    if (st == SLOT_EMPTY) {
+        const scene_t *s = e->scene; /* ready: never changes while the entry is busy */
+        pthread_mutex_unlock(&w->mu);
+        char lerr[512] = "";
+        accel_t *built = accel_build(s, spec->accel, lerr, sizeof lerr);
+        pthread_mutex_lock(&w->mu);
+        e->accel[k] = built;
+        slot_fill(w, e, 1 + k, built != NULL, lerr, err, errlen);
+        if (!built)
+            return NULL;
+    }
+    *a = e->accel[k];
+    return e->scene;
 }
 
 /* ---- render threads ------------------------------------------------------- */
@@ -233,10 +274,11 @@ static void render_one(worker_t *w, task_t *t, result_t *r)
     pthread_mutex_lock(&w->mu);
     entry_t *e = cache_find(w, t->hash);
     const scene_t *s = NULL;
+    const accel_t *a = NULL;
     if (!e)
         snprintf(err, sizeof err, "bundle not in the cache");
     else
-        s = cache_scene(w, e, &t->spec, err, sizeof err);
+        s = cache_scene(w, e, &t->spec, &a, err, sizeof err);
     pthread_mutex_unlock(&w->mu);
     if (!s) {
         snprintf(r->err, sizeof r->err, "%.250s", err);
@@ -258,7 +300,7 @@ static void render_one(worker_t *w, task_t *t, result_t *r)
         return;
     }
     double t0 = stats_now();
-    if (tile_render(s, &rs, (int)t->y0, (int)t->y1, rgb, &r->c) < 0) {
+    if (tile_render(s, a, &rs, (int)t->y0, (int)t->y1, rgb, &r->c) < 0) {
         free(rgb);
         free(wire);
         snprintf(r->err, sizeof r->err, "tile_render refused rows %u..%u", t->y0, t->y1);

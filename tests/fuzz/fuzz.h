@@ -29,8 +29,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "scene.h"
-#include "scene_load.h"
+#include "load/scene_load.h"
+#include "scene/scene.h"
 
 enum { FUZZ_ACCEPTED = 0, FUZZ_REFUSED = 1, FUZZ_BROKEN = 2 };
 

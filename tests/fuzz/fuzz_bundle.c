@@ -10,8 +10,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "bundle.h"
-#include "scene_load.h"
+#include "farm/bundle.h"
+#include "load/scene_load.h"
 
 int fuzz_bundle_input(const uint8_t *data, size_t len, char *err, size_t errlen)
 {

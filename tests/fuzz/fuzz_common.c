@@ -5,8 +5,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "render.h"
-#include "scene_load.h"
+#include "load/scene_load.h"
+#include "render/render.h"
 
 #define FUZZ_MAX_PRIMS 5000
 #define FUZZ_MAX_TEXELS ((size_t)1 << 16)
@@ -70,7 +70,7 @@ int fuzz_commit_render(scene_t *s, const char *name, unsigned pick, char *err, s
         accel = ACCEL_BVH;
     char cerr[512];
     cerr[0] = 0;
-    if (scene_commit(s, accel, cerr, sizeof cerr)) {
+    if (scene_commit(s, cerr, sizeof cerr)) {
         scene_destroy(&s);
         if (!cerr[0]) {
             snprintf(err, errlen, "%s: scene_commit refused without a message", name);
@@ -91,18 +91,23 @@ int fuzz_commit_render(scene_t *s, const char *name, unsigned pick, char *err, s
     default: break;
     }
     int rc = FUZZ_ACCEPTED;
-    if (render_settings_resolve(&rs, s, cerr, sizeof cerr)) {
+    accel_t *a = accel_build(s, accel, cerr, sizeof cerr);
+    if (!a) {
+        snprintf(err, errlen, "%s: accel_build failed on a committed scene: %s", name, cerr);
+        rc = FUZZ_BROKEN;
+    } else if (render_settings_resolve(&rs, s, cerr, sizeof cerr)) {
         snprintf(err, errlen, "%s: render settings refused: %s", name, cerr);
         rc = FUZZ_BROKEN; /* the settings above are valid for every scene */
     } else {
         float rgb[FUZZ_W * FUZZ_H * 3];
         counters_t c;
         memset(&c, 0, sizeof c);
-        if (tile_render(s, &rs, 0, FUZZ_H, rgb, &c)) {
+        if (tile_render(s, a, &rs, 0, FUZZ_H, rgb, &c)) {
             snprintf(err, errlen, "%s: tile_render failed on valid rows", name);
             rc = FUZZ_BROKEN;
         }
     }
+    accel_destroy(&a);
     scene_destroy(&s);
     return rc;
 }

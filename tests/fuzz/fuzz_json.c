@@ -8,9 +8,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "assets.h"
-#include "image.h"
-#include "scene_load.h"
+#include "load/assets.h"
+#include "load/scene_load.h"
+#include "render/image.h"
 
 static const char fuzz_cube_obj[] =
     "v -1 -1 -1\nv -1 -1 1\nv -1 1 -1\nv -1 1 1\nv 1 -1 -1\nv 1 -1 1\nv 1 1 -1\nv 1 1 1\n"

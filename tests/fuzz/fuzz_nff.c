@@ -5,7 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "scene_load.h"
+#include "load/scene_load.h"
 
 int fuzz_nff_input(const uint8_t *data, size_t len, char *err, size_t errlen)
 {

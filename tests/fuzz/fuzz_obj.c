@@ -6,8 +6,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "mesh.h"
-#include "xform.h"
+#include "base/xform.h"
+#include "scene/mesh.h"
 
 #define FUZZ_OBJ_MAX_TRIS 5000
 

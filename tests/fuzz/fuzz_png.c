@@ -6,7 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "texture.h"
+#include "scene/texture.h"
 
 #define FUZZ_PNG_MAX_TEXELS ((size_t)1 << 16)
 

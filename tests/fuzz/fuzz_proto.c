@@ -12,7 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "proto.h"
+#include "farm/proto.h"
 
 /* Cuts the input into frames: flags byte, then { u16 len, bytes }... */
 static int fuzz_proto_frames(const uint8_t *data, size_t len, frames_t *fr)

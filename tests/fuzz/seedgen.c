@@ -12,9 +12,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "assets.h"
-#include "bundle.h"
-#include "proto.h"
+#include "farm/bundle.h"
+#include "farm/proto.h"
+#include "load/assets.h"
 
 static void write_file(const char *path, const uint8_t *data, size_t len)
 {

@@ -7,7 +7,7 @@
 
 #include <stdint.h>
 
-#include "vec3.h"
+#include "base/vec3.h"
 
 static inline uint64_t rng_next(uint64_t *s)
 {

@@ -1,0 +1,68 @@
+/*
+ * accel.h - acceleration structures: none, the seed's bounding spheres, BVH.
+ *
+ * Built by the caller over a committed scene (the scene does not own it)
+ * and read-only afterwards; one scene may carry several. Every native
+ * scheme returns the same closest hit (same t, same primitive, same
+ * barycentrics) for the same ray, because all of them call
+ * geom_prim_update() with its shared tie-break; images are identical bit
+ * for bit across them.
+ *
+ *  ACCEL_NONE    every ray against every primitive;
+ *  ACCEL_SPHERE  one bounding sphere per mesh object (the seed's extent);
+ *  ACCEL_SPHERES a bounding sphere per group of an object (a teapot patch)
+ *                under the object's sphere (the seed's hierarchy);
+ *  ACCEL_BVH     binned SAH BVH over all bounded primitives, collapsed to
+ *                an 8-wide tree with SSE float box tests (conservative),
+ *                ordered traversal; planes are tested apart (bvh.h).
+ *  ACCEL_EMBREE  optional (built when libembree-dev is present): Intel
+ *                Embree 3 for triangles, our kernels for the rest; float
+ *                arithmetic, so close to but NOT bit-identical with the
+ *                native schemes; refused by the farm (accel_embree.c).
+ */
+#ifndef RF_ACCEL_H
+#define RF_ACCEL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "base/stats.h"
+#include "scene/geom.h"
+#include "scene/scene.h"
+
+typedef struct accel accel_t;
+
+/* ACCEL_EMBREE: the optional Embree backend (float kernels, not
+ * bit-identical to the others; an error when built without Embree). */
+enum accel_kind { ACCEL_NONE, ACCEL_SPHERE, ACCEL_SPHERES, ACCEL_BVH, ACCEL_EMBREE };
+#define ACCEL_NKINDS 5
+
+/* Name <-> kind for --accel ("none", "sphere", "spheres", "bvh", "embree"). */
+const char *accel_kind_name(enum accel_kind k);
+int accel_kind_parse(const char *name, enum accel_kind *k);
+
+typedef struct accel_info {
+    enum accel_kind kind;
+    double build_s;     /* build time, seconds */
+    uint64_t nodes;     /* BVH nodes (or bounding spheres) */
+    uint64_t leaves;    /* BVH leaves */
+    int depth;          /* maximum depth */
+    double sah_cost;    /* SAH cost of the tree (BVH only) */
+    size_t bytes;       /* memory of the structure */
+} accel_info_t;
+
+/* Over a committed scene (s must outlive the structure). NULL with err set
+ * on failure (OOM, or a scene that is not committed). */
+accel_t *accel_build(const scene_t *s, enum accel_kind kind, char *err, size_t errlen);
+void accel_destroy(accel_t **a);
+const accel_info_t *accel_info(const accel_t *a);
+
+/* Closest hit in (r->tmin, r->tmax); false when none. h->prim = PRIM_NONE
+ * on a miss. c may be NULL. */
+bool accel_closest(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c);
+
+/* Any hit in (r->tmin, r->tmax), stopping at the first (shadow rays). */
+bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c);
+
+#endif

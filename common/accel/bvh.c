@@ -1,0 +1,1081 @@
+/* bvh.c - binned SAH BVH: build and traversal. See bvh.h. */
+#define _DEFAULT_SOURCE /* madvise(MADV_HUGEPAGE) */
+#include "accel/bvh.h"
+
+#include <float.h>
+#include <pthread.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <emmintrin.h> /* SSE2: the x86-64 baseline */
+
+#define BVH_BINS 16
+#define BVH_LEAF_MAX 4
+/* Children per traversal node: 8 (measured against 4 with the same SSE
+ * code: 4-10% faster renders, docs/geometry.md); -DBVH_W=4 builds the
+ * 4-wide tree for comparison. */
+#ifndef BVH_W
+#define BVH_W 8
+#endif
+#define BVH_SAH_DEPTH 32      /* below this depth, unsplittable nodes are cut at the median */
+#define BVH_PAD 0x1p-32       /* relative padding of primitive boxes */
+#define BVH_GROW (1 + 0x1p-40) /* relative margin of the slab test */
+#define BVH_COST_TRAV 1.0
+#define BVH_COST_PRIM 1.0
+
+typedef struct bvh_node {
+    float b[6];     /* box: lo x, y, z, hi x, y, z (rounded outward) */
+    uint32_t index; /* interior: first of the two children; leaf: first slot */
+    uint32_t count; /* leaf: number of slots; 0 for interior nodes */
+} bvh_node_t;
+
+/* One primitive of a leaf. */
+typedef struct bvh_slot {
+    vec3 p[3];   /* triangles: copy of the vertex positions; spheres: p[0] centre, p[1].x radius */
+    uint32_t id; /* primitive id */
+    uint32_t pad;
+} bvh_slot_t;
+
+/* A node of the BVH_W-wide tree that traversal uses: the boxes of its (up
+ * to) BVH_W children as float lanes, b[axis][child] lower bounds and
+ * b[3 + axis][child] upper bounds, so that one SSE operation tests a
+ * plane of four of them. 256 bytes (8-wide): four cache lines. An empty
+ * lane has the box (+inf, -inf), which no ray enters. */
+typedef struct bvhw_node {
+    float b[6][BVH_W];      /* lo x, y, z, hi x, y, z; one lane per child */
+    uint32_t child[BVH_W];  /* interior child: node index; leaf child: first slot */
+    uint32_t count[BVH_W];  /* leaf child: number of slots; 0 for an interior child */
+} bvhw_node_t;
+
+struct bvh {
+    bvhw_node_t *nw;   /* 64-byte aligned, depth first (a node precedes its subtree) */
+    uint32_t nnw;      /* BVH_W-wide nodes */
+    uint32_t nreal;    /* nodes of the binary SAH tree (reported by bvh_info) */
+    uint32_t nleaves;
+    bvh_slot_t *slots; /* in tree order */
+    uint32_t nslots;
+    int depth;         /* depth of the binary tree */
+    double sah_cost;   /* SAH cost of the binary tree */
+    float root[6];     /* box of the root */
+};
+
+/* ---- build -------------------------------------------------------------- */
+
+typedef struct bref {
+    float lo[4], hi[4]; /* padded box; lane 3 is 0 (4 lanes for SSE min / max) */
+    float c[4];         /* centroid; lane 3 is 0 */
+    uint32_t id;
+} bref_t;
+
+typedef struct builder {
+    bref_t *refs;      /* each subtree sorts its own range */
+    bvh_node_t *nodes; /* each subtree writes its own reserved slots */
+    bool parallel;     /* large subtrees may build their halves in threads */
+} builder_t;
+
+/* What a subtree's build reports: summed (and max-ed) by its parent, so
+ * the totals do not depend on which thread built what. */
+typedef struct bstat {
+    uint32_t nodes, leaves; /* binary nodes (the subtree's root included), leaves */
+    int depth;
+} bstat_t;
+
+/* Subtrees of at least this many primitives, down to depth BVH_PAR_DEPTH,
+ * build their right half in a thread of their own (up to 2^BVH_PAR_DEPTH
+ * threads). Every node's slots are reserved by the size of its range, so
+ * the tree is the same bit for bit whatever runs in parallel. */
+#define BVH_PAR_MIN 16384
+#define BVH_PAR_DEPTH 2
+
+/* The float next to f towards +inf (up) or -inf; f finite. Bit steps
+ * instead of nextafterf(): the traversal rounds a few values per ray. */
+static inline float float_step(float f, bool up)
+{
+    if (f == 0)
+        return up ? FLT_TRUE_MIN : -FLT_TRUE_MIN;
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    u = (f > 0) == up ? u + 1 : u - 1;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+/* Nearest float <= x (>= x for round_up); beyond the float range the
+ * largest float or an infinity, without relying on overflowing casts. */
+static inline float round_down(double x)
+{
+    if (x > FLT_MAX)
+        return FLT_MAX;
+    if (x < -FLT_MAX)
+        return -INFINITY;
+    float f = (float)x;
+    if ((double)f > x)
+        f = float_step(f, false);
+    return f;
+}
+
+static inline float round_up(double x)
+{
+    if (x > FLT_MAX)
+        return INFINITY;
+    if (x < -FLT_MAX)
+        return -FLT_MAX;
+    float f = (float)x;
+    if ((double)f < x)
+        f = float_step(f, true);
+    return f;
+}
+
+static void make_ref(const scene_t *s, uint32_t id, bref_t *r)
+{
+    vec3 lo, hi;
+    geom_bounds(s, id, &lo, &hi);
+    double pad = BVH_PAD * fmax(v3_maxabs(lo), v3_maxabs(hi)) + 0x1p-1000;
+    double l[3] = {lo.x - pad, lo.y - pad, lo.z - pad};
+    double h[3] = {hi.x + pad, hi.y + pad, hi.z + pad};
+    for (int k = 0; k < 3; k++) {
+        r->lo[k] = round_down(l[k]);
+        r->hi[k] = round_up(h[k]);
+        float c = 0.5f * r->lo[k] + 0.5f * r->hi[k];
+        r->c[k] = isfinite(c) ? c : 0.0f;
+    }
+    r->lo[3] = r->hi[3] = r->c[3] = 0;
+    r->id = id;
+}
+
+/* Half the surface area of a box (the SAH only needs ratios). */
+static inline double half_area(const float *lo, const float *hi)
+{
+    double dx = (double)hi[0] - lo[0], dy = (double)hi[1] - lo[1], dz = (double)hi[2] - lo[2];
+    if (!(dx >= 0 && dy >= 0 && dz >= 0))
+        return 0;
+    double a = dx * dy + dy * dz + dz * dx;
+    return isfinite(a) ? a : 1e300;
+}
+
+typedef struct bin {
+    float lo[4], hi[4];
+    uint32_t n;
+} bin_t;
+
+/* Boxes in the build are 4 floats (lane 3 unused) so that growing one is
+ * two SSE operations; minps / maxps compute exactly "b < a ? b : a". */
+static inline void box_empty(float *lo, float *hi)
+{
+    for (int k = 0; k < 4; k++) {
+        lo[k] = INFINITY;
+        hi[k] = -INFINITY;
+    }
+}
+
+static inline void box_grow(float *lo, float *hi, const float *blo, const float *bhi)
+{
+    _mm_storeu_ps(lo, _mm_min_ps(_mm_loadu_ps(blo), _mm_loadu_ps(lo)));
+    _mm_storeu_ps(hi, _mm_max_ps(_mm_loadu_ps(bhi), _mm_loadu_ps(hi)));
+}
+
+/* Bin of centroid coordinate c in [cmin, cmin + extent], in float:
+ * (c - cmin) * scale clamped to [0, BVH_BINS - 1] (NaN to 0), then
+ * truncated. bin_of3() computes the same for three axes with SSE (the
+ * same IEEE float operations, so the same bins); the partition uses
+ * bin_of(). */
+static inline int bin_of(float c, float cmin, float scale)
+{
+    float k = (c - cmin) * scale;
+    k = k > 0.0f ? k : 0.0f;
+    k = k < (float)(BVH_BINS - 1) ? k : (float)(BVH_BINS - 1);
+    return (int)k;
+}
+
+static inline void bin_of3(const bref_t *r, __m128 cmin, __m128 scale, int *k)
+{
+    __m128 x = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(r->c), cmin), scale);
+    x = _mm_max_ps(x, _mm_setzero_ps());
+    x = _mm_min_ps(x, _mm_set1_ps((float)(BVH_BINS - 1)));
+    float f[4];
+    _mm_storeu_ps(f, x);
+    k[0] = (int)f[0];
+    k[1] = (int)f[1];
+    k[2] = (int)f[2];
+}
+
+typedef struct median_key {
+    float c;     /* centroid on the cut axis */
+    uint32_t id; /* primitive id: second key */
+    uint32_t at; /* position in the range */
+} median_key_t;
+
+static int cmp_key(const void *a, const void *b)
+{
+    const median_key_t *x = a, *y = b;
+    if (x->c != y->c)
+        return x->c < y->c ? -1 : 1;
+    return x->id < y->id ? -1 : x->id > y->id;
+}
+
+static int cmp_ref_id(const void *a, const void *b)
+{
+    uint32_t x = ((const bref_t *)a)->id, y = ((const bref_t *)b)->id;
+    return x < y ? -1 : x > y;
+}
+
+/* Sorts refs by (centroid on axis, id): a total order of the set. */
+static void median_sort(bref_t *refs, uint32_t n, int axis)
+{
+    median_key_t *keys = malloc((size_t)n * sizeof *keys);
+    bref_t *tmp = malloc((size_t)n * sizeof *tmp);
+    if (!keys || !tmp) {
+        /* Out of memory in a fallback path: order by id alone, which is
+         * still a total order of the set. */
+        free(keys);
+        free(tmp);
+        qsort(refs, n, sizeof *refs, cmp_ref_id);
+        return;
+    }
+    for (uint32_t i = 0; i < n; i++) {
+        keys[i].c = refs[i].c[axis];
+        keys[i].id = refs[i].id;
+        keys[i].at = i;
+        tmp[i] = refs[i];
+    }
+    qsort(keys, n, sizeof *keys, cmp_key);
+    for (uint32_t i = 0; i < n; i++)
+        refs[i] = tmp[keys[i].at];
+    free(keys);
+    free(tmp);
+}
+
+static void sort_leaf(bref_t *refs, uint32_t n)
+{
+    if (n > 16) {
+        qsort(refs, n, sizeof *refs, cmp_ref_id);
+        return;
+    }
+    for (uint32_t i = 1; i < n; i++) {
+        bref_t x = refs[i];
+        uint32_t j = i;
+        while (j > 0 && refs[j - 1].id > x.id) {
+            refs[j] = refs[j - 1];
+            j--;
+        }
+        refs[j] = x;
+    }
+}
+
+typedef struct build_job {
+    builder_t *b;
+    uint32_t ni, begin, end, pairs;
+    int depth;
+    bstat_t st;
+} build_job_t;
+
+static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, int depth,
+                         uint32_t pairs);
+
+static void *build_thread(void *arg)
+{
+    build_job_t *j = arg;
+    j->st = build_rec(j->b, j->ni, j->begin, j->end, j->depth, j->pairs);
+    return NULL;
+}
+
+/* Builds the subtree of refs [begin, end) into node ni (already
+ * allocated). Its interior nodes' pairs of children go to the slots from
+ * pairs on: at most end - begin - 1 pairs, the left child's subtree first
+ * (its slots reserved by the size of its range, holes where it needs
+ * fewer), so that both halves can be built at the same time. */
+static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end, int depth,
+                         uint32_t pairs)
+{
+    bvh_node_t *node = &b->nodes[ni];
+    uint32_t n = end - begin;
+
+    /* Node box and centroid bounds. */
+    float lo[4], hi[4], clo[4], chi[4];
+    box_empty(lo, hi);
+    box_empty(clo, chi);
+    for (uint32_t i = begin; i < end; i++) {
+        const bref_t *r = &b->refs[i];
+        box_grow(lo, hi, r->lo, r->hi);
+        box_grow(clo, chi, r->c, r->c);
+    }
+    memcpy(node->b, lo, 3 * sizeof *lo);
+    memcpy(node->b + 3, hi, 3 * sizeof *hi);
+
+    int best_axis = -1, best_split = -1;
+    double best_cost = INFINITY;
+    float cmin[4] = {0, 0, 0, 0}, scale[4] = {0, 0, 0, 0};
+    if (n > 1) {
+        bin_t bins[3][BVH_BINS];
+        for (int k = 0; k < 3; k++) {
+            double ext = (double)chi[k] - clo[k];
+            cmin[k] = clo[k];
+            scale[k] = ext > 0 ? (float)(BVH_BINS / ext) : 0;
+            for (int j = 0; j < BVH_BINS; j++) {
+                box_empty(bins[k][j].lo, bins[k][j].hi);
+                bins[k][j].n = 0;
+            }
+        }
+        __m128 cmin4 = _mm_loadu_ps(cmin), scale4 = _mm_loadu_ps(scale);
+        for (uint32_t i = begin; i < end; i++) {
+            const bref_t *r = &b->refs[i];
+            int kb[3];
+            bin_of3(r, cmin4, scale4, kb);
+            /* an axis of zero extent has every centroid in bin 0, and is
+             * skipped by the sweep below */
+            for (int k = 0; k < 3; k++) {
+                bin_t *bn = &bins[k][kb[k]];
+                box_grow(bn->lo, bn->hi, r->lo, r->hi);
+                bn->n++;
+            }
+        }
+        for (int k = 0; k < 3; k++) {
+            if (scale[k] == 0)
+                continue;
+            /* Sweep from the right: area * count of bins j+1.. */
+            double right[BVH_BINS];
+            float rlo[4], rhi[4];
+            box_empty(rlo, rhi);
+            uint32_t rn = 0;
+            for (int j = BVH_BINS - 1; j > 0; j--) {
+                if (bins[k][j].n) {
+                    box_grow(rlo, rhi, bins[k][j].lo, bins[k][j].hi);
+                    rn += bins[k][j].n;
+                    right[j] = half_area(rlo, rhi) * rn;
+                } else {
+                    right[j] = j + 1 < BVH_BINS ? right[j + 1] : 0;
+                }
+            }
+            float llo[4], lhi[4];
+            box_empty(llo, lhi);
+            uint32_t ln = 0;
+            for (int j = 0; j < BVH_BINS - 1; j++) {
+                /* A split after an empty bin is the split before it: same
+                 * cost, and the earlier one wins the tie anyway. */
+                if (bins[k][j].n == 0)
+                    continue;
+                box_grow(llo, lhi, bins[k][j].lo, bins[k][j].hi);
+                ln += bins[k][j].n;
+                if (ln == n)
+                    continue;
+                double cost = half_area(llo, lhi) * ln + right[j + 1];
+                if (cost < best_cost) {
+                    best_cost = cost;
+                    best_axis = k;
+                    best_split = j;
+                }
+            }
+        }
+    }
+
+    double area = half_area(lo, hi);
+    double split_cost = best_axis >= 0 && area > 0
+                            ? BVH_COST_TRAV + BVH_COST_PRIM * best_cost / area
+                            : INFINITY;
+    bool leaf = n <= 1 || (n <= BVH_LEAF_MAX && (double)n * BVH_COST_PRIM <= split_cost);
+    if (!leaf && best_axis < 0 && n <= BVH_LEAF_MAX)
+        leaf = true; /* all centroids coincide: nothing to gain */
+    if (depth >= BVH_MAX_DEPTH)
+        leaf = true; /* unreachable below 2^31 primitives (median cuts halve) */
+
+    uint32_t mid = begin;
+    if (!leaf) {
+        if (best_axis >= 0 && depth < BVH_SAH_DEPTH) {
+            /* Partition by bin, recomputed with the same formula. */
+            uint32_t i = begin, j = end;
+            while (i < j) {
+                if (bin_of(b->refs[i].c[best_axis], cmin[best_axis], scale[best_axis]) <=
+                    best_split) {
+                    i++;
+                } else {
+                    j--;
+                    bref_t tmp = b->refs[i];
+                    b->refs[i] = b->refs[j];
+                    b->refs[j] = tmp;
+                }
+            }
+            mid = i;
+        }
+        if (mid == begin || mid == end) {
+            /* Median cut on the widest centroid axis: halves the count, so
+             * the depth stays bounded whatever the input (and no side is
+             * ever empty, should the partition disagree with the bins). */
+            int axis = 0;
+            for (int k = 1; k < 3; k++)
+                if ((double)chi[k] - clo[k] > (double)chi[axis] - clo[axis])
+                    axis = k;
+            median_sort(b->refs + begin, n, axis);
+            mid = begin + n / 2;
+        }
+    }
+
+    if (leaf) {
+        sort_leaf(b->refs + begin, n);
+        node->index = begin;
+        node->count = n;
+        return (bstat_t){1, 1, depth};
+    }
+    uint32_t kids = pairs;
+    node->index = kids;
+    node->count = 0;
+    /* the left subtree's pairs: at most mid - begin - 1 of them, 2 slots each */
+    uint32_t left_pairs = kids + 2, right_pairs = kids + 2 + 2 * (mid - begin - 1);
+    build_job_t right = {b, kids + 1, mid, end, right_pairs, depth + 1, {0, 0, 0}};
+    pthread_t tid;
+    bool threaded = b->parallel && n >= BVH_PAR_MIN && depth <= BVH_PAR_DEPTH &&
+                    pthread_create(&tid, NULL, build_thread, &right) == 0;
+    bstat_t l = build_rec(b, kids, begin, mid, depth + 1, left_pairs);
+    if (threaded)
+        pthread_join(tid, NULL);
+    else
+        right.st = build_rec(b, kids + 1, mid, end, depth + 1, right_pairs);
+    bstat_t r = right.st;
+    return (bstat_t){1 + l.nodes + r.nodes, l.leaves + r.leaves,
+                     l.depth > r.depth ? l.depth : r.depth};
+}
+
+/* SAH cost of the subtree of node i, areas relative to root (depth first,
+ * left before right: the same sum whatever the build's threads did). */
+static double sah_rec(const bvh_node_t *nodes, uint32_t i, double root)
+{
+    const bvh_node_t *n = &nodes[i];
+    double a = half_area(n->b, n->b + 3) / root;
+    if (n->count)
+        return a * n->count * BVH_COST_PRIM;
+    return a * BVH_COST_TRAV + sah_rec(nodes, n->index, root) + sah_rec(nodes, n->index + 1, root);
+}
+
+static double sah_cost(const bvh_node_t *nodes)
+{
+    double root = half_area(nodes[0].b, nodes[0].b + 3);
+    return root > 0 ? sah_rec(nodes, 0, root) : 0;
+}
+
+/* n elements of size bytes each, 64-byte aligned (NULL on OOM). Large
+ * arrays are aligned to 2 MB and offered to the kernel for transparent
+ * huge pages (Linux, THP in "madvise" mode): building 1M triangles
+ * otherwise spends a fifth of its time in page faults on first touch. */
+#define BVH_HUGE (2u << 20)
+static void *nodes_alloc(size_t n, size_t size)
+{
+    size_t bytes = (n * size + 63) & ~(size_t)63;
+#if defined(MADV_HUGEPAGE)
+    if (bytes >= 2 * (size_t)BVH_HUGE) {
+        void *p = NULL;
+        if (posix_memalign(&p, BVH_HUGE, bytes) != 0)
+            return NULL;
+        (void)madvise(p, (bytes + BVH_HUGE - 1) & ~((size_t)BVH_HUGE - 1), MADV_HUGEPAGE);
+        return p;
+    }
+#endif
+    return aligned_alloc(64, bytes ? bytes : 64);
+}
+
+/* ---- collapse to the wide tree ------------------------------------------ */
+
+typedef struct collapser {
+    const bvh_node_t *bin; /* the binary tree */
+    bvhw_node_t *nw;
+    uint32_t nnw;
+} collapser_t;
+
+/* Makes a wide node of binary interior node bi: its children, then
+ * repeatedly the interior child of largest area replaced by its two
+ * children (ties: the first), until BVH_W or only leaves. The choice
+ * depends only on the binary tree, so the result is as deterministic. */
+static uint32_t collapse(collapser_t *c, uint32_t bi)
+{
+    uint32_t me = c->nnw++;
+    uint32_t kid[BVH_W];
+    int nk = 2;
+    kid[0] = c->bin[bi].index;
+    kid[1] = c->bin[bi].index + 1;
+    while (nk < BVH_W) {
+        int best = -1;
+        double best_a = -1;
+        for (int k = 0; k < nk; k++) {
+            const bvh_node_t *n = &c->bin[kid[k]];
+            if (n->count)
+                continue;
+            double a = half_area(n->b, n->b + 3);
+            if (a > best_a) {
+                best_a = a;
+                best = k;
+            }
+        }
+        if (best < 0)
+            break;
+        uint32_t first = c->bin[kid[best]].index;
+        /* keep the spatial order: the two children take the slot of their
+         * parent and the next one */
+        for (int k = nk; k > best + 1; k--)
+            kid[k] = kid[k - 1];
+        kid[best] = first;
+        kid[best + 1] = first + 1;
+        nk++;
+    }
+    for (int k = 0; k < BVH_W; k++) {
+        bvhw_node_t *o = &c->nw[me];
+        if (k >= nk) {
+            for (int a = 0; a < 3; a++) {
+                o->b[a][k] = INFINITY;
+                o->b[3 + a][k] = -INFINITY;
+            }
+            o->child[k] = 0;
+            o->count[k] = 0;
+            continue;
+        }
+        const bvh_node_t *n = &c->bin[kid[k]];
+        for (int a = 0; a < 6; a++)
+            o->b[a][k] = n->b[a];
+        o->count[k] = n->count;
+        o->child[k] = n->count ? n->index : 0;
+    }
+    for (int k = 0; k < nk; k++) {
+        const bvh_node_t *n = &c->bin[kid[k]];
+        if (!n->count) {
+            uint32_t ci = collapse(c, kid[k]);
+            c->nw[me].child[k] = ci;
+        }
+    }
+    return me;
+}
+
+bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen)
+{
+    return bvh_build_ex(s, true, err, errlen);
+}
+
+bvh_t *bvh_build_ex(const scene_t *s, bool parallel, char *err, size_t errlen)
+{
+    bvh_t *t = calloc(1, sizeof *t);
+    if (!t)
+        goto oom;
+    uint64_t n64 = (uint64_t)s->nspheres + s->ncones + s->ntris;
+    if (n64 > 0x7fffffffu) {
+        if (err && errlen)
+            snprintf(err, errlen, "bvh: too many primitives (%llu)", (unsigned long long)n64);
+        free(t);
+        return NULL;
+    }
+    uint32_t n = (uint32_t)n64;
+    if (n == 0)
+        return t;
+
+    builder_t b = {0};
+    b.parallel = parallel;
+    b.refs = nodes_alloc(n, sizeof *b.refs);
+    /* Root, a padding node so that sibling pairs start at even indices
+     * (one 64-byte line each), and at most n - 1 pairs. */
+    b.nodes = nodes_alloc(2 * (size_t)n, sizeof *b.nodes);
+    if (!b.refs || !b.nodes)
+        goto oom_build;
+    memset(b.nodes, 0, 2 * sizeof *b.nodes);
+    uint32_t k = 0;
+    for (uint32_t i = 0; i < s->nspheres; i++)
+        make_ref(s, PRIM_ID(PRIM_SPHERE, i), &b.refs[k++]);
+    for (uint32_t i = 0; i < s->ncones; i++)
+        make_ref(s, PRIM_ID(PRIM_CONE, i), &b.refs[k++]);
+    for (uint32_t i = 0; i < s->ntris; i++)
+        make_ref(s, PRIM_ID(PRIM_TRI, i), &b.refs[k++]);
+
+    bstat_t st = build_rec(&b, 0, 0, n, 1, 2);
+
+    t->nreal = st.nodes;
+    t->nleaves = st.leaves;
+    t->depth = st.depth;
+    t->nslots = n;
+    t->sah_cost = sah_cost(b.nodes);
+    memcpy(t->root, b.nodes[0].b, sizeof t->root);
+
+    /* The wide tree: at most one node per binary interior node; a
+     * single-leaf tree gets one node with one lane. */
+    uint32_t interior = t->nreal - t->nleaves;
+    t->nw = nodes_alloc(interior ? interior : 1, sizeof *t->nw);
+    if (!t->nw)
+        goto oom_build;
+    if (interior == 0) {
+        bvhw_node_t *o = &t->nw[0];
+        for (int j = 0; j < BVH_W; j++) {
+            for (int a = 0; a < 3; a++) {
+                o->b[a][j] = j ? INFINITY : b.nodes[0].b[a];
+                o->b[3 + a][j] = j ? -INFINITY : b.nodes[0].b[3 + a];
+            }
+            o->child[j] = j ? 0 : b.nodes[0].index;
+            o->count[j] = j ? 0 : b.nodes[0].count;
+        }
+        t->nnw = 1;
+    } else {
+        collapser_t c = {b.nodes, t->nw, 0};
+        collapse(&c, 0);
+        t->nnw = c.nnw;
+    }
+    free(b.nodes);
+    b.nodes = NULL;
+
+    t->slots = nodes_alloc(n, sizeof *t->slots);
+    if (!t->slots)
+        goto oom_build;
+    for (uint32_t i = 0; i < n; i++) {
+        uint32_t id = b.refs[i].id;
+        bvh_slot_t *sl = &t->slots[i];
+        memset(sl, 0, sizeof *sl);
+        sl->id = id;
+        if (PRIM_KIND(id) == PRIM_TRI) {
+            const tri_t *tr = &s->tris[PRIM_INDEX(id)];
+            for (int j = 0; j < 3; j++)
+                sl->p[j] = s->pos[tr->v[j]];
+        } else if (PRIM_KIND(id) == PRIM_SPHERE) {
+            const sphere_t *sp = &s->spheres[PRIM_INDEX(id)];
+            sl->p[0] = sp->c;
+            sl->p[1].x = sp->r;
+        }
+    }
+    free(b.refs);
+    return t;
+
+oom_build:
+    free(b.refs);
+    free(b.nodes);
+oom:
+    bvh_destroy(&t);
+    if (err && errlen)
+        snprintf(err, errlen, "bvh: out of memory");
+    return NULL;
+}
+
+void bvh_destroy(bvh_t **b)
+{
+    if (!b || !*b)
+        return;
+    free((*b)->nw);
+    free((*b)->slots);
+    free(*b);
+    *b = NULL;
+}
+
+void bvh_info(const bvh_t *b, accel_info_t *info)
+{
+    info->nodes += b->nreal;
+    info->leaves += b->nleaves;
+    if (b->depth > info->depth)
+        info->depth = b->depth;
+    info->sah_cost += b->sah_cost;
+    info->bytes += sizeof *b + (size_t)b->nnw * sizeof *b->nw +
+                   (size_t)b->nslots * sizeof *b->slots;
+}
+
+/* ---- traversal ---------------------------------------------------------- */
+
+typedef struct slab_ray {
+    double ox, oy, oz; /* origin */
+    double ix, iy, iz; /* 1 / direction: +-inf for +-0 */
+    int nx, ny, nz;    /* index into bvh_node_t.b of the near plane per axis */
+    int fx, fy, fz;    /* ... and of the far plane */
+    double tmin;
+} slab_ray_t;
+
+static void slab_setup(const ray_t *r, slab_ray_t *sr)
+{
+    sr->ox = r->o.x;
+    sr->oy = r->o.y;
+    sr->oz = r->o.z;
+    sr->ix = 1.0 / r->d.x;
+    sr->iy = 1.0 / r->d.y;
+    sr->iz = 1.0 / r->d.z;
+    /* signbit, not d < 0: -0 must take the far plane first like -inf. */
+    int sx = signbit(r->d.x) ? 1 : 0, sy = signbit(r->d.y) ? 1 : 0, sz = signbit(r->d.z) ? 1 : 0;
+    sr->nx = 3 * sx;
+    sr->fx = 3 * (1 - sx);
+    sr->ny = 1 + 3 * sy;
+    sr->fy = 1 + 3 * (1 - sy);
+    sr->nz = 2 + 3 * sz;
+    sr->fz = 2 + 3 * (1 - sz);
+    sr->tmin = r->tmin;
+}
+
+/* Conservative slab test against (tmin, tfar]; *tn = entry distance. The
+ * comparisons are written so that a NaN (0 * inf: a ray in a face plane)
+ * leaves the interval as it is: "a > t0 ? a : t0" keeps t0 for a NaN. */
+static inline bool slab(const bvh_node_t *n, const slab_ray_t *sr, double tfar, double *tn)
+{
+    const float *b = n->b;
+    double ax = ((double)b[sr->nx] - sr->ox) * sr->ix;
+    double bx = ((double)b[sr->fx] - sr->ox) * sr->ix;
+    double ay = ((double)b[sr->ny] - sr->oy) * sr->iy;
+    double by = ((double)b[sr->fy] - sr->oy) * sr->iy;
+    double az = ((double)b[sr->nz] - sr->oz) * sr->iz;
+    double bz = ((double)b[sr->fz] - sr->oz) * sr->iz;
+    double t0 = sr->tmin, t1 = tfar;
+    t0 = ax > t0 ? ax : t0;
+    t1 = bx < t1 ? bx : t1;
+    t0 = ay > t0 ? ay : t0;
+    t1 = by < t1 ? by : t1;
+    t0 = az > t0 ? az : t0;
+    t1 = bz < t1 ? bz : t1;
+    *tn = t0;
+    return t0 <= t1 * BVH_GROW;
+}
+
+bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
+{
+    bvh_node_t n;
+    memset(&n, 0, sizeof n);
+    memcpy(n.b, box, sizeof n.b);
+    slab_ray_t sr;
+    slab_setup(r, &sr);
+    return slab(&n, &sr, tfar, tn);
+}
+
+/* ---- wide traversal ------------------------------------------------------ */
+
+/* The float box test. Each plane distance is (plane - o) * (1 / d) in
+ * float, with the origin replaced by a float on the side of it that makes
+ * the entry distance no larger and the exit distance no smaller than with
+ * the exact origin: for an entry plane a float >= o when d >= 0 (<= o when
+ * d < 0), for an exit plane the other way (trav_setup() takes the nearest
+ * float and steps it out by at least one ulp, all three axes in one SSE
+ * operation). The subtraction, 1 / d and the
+ * product then add at most 3 float roundings (relative 3 * 2^-24, the
+ * sign is kept), so for a hit at t* > 0 inside the box the computed entry
+ * is <= t* (1 + 3u) and the computed exit >= t* (1 - 3u). The test
+ * compares entry <= exit * (1 + 2^-20) + FLT_MIN: a relative margin
+ * well above 6u, and an absolute one for subnormal distances. The best t
+ * enters as a float rounded up, tmin as a float rounded down. NaN (0 * inf:
+ * a ray in a plane with d = 0) loses in maxps / minps (which return their
+ * second operand then), so it keeps the interval. The fast path needs
+ * tmin >= 0, |o| <= 2^64 and every |d| either 0 or >= 2^-64 (so that
+ * nothing overflows to a wrong infinity); other rays take the double slab
+ * test above on the same boxes. */
+#define BVHW_GROW (1.0f + 0x1p-20f)
+
+/* The traversal loop is compiled twice, for the float and the double box
+ * test, so that the choice is not a branch per node. */
+#if defined(__GNUC__)
+#define RF_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define RF_ALWAYS_INLINE inline
+#endif
+
+typedef struct trav {
+    __m128 on[3], of[3]; /* origin for entry / exit planes, per axis, in all lanes */
+    __m128 inv[3];       /* 1 / d per axis, float, in all lanes */
+    __m128 tmin;
+    const size_t *planes; /* byte offsets in bvhw_node_t.b of the entry planes x, y, z,
+                             then of the exit planes */
+    bool fast;           /* the float SSE test applies */
+    slab_ray_t sr;       /* the double test (fallback) */
+} trav_t;
+
+static void trav_setup(const ray_t *r, trav_t *tv)
+{
+    const double ox = r->o.x, oy = r->o.y, oz = r->o.z;
+    const double dx = r->d.x, dy = r->d.y, dz = r->d.z;
+    /* The conditions of the fast path, two lanes at a time (a NaN fails
+     * every comparison): |o| <= 2^64, each d either 0 or |d| >= 2^-64. */
+    const __m128d dabs = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
+    __m128d o1 = _mm_and_pd(_mm_set_pd(oy, ox), dabs);
+    __m128d o2 = _mm_and_pd(_mm_set_pd(0, oz), dabs);
+    __m128d d1 = _mm_and_pd(_mm_set_pd(dy, dx), dabs);
+    __m128d d2 = _mm_and_pd(_mm_set_pd(1, dz), dabs);
+    const __m128d big = _mm_set1_pd(0x1p64), tiny = _mm_set1_pd(0x1p-64);
+    const __m128d zero = _mm_setzero_pd();
+    __m128d ok = _mm_and_pd(_mm_cmple_pd(o1, big), _mm_cmple_pd(o2, big));
+    ok = _mm_and_pd(ok, _mm_or_pd(_mm_cmpeq_pd(d1, zero), _mm_cmpge_pd(d1, tiny)));
+    ok = _mm_and_pd(ok, _mm_or_pd(_mm_cmpeq_pd(d2, zero), _mm_cmpge_pd(d2, tiny)));
+    bool fast = _mm_movemask_pd(ok) == 3 && r->tmin >= 0;
+    tv->fast = fast;
+    if (!fast) {
+        slab_setup(r, &tv->sr);
+        return;
+    }
+    /* The origin in float, lanes x, y, z, 0; |o| <= 2^64, so finite. */
+    __m128 o = _mm_movelh_ps(_mm_cvtpd_ps(_mm_set_pd(oy, ox)), _mm_cvtpd_ps(_mm_set_pd(0, oz)));
+    /* f = RN(o) is within half an ulp of o; delta = |f| 2^-23 + FLT_MIN is
+     * at least one ulp of f (FLT_MIN covers zero and subnormal f), so
+     * f + delta >= o >= f - delta, both rounded to nearest. */
+    const __m128 absmask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    __m128 delta = _mm_add_ps(_mm_mul_ps(_mm_and_ps(o, absmask), _mm_set1_ps(0x1p-23f)),
+                              _mm_set1_ps(FLT_MIN));
+    __m128 up = _mm_add_ps(o, delta), dn = _mm_sub_ps(o, delta);
+    /* 1 / d in double, then rounded to float (+-inf for +-0); the sign
+     * of d (signbit: -0 counts as negative, like -inf) picks the planes. */
+    __m128d inv_xy = _mm_div_pd(_mm_set1_pd(1.0), _mm_set_pd(dy, dx));
+    __m128d inv_z1 = _mm_div_pd(_mm_set1_pd(1.0), _mm_set_pd(1.0, dz));
+    __m128 inv = _mm_movelh_ps(_mm_cvtpd_ps(inv_xy), _mm_cvtpd_ps(inv_z1));
+    __m128 neg = _mm_castsi128_ps(_mm_srai_epi32(_mm_castps_si128(inv), 31));
+    __m128 on = _mm_or_ps(_mm_and_ps(neg, dn), _mm_andnot_ps(neg, up));
+    __m128 of = _mm_or_ps(_mm_and_ps(neg, up), _mm_andnot_ps(neg, dn));
+    tv->on[0] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(0, 0, 0, 0));
+    tv->on[1] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(1, 1, 1, 1));
+    tv->on[2] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(2, 2, 2, 2));
+    tv->of[0] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(0, 0, 0, 0));
+    tv->of[1] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(1, 1, 1, 1));
+    tv->of[2] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(2, 2, 2, 2));
+    tv->inv[0] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(0, 0, 0, 0));
+    tv->inv[1] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(1, 1, 1, 1));
+    tv->inv[2] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(2, 2, 2, 2));
+    /* Entry / exit plane rows by the signs of d (bit a set: d[a] < 0). */
+#define P4(k) ((k) * BVH_W * sizeof(float))
+    static const size_t planes[8][6] = {
+        {P4(0), P4(1), P4(2), P4(3), P4(4), P4(5)}, {P4(3), P4(1), P4(2), P4(0), P4(4), P4(5)},
+        {P4(0), P4(4), P4(2), P4(3), P4(1), P4(5)}, {P4(3), P4(4), P4(2), P4(0), P4(1), P4(5)},
+        {P4(0), P4(1), P4(5), P4(3), P4(4), P4(2)}, {P4(3), P4(1), P4(5), P4(0), P4(4), P4(2)},
+        {P4(0), P4(4), P4(5), P4(3), P4(1), P4(2)}, {P4(3), P4(4), P4(5), P4(0), P4(1), P4(2)},
+    };
+#undef P4
+    tv->planes = planes[_mm_movemask_ps(inv) & 7];
+    tv->tmin = _mm_set1_ps(r->tmin == 0 ? 0.0f : round_down(r->tmin));
+}
+
+/* The limit an entry distance is compared with, for best t tbest (a float
+ * rounded up). */
+static inline float trav_limit(float tbest) { return tbest * BVHW_GROW + FLT_MIN; }
+
+/* Four lanes of a node, from bb (the node's boxes, or 16 bytes on for
+ * lanes 4-7): the mask of lanes hit and their entry distances in tn. */
+static RF_ALWAYS_INLINE int box_test4(const char *bb, const size_t *pl, const trav_t *tv,
+                                      __m128 vbest, float *tn)
+{
+#define BOX_PLANE(off) _mm_load_ps((const float *)(const void *)(bb + (off)))
+    __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[0]), tv->on[0]), tv->inv[0]);
+    __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[3]), tv->of[0]), tv->inv[0]);
+    __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[1]), tv->on[1]), tv->inv[1]);
+    __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[4]), tv->of[1]), tv->inv[1]);
+    __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[2]), tv->on[2]), tv->inv[2]);
+    __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[5]), tv->of[2]), tv->inv[2]);
+#undef BOX_PLANE
+    __m128 t0 = _mm_max_ps(nz, _mm_max_ps(ny, _mm_max_ps(nx, tv->tmin)));
+    __m128 t1 = _mm_min_ps(fz, _mm_min_ps(fy, _mm_min_ps(fx, vbest)));
+    t1 = _mm_add_ps(_mm_mul_ps(t1, _mm_set1_ps(BVHW_GROW)), _mm_set1_ps(FLT_MIN));
+    _mm_storeu_ps(tn, t0);
+    return _mm_movemask_ps(_mm_cmple_ps(t0, t1));
+}
+
+/* Tests the child boxes of n against (tmin, best]; returns the mask of
+ * lanes hit and their entry distances in tn (floats, never above the exact
+ * entry distance plus the margin). */
+static RF_ALWAYS_INLINE int box_test(const bvhw_node_t *n, const trav_t *tv, bool fast, __m128 vbest,
+                                 double tbest_d, float tn[BVH_W])
+{
+    if (fast) {
+        const char *bb = (const char *)n->b;
+        int m = box_test4(bb, tv->planes, tv, vbest, tn);
+#if BVH_W == 8
+        m |= box_test4(bb + 16, tv->planes, tv, vbest, tn + 4) << 4;
+#endif
+        return m;
+    }
+    int mask = 0;
+    for (int k = 0; k < BVH_W; k++) {
+        bvh_node_t one;
+        for (int a = 0; a < 6; a++)
+            one.b[a] = n->b[a][k];
+        double t;
+        if (slab(&one, &tv->sr, tbest_d, &t)) {
+            mask |= 1 << k;
+            tn[k] = round_down(t);
+        }
+    }
+    return mask;
+}
+
+#if defined(__GNUC__)
+#define PREFETCH_NODE(p)                                                                    \
+    do {                                                                                    \
+        for (size_t pf_ = 0; pf_ < sizeof(bvhw_node_t); pf_ += 64)                          \
+            __builtin_prefetch((const char *)(p) + pf_);                                    \
+    } while (0)
+#else
+#define PREFETCH_NODE(p) ((void)0)
+#endif
+
+/* Index of the lowest set bit of a non-zero lane mask. */
+static inline int ctz_mask(int m)
+{
+#if defined(__GNUC__)
+    return __builtin_ctz((unsigned)m);
+#else
+    int k = 0;
+    while (!(m & (1 << k)))
+        k++;
+    return k;
+#endif
+}
+
+typedef struct stack_entry {
+    uint32_t child; /* node index or first slot */
+    uint32_t count; /* slots of a leaf; 0 for a node */
+    float tn;       /* entry distance */
+} stack_entry_t;
+
+/* Tests slots [first, first + count); for any-hit returns true at the
+ * first hit. The triangle shear *pre is computed at the first triangle. */
+static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
+                      const ray_t *r, ray_pre_t *pre, bool *have_pre, hit_t *h, counters_t *c,
+                      bool any)
+{
+    for (uint32_t i = first, e = first + count; i < e; i++) {
+        const bvh_slot_t *tr = &b->slots[i];
+        uint32_t id = tr->id;
+        if (PRIM_KIND(id) == PRIM_TRI) {
+            double t, b1, b2;
+            if (c)
+                c->tests_tri++;
+            if (!*have_pre) {
+                geom_ray_pre(r, pre);
+                *have_pre = true;
+            }
+            if (!geom_tri(tr->p[0], tr->p[1], tr->p[2], r, pre, r->tmax, &t, &b1, &b2))
+                continue;
+            if (any)
+                return true;
+            geom_hit_update(h, id, t, b1, b2);
+        } else if (PRIM_KIND(id) == PRIM_SPHERE) {
+            /* the same centre and radius as the scene's: the same bits */
+            sphere_t sp = {tr->p[0], tr->p[1].x, 0};
+            double t;
+            if (c)
+                c->tests_sphere++;
+            if (!geom_sphere(&sp, r, r->tmax, &t))
+                continue;
+            if (any)
+                return true;
+            geom_hit_update(h, id, t, 0, 0);
+        } else if (any) {
+            hit_t tmp = {r->tmax, PRIM_NONE, 0, 0};
+            if (geom_prim_update(s, id, r, pre, &tmp, c))
+                return true;
+        } else {
+            geom_prim_update(s, id, r, pre, h, c);
+        }
+    }
+    return false;
+}
+
+/* Ordered for closest hit (the nearest hit child next, the others pushed
+ * farthest first); in the order of the lanes for any hit. */
+static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
+                                 counters_t *c, bool any, const trav_t *tvp, bool fast)
+{
+    ray_pre_t pre;
+    bool have_pre = false;
+    const trav_t *tv = tvp;
+    stack_entry_t stack[(BVH_W - 1) * BVH_MAX_DEPTH + BVH_W];
+    int sp = 0;
+    uint64_t bound_tests = 0;
+    bool found = false;
+    float tbest = round_up(h->t), tlim = trav_limit(tbest);
+    __m128 vbest = _mm_set1_ps(tbest);
+    stack_entry_t cur = {0, 0, 0};
+    for (;;) {
+        if (cur.count == 0) {
+            const bvhw_node_t *n = &b->nw[cur.child];
+            float tn[BVH_W];
+            int mask = box_test(n, tv, fast, vbest, h->t, tn);
+            bound_tests += BVH_W;
+            if (mask) {
+                int k0 = ctz_mask(mask), m1 = mask & (mask - 1);
+                if (!m1) { /* one child hit: no stack */
+                    cur.child = n->child[k0];
+                    cur.count = n->count[k0];
+                    continue;
+                }
+                if (!(m1 & (m1 - 1))) { /* two: the farther waits */
+                    int k1 = ctz_mask(m1);
+                    if (!any && tn[k1] < tn[k0]) {
+                        int t = k0;
+                        k0 = k1;
+                        k1 = t;
+                    }
+                    stack_entry_t far = {n->child[k1], n->count[k1], tn[k1]};
+                    if (!far.count)
+                        PREFETCH_NODE(&b->nw[far.child]);
+                    stack[sp++] = far;
+                    cur.child = n->child[k0];
+                    cur.count = n->count[k0];
+                    continue;
+                }
+            }
+            if (mask) {
+                stack_entry_t e[BVH_W];
+                int ne = 0;
+                for (int m = mask; m; m &= m - 1) {
+                    int k = ctz_mask(m);
+                    e[ne].child = n->child[k];
+                    e[ne].count = n->count[k];
+                    e[ne].tn = tn[k];
+                    if (!e[ne].count)
+                        PREFETCH_NODE(&b->nw[e[ne].child]);
+                    ne++;
+                }
+                if (!any) {
+                    /* farthest first */
+                    for (int i = 1; i < ne; i++) {
+                        stack_entry_t x = e[i];
+                        int j = i;
+                        while (j > 0 && e[j - 1].tn < x.tn) {
+                            e[j] = e[j - 1];
+                            j--;
+                        }
+                        e[j] = x;
+                    }
+                }
+                for (int i = 0; i < ne - 1; i++)
+                    stack[sp++] = e[i];
+                cur = e[ne - 1];
+                continue;
+            }
+        } else {
+            double before = h->t;
+            if (leaf_test(b, cur.child, cur.count, s, r, &pre, &have_pre, h, c, any)) {
+                found = true;
+                goto done;
+            }
+            if (h->t != before) {
+                tbest = round_up(h->t);
+                tlim = trav_limit(tbest);
+                vbest = _mm_set1_ps(tbest);
+            }
+        }
+        /* Pop the nearest pending entry still in reach. */
+        for (;;) {
+            if (sp == 0)
+                goto done;
+            sp--;
+            if (stack[sp].tn <= tlim) {
+                cur = stack[sp];
+                break;
+            }
+        }
+    }
+done:
+    if (c)
+        c->tests_bound += bound_tests;
+    return found;
+}
+
+static RF_ALWAYS_INLINE bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
+                                     counters_t *c, bool any)
+{
+    if (b->nnw == 0)
+        return false;
+    trav_t tv;
+    trav_setup(r, &tv);
+    if (tv.fast)
+        return any ? walk(b, s, r, h, c, true, &tv, true) : walk(b, s, r, h, c, false, &tv, true);
+    return any ? walk(b, s, r, h, c, true, &tv, false) : walk(b, s, r, h, c, false, &tv, false);
+}
+
+void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c)
+{
+    traverse(b, s, r, h, c, false);
+}
+
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c)
+{
+    hit_t h = {r->tmax, PRIM_NONE, 0, 0};
+    return traverse(b, s, r, &h, c, true);
+}

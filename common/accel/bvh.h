@@ -1,0 +1,112 @@
+/*
+ * bvh.h - binned SAH bounding volume hierarchy (the engine of ACCEL_BVH).
+ *
+ * Internal to accel.c: callers use accel.h. The tree holds every sphere,
+ * cone and triangle of a scene (planes are unbounded and tested apart by
+ * accel.c). It is built once and read-only afterwards; any number of
+ * threads may traverse it at the same time.
+ *
+ * Build: primitive boxes are padded by 2^-32 of their magnitude and rounded
+ * outward to float; nodes are split by binned SAH (16 bins, three axes).
+ * Every choice is a function of the set of primitives in a node (bin
+ * contents are unions and counts, ties go to the lower axis and bin), and
+ * leaf primitives are sorted by id, so the tree does not depend on the
+ * order the primitives were added. Below depth 32 a node that SAH cannot
+ * split is cut at its median (centroid, then id), which bounds the depth
+ * by BVH_MAX_DEPTH. Subtrees of 16384 primitives or more near the root
+ * build their two halves in parallel threads; each node's slots are
+ * reserved by the size of its range, so the tree does not depend on that
+ * either. Large arrays are offered to the kernel for transparent huge
+ * pages (madvise), which saves most of the page faults of a big build.
+ *
+ * Layout: the binary SAH tree is collapsed into an 8-wide tree (each
+ * node takes the children of its binary node and opens the largest
+ * interior one until it has eight): 256-byte nodes holding the eight child
+ * boxes as float lanes (SoA) and the children's indices, 64-byte aligned,
+ * depth first. accel_info() reports the binary tree (nodes, leaves,
+ * depth, SAH cost) and the memory of the 8-wide one. Leaves refer to a
+ * range of slots; each slot holds a primitive id and, for triangles, a
+ * copy of the three vertex positions (the same doubles as the scene's, so
+ * the kernel's results are bit for bit those of geom_prim_update()).
+ *
+ * Traversal: the eight boxes of a node are tested with SSE in float,
+ * four lanes per operation, conservatively (directed rounding of the origin, a relative
+ * margin of 2^-20 and an absolute FLT_MIN; the proof is in bvh.c); rays
+ * the float test cannot bound (tmin < 0, |o| > 2^64, a direction
+ * component below 2^-64 in magnitude) take the double slab test on the
+ * same boxes. Closest hit visits the nearest hit child next and stacks the
+ * others farthest first with their entry distances; a stacked entry is
+ * skipped only when its entry distance is beyond the current best t by
+ * more than the margin, so ties reach the shared tie-break. Any hit
+ * visits in lane order and stops at the first hit. Zero and -0 direction
+ * components give IEEE infinities; the NaN of 0 * inf (a ray lying in a
+ * box face) is ignored by the min/max ordering, which keeps such boxes.
+ * Box tests are counted 8 per node visited.
+ */
+#ifndef RF_BVH_H
+#define RF_BVH_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "accel/accel.h"
+#include "base/stats.h"
+#include "scene/geom.h"
+#include "scene/scene.h"
+
+#define BVH_MAX_DEPTH 64
+
+typedef struct bvh bvh_t;
+
+/* NULL with err set on OOM. A scene without bounded primitives gives an
+ * empty tree (no nodes). */
+bvh_t *bvh_build(const scene_t *s, char *err, size_t errlen);
+
+/* bvh_build() with the threads of the build on (the default) or off: the
+ * tree is the same either way, bit for bit (for tests). */
+bvh_t *bvh_build_ex(const scene_t *s, bool parallel, char *err, size_t errlen);
+void bvh_destroy(bvh_t **b);
+
+/* Adds nodes, leaves, depth, sah_cost and bytes to *info. */
+void bvh_info(const bvh_t *b, accel_info_t *info);
+
+/* Updates *h (initialised by the caller: t = r->tmax or a nearer hit)
+ * with every primitive of the tree nearer than h->t, through the shared
+ * tie-break. */
+void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c);
+
+/* True at the first primitive hit in (r->tmin, r->tmax). */
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c);
+
+/* The double slab test (the traversal's fallback) on one box (lo x, y, z, hi x, y, z):
+ * true when the ray's interval (r->tmin, tfar] meets the box, with *tn the
+ * entry distance. Exposed for tests. */
+bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn);
+
+/* ---- the optional Embree backend (common/accel_embree.c) ------------------
+ *
+ * ACCEL_EMBREE: triangles in Embree 3 (float kernels), spheres and cones in
+ * an Embree user geometry that runs the double kernels above. Not
+ * bit-identical to the native schemes (float t and barycentrics; rays
+ * start 2^-17 max|o| past tmin). Without RF_HAVE_EMBREE embree_build()
+ * fails with a message naming the missing package. Internal to accel.c
+ * and cli/bench_rays.c. */
+typedef struct embree_accel embree_accel_t;
+
+bool embree_available(void);
+embree_accel_t *embree_build(const scene_t *s, char *err, size_t errlen);
+void embree_destroy(embree_accel_t **e);
+/* Bytes Embree allocated for the scene (its memory monitor). */
+size_t embree_bytes(const embree_accel_t *e);
+/* Updates *h (planes already tested by the caller) with the nearest hit. */
+void embree_closest(const embree_accel_t *e, const scene_t *s, const ray_t *r, hit_t *h,
+                    counters_t *c);
+bool embree_any(const embree_accel_t *e, const scene_t *s, const ray_t *r, counters_t *c);
+/* For rayfarm bench rays: seconds to trace rays[0..n) with bare
+ * rtcIntersect1 calls (converted beforehand; no planes, no hit records);
+ * hits counted in *hits. -1 on OOM; 0 without Embree. */
+double embree_trace_raw(const embree_accel_t *e, const scene_t *s, const ray_t *rays, size_t n,
+                        uint64_t *hits);
+
+#endif

@@ -1,0 +1,272 @@
+/*
+ * proto.h - the rayfarm wire protocol (RAYFARM01): the one header.
+ *
+ * Every message between a client, the master and a worker is a multipart
+ * ZeroMQ message (frames). On the master's ROUTER socket ZeroMQ adds the
+ * peer's identity frame in front; the frames below are what follows it.
+ *
+ *   Frame 0   protocol id and version, 9 bytes, "RAYFARM01"
+ *   Frame 1   command, 1 byte (PROTO_* below)
+ *   Frame 2.. payload, as documented for each command
+ *
+ * Integers are little-endian and fixed width (u32, u64). JSON payloads are
+ * UTF-8 objects of at most PROTO_MAX_JSON bytes. Pixels are IEEE-754
+ * float32, little-endian, RGB, row-major. Hashes are 32-byte BLAKE2b
+ * (libsodium crypto_generichash) digests of a scene bundle (bundle.h).
+ *
+ * One socket on the master: a ROUTER bound to --bind. Workers and clients
+ * both connect DEALER sockets; the command byte tells their messages apart
+ * (worker commands 0x0*, client commands 0x2*, master replies 0x1* / 0x3*).
+ * docs/protocol.md has the state machines, heartbeats and credits.
+ *
+ * A frame 0 that starts with "RAYFARM" but carries another version is a
+ * version mismatch: the receiver answers PROTO_ERROR with a readable reason
+ * and the sender prints it. Anything else that fails to decode is dropped.
+ *
+ * proto_decode() validates everything - frame count, sizes, ranges of every
+ * number, JSON types - before a field is used; it never asserts on input.
+ * Decoded messages point into the frames (blob, pixels): keep the frames
+ * alive while using them.
+ */
+#ifndef RF_PROTO_H
+#define RF_PROTO_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "base/stats.h"
+#include "render/render.h"
+#include "scene/scene.h"
+
+#define PROTO_ID "RAYFARM"     /* prefix shared by every version */
+#define PROTO_HEADER "RAYFARM01" /* this version's frame 0 */
+#define PROTO_HEADER_LEN 9
+#define PROTO_VERSION 1
+
+#define PROTO_HASH_LEN 32                 /* crypto_generichash_BYTES */
+#define PROTO_MAX_FRAMES 8                /* more frames: the message is refused */
+#define PROTO_MAX_JSON (64 * 1024)        /* JSON payload, bytes */
+#define PROTO_MAX_TEXT 255                /* reason strings, names */
+#define PROTO_TOKEN_LEN 32                /* hex digits of a SUBMIT's token */
+#define PROTO_MAX_MSG (512u * 1024 * 1024) /* ZMQ_MAXMSGSIZE default, bytes */
+#define PROTO_MAX_SIDE 32768              /* image width / height */
+#define PROTO_MAX_PIXELS (1u << 26)       /* width * height (64 Mpixel) */
+#define PROTO_MAX_THREADS 1024            /* threads a worker may announce */
+#define PROTO_MAX_CREDIT 4096             /* bands a worker may hold */
+#define PROTO_MAX_JOBS_LISTED 1024        /* entries in a STATUS reply */
+
+/* ---- commands ------------------------------------------------------------
+ *
+ * Worker -> master
+ *
+ *  HELLO       [hdr][0x01][json {"threads":N,"credit":N,"name":S}]
+ *              first message of a connection; the master answers WELCOME.
+ *  W_HEARTBEAT [hdr][0x02]
+ *  GET_BUNDLE  [hdr][0x03][hash 32]           asks for a scene bundle
+ *  RESULT      [hdr][0x04][head][pixels]
+ *              head: job u64, band u32, y0 u32, y1 u32, width u32,
+ *                    ncounters u32 (= COUNTERS_NFIELDS), counters u64 x n,
+ *                    render time u64 (microseconds)
+ *              pixels: (y1 - y0) * width * 3 float32
+ *  FAIL        [hdr][0x05][job u64, band u32][reason text]
+ *              the band cannot be rendered (scene refused): the job fails
+ *  BYE         [hdr][0x06]                    worker leaves; bands re-queued
+ *
+ * Master -> worker
+ *
+ *  WELCOME     [hdr][0x11][json {"heartbeat_ms":N,"liveness":N,"credit":N}]
+ *  M_HEARTBEAT [hdr][0x12]
+ *  BUNDLE      [hdr][0x13][hash 32][bundle]   empty bundle: hash unknown
+ *  TASK        [hdr][0x14][job u64, band u32, y0 u32, y1 u32][hash 32][json job]
+ *              render rows [y0, y1) of job with the scene of bundle hash
+ *  W_CANCEL    [hdr][0x15][job u64]           drop queued bands of job
+ *
+ * Client -> master (each is answered by one REPLY or ERROR)
+ *
+ *  SUBMIT      [hdr][0x21][json job][hash 32][bundle]
+ *  STATUS      [hdr][0x22][job u64, or empty frame for every job]
+ *  FETCH       [hdr][0x23][job u64][flags u8: 1 = partial image is fine]
+ *  CANCEL      [hdr][0x24][job u64]
+ *  WORKERS     [hdr][0x25]
+ *
+ * Master -> client
+ *
+ *  REPLY       [hdr][0x31][json reply][PNG bytes: FETCH only, may be empty]
+ *
+ * Either direction
+ *
+ *  ERROR       [hdr][0x7f][reason text]       refusal (e.g. version mismatch)
+ */
+enum proto_cmd {
+    PROTO_HELLO = 0x01,
+    PROTO_W_HEARTBEAT = 0x02,
+    PROTO_GET_BUNDLE = 0x03,
+    PROTO_RESULT = 0x04,
+    PROTO_FAIL = 0x05,
+    PROTO_BYE = 0x06,
+    PROTO_WELCOME = 0x11,
+    PROTO_M_HEARTBEAT = 0x12,
+    PROTO_BUNDLE = 0x13,
+    PROTO_TASK = 0x14,
+    PROTO_W_CANCEL = 0x15,
+    PROTO_SUBMIT = 0x21,
+    PROTO_STATUS = 0x22,
+    PROTO_FETCH = 0x23,
+    PROTO_CANCEL = 0x24,
+    PROTO_WORKERS = 0x25,
+    PROTO_REPLY = 0x31,
+    PROTO_ERROR = 0x7f,
+};
+
+/* Name of a command for logs ("HELLO", ...), "?" when unknown. */
+const char *proto_cmd_name(int cmd);
+
+#define PROTO_TASK_HEAD_LEN 20
+#define PROTO_RESULT_HEAD_LEN (28 + 8 * COUNTERS_NFIELDS + 8)
+#define PROTO_FETCH_PARTIAL 1
+
+/* ---- frames: a multipart message as plain bytes --------------------------- */
+
+typedef struct frame {
+    uint8_t *data; /* bytes (malloc'd when owned, else borrowed) */
+    size_t len;
+    bool owned;    /* frames_release() frees data */
+} frame_t;
+
+typedef struct frames {
+    frame_t f[PROTO_MAX_FRAMES + 1]; /* one extra: the ROUTER identity */
+    int n;
+} frames_t;
+
+void frames_init(frames_t *fr);
+/* Appends a copy of data. 0 / -1 (OOM or too many frames). */
+int frames_add(frames_t *fr, const void *data, size_t len);
+/* Appends data without copying: it must outlive the frames. */
+int frames_add_ref(frames_t *fr, const void *data, size_t len);
+/* Appends malloc'd data, taking ownership (freed on failure too). */
+int frames_add_take(frames_t *fr, void *data, size_t len);
+/* Inserts a copy of data as frame 0 (the ROUTER identity). */
+int frames_push_front(frames_t *fr, const void *data, size_t len);
+/* Removes frame 0 into *out (ownership moves to out). -1 when empty. */
+int frames_pop_front(frames_t *fr, frame_t *out);
+void frames_release(frames_t *fr);
+void frame_release(frame_t *f);
+
+/* ---- payloads ------------------------------------------------------------- */
+
+/* A job as it travels: render settings (resolved: width, height and
+ * max_depth are set) and how to cut and store it. */
+typedef struct proto_job {
+    render_settings_t rs;
+    enum accel_kind accel;
+    int bits;                         /* PNG bits per channel: 8 or 16 */
+    int band_rows;                    /* rows per band (0 = master decides) */
+    int priority;                     /* higher first; -1000..1000 */
+    char scene[PROTO_MAX_TEXT + 1];   /* name of the main scene file in the bundle */
+    /* SUBMIT: the client's key for this submission, lower-case hex of up
+     * to PROTO_TOKEN_LEN digits, or empty: a SUBMIT that is sent again
+     * (after no reply came) gets the job the first one made. Never sent
+     * to workers. */
+    char token[PROTO_TOKEN_LEN + 1];
+} proto_job_t;
+
+/* Fills a job with render_settings_default(), BVH, 8 bits, 320x240. */
+void proto_job_default(proto_job_t *j);
+
+typedef struct proto_hello {
+    int threads;                      /* render threads, 1..PROTO_MAX_THREADS */
+    int credit;                       /* bands it wants in flight, 1..PROTO_MAX_CREDIT */
+    char name[PROTO_MAX_TEXT + 1];    /* "host:pid", for logs and `rayfarm workers` */
+} proto_hello_t;
+
+typedef struct proto_welcome {
+    int heartbeat_ms;                 /* interval both sides send heartbeats at */
+    int liveness;                     /* missed intervals before the peer is dead */
+    int credit;                       /* bands the master will keep in flight */
+} proto_welcome_t;
+
+enum job_state { JOB_QUEUED = 0, JOB_RUNNING, JOB_DONE, JOB_FAILED, JOB_CANCELLED };
+const char *proto_job_state_name(int state);
+
+typedef struct proto_job_status {
+    uint64_t id;
+    int state;                        /* enum job_state */
+    int width, height, priority;
+    uint32_t bands_done;              /* bands finished */
+    uint32_t bands_total;             /* bands cut so far plus an estimate of the rest */
+    uint32_t rows_done;
+    counters_t counters;              /* sum over the finished bands */
+    double elapsed_s;                 /* since submission (until finished) */
+    double render_s;                  /* sum of the bands' render times (CPU-ish) */
+    char scene[PROTO_MAX_TEXT + 1];
+    char error[PROTO_MAX_TEXT + 1];   /* FAILED: why */
+} proto_job_status_t;
+
+typedef struct proto_worker_info {
+    uint64_t id;                      /* master's number for the worker */
+    char name[PROTO_MAX_TEXT + 1];
+    int threads, credit, inflight;
+    uint64_t bands_done;
+    double last_seen_s;               /* seconds since its last message */
+} proto_worker_info_t;
+
+/* The JSON of a REPLY. */
+typedef struct proto_reply {
+    bool ok;
+    char error[PROTO_MAX_TEXT + 1];   /* !ok: why */
+    uint64_t job;                     /* SUBMIT: the new job's id */
+    proto_job_status_t *jobs;         /* STATUS, FETCH: jobs (heap, decoded) */
+    size_t njobs;
+    proto_worker_info_t *workers;     /* WORKERS */
+    size_t nworkers;
+} proto_reply_t;
+
+/* A decoded message. Which fields are set depends on cmd (see above). */
+typedef struct proto_msg {
+    int cmd;
+    uint64_t job;                     /* TASK RESULT FAIL W_CANCEL STATUS FETCH CANCEL */
+    bool has_job;                     /* STATUS: a job id was given */
+    uint32_t band, y0, y1, width;     /* TASK RESULT FAIL */
+    uint8_t hash[PROTO_HASH_LEN];     /* GET_BUNDLE BUNDLE TASK SUBMIT */
+    const uint8_t *blob;              /* BUNDLE SUBMIT: bundle; RESULT: pixels; REPLY: PNG */
+    size_t blob_len;
+    int flags;                        /* FETCH */
+    proto_hello_t hello;              /* HELLO */
+    proto_welcome_t welcome;          /* WELCOME */
+    proto_job_t jobspec;              /* TASK SUBMIT */
+    counters_t counters;              /* RESULT */
+    double render_s;                  /* RESULT */
+    char text[PROTO_MAX_TEXT + 1];    /* ERROR FAIL: reason */
+    proto_reply_t reply;              /* REPLY (arrays owned: proto_msg_release) */
+} proto_msg_t;
+
+void proto_msg_init(proto_msg_t *m, int cmd);
+void proto_msg_release(proto_msg_t *m);
+
+enum { PROTO_OK = 0, PROTO_EBAD = -1, PROTO_EVERSION = -2 };
+
+/* Decodes fr (without the ROUTER identity) into m (initialised here).
+ * PROTO_OK; PROTO_EBAD with a reason in err for anything malformed;
+ * PROTO_EVERSION when frame 0 is another RAYFARM version: err says which,
+ * and when the message is that version's ERROR its text is in m->text. */
+int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen);
+
+/* Encodes m into fr (initialised here). Blobs are referenced, not copied:
+ * m->blob must outlive fr. 0 / -1 (OOM or a field out of range). */
+int proto_encode(const proto_msg_t *m, frames_t *fr);
+
+/* Validates a job's fields (ranges, sizes); 0 / -1 with err. */
+int proto_job_check(const proto_job_t *j, char *err, size_t errlen);
+
+/* Float pixels to / from the wire (little-endian float32). n floats. */
+void proto_put_floats(uint8_t *dst, const float *src, size_t n);
+void proto_get_floats(float *dst, const uint8_t *src, size_t n);
+
+/* Job settings as JSON text (the same object TASK and SUBMIT carry), for
+ * the master's journal. malloc'd NUL-terminated, NULL on OOM. */
+char *proto_job_to_json(const proto_job_t *j);
+/* Parses and validates; 0 / -1 with err. */
+int proto_job_from_json(const char *text, size_t len, proto_job_t *j, char *err, size_t errlen);
+
+#endif

@@ -1,0 +1,380 @@
+/*
+ * image.c - float framebuffer, PNG encoding and atomic writing; the only
+ * PNG writer. See image.h.
+ *
+ * Decoding goes through texture_new_png() so that libpng's reader (and its
+ * setjmp) stays in texture.c.
+ */
+#include "base/err.h"
+#include "render/image.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <png.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "scene/texture.h"
+
+
+/* Largest image side accepted by image_new() (PNG allows 2^31 - 1, but a
+ * framebuffer that large could never be allocated). */
+#define IMAGE_MAX_SIDE (1 << 20)
+
+image_t *image_new(int w, int h)
+{
+    if (w < 1 || h < 1 || w > IMAGE_MAX_SIDE || h > IMAGE_MAX_SIDE)
+        return NULL;
+    if ((size_t)w * (size_t)h > SIZE_MAX / (3 * sizeof(float)))
+        return NULL;
+    image_t *img = malloc(sizeof *img);
+    if (!img)
+        return NULL;
+    img->w = w;
+    img->h = h;
+    img->rgb = calloc((size_t)w * (size_t)h * 3, sizeof(float));
+    if (!img->rgb) {
+        free(img);
+        return NULL;
+    }
+    return img;
+}
+
+void image_destroy(image_t **img)
+{
+    if (!img || !*img)
+        return;
+    free((*img)->rgb);
+    free(*img);
+    *img = NULL;
+}
+
+/* ---- quantisation ------------------------------------------------------- */
+
+/* Clamp to [0, 1] (NaN -> 0) and round to nearest of 0..maxv. */
+static unsigned quantise(float f, unsigned maxv)
+{
+    double x = f;
+    if (!(x > 0))
+        return 0;
+    if (x >= 1)
+        return maxv;
+    return (unsigned)floor(x * maxv + 0.5);
+}
+
+/* ---- encoding to memory ------------------------------------------------- */
+
+typedef struct png_sink {
+    uint8_t *buf;
+    size_t len, cap;
+    int oom;
+    char msg[160];
+} png_sink_t;
+
+static void sink_write(png_structp png, png_bytep data, size_t n)
+{
+    png_sink_t *s = png_get_io_ptr(png);
+    if (n > s->cap - s->len) {
+        size_t nc = s->cap ? s->cap : 4096;
+        while (nc - s->len < n) {
+            if (nc > SIZE_MAX / 2) {
+                s->oom = 1;
+                png_error(png, "output too large");
+            }
+            nc *= 2;
+        }
+        uint8_t *p = realloc(s->buf, nc);
+        if (!p) {
+            s->oom = 1;
+            png_error(png, "out of memory");
+        }
+        s->buf = p;
+        s->cap = nc;
+    }
+    memcpy(s->buf + s->len, data, n);
+    s->len += n;
+}
+
+static void sink_flush(png_structp png)
+{
+    (void)png;
+}
+
+static void png_on_error(png_structp png, png_const_charp msg)
+{
+    png_sink_t *s = png_get_error_ptr(png);
+    if (s && !s->msg[0])
+        snprintf(s->msg, sizeof s->msg, "%s", msg ? msg : "libpng error");
+    png_longjmp(png, 1);
+}
+
+static void png_on_warning(png_structp png, png_const_charp msg)
+{
+    (void)png;
+    (void)msg;
+}
+
+/* Encodes img into sink, calling tick(ctx) (if set) after every row.
+ * 0 / -1 with the reason in sink->msg. */
+static int encode(const image_t *img, int bits, png_sink_t *sink, void (*tick)(void *),
+                  void *ctx)
+{
+    size_t bpc = bits == 16 ? 2 : 1;
+    size_t rowbytes = (size_t)img->w * 3 * bpc;
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, sink, png_on_error,
+                                              png_on_warning);
+    if (!png) {
+        snprintf(sink->msg, sizeof sink->msg, "out of memory");
+        return -1;
+    }
+    png_infop info = png_create_info_struct(png);
+    if (!info) {
+        png_destroy_write_struct(&png, NULL);
+        snprintf(sink->msg, sizeof sink->msg, "out of memory");
+        return -1;
+    }
+    uint8_t *volatile row = malloc(rowbytes);
+    if (!row) {
+        png_destroy_write_struct(&png, &info);
+        snprintf(sink->msg, sizeof sink->msg, "out of memory");
+        return -1;
+    }
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, &info);
+        free(row);
+        return -1;
+    }
+    png_set_write_fn(png, sink, sink_write, sink_flush);
+    png_set_IHDR(png, info, (png_uint_32)img->w, (png_uint_32)img->h, bits,
+                 PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+                 PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    unsigned maxv = bits == 16 ? 65535u : 255u;
+    for (int y = 0; y < img->h; y++) {
+        const float *src = img->rgb + (size_t)y * (size_t)img->w * 3;
+        uint8_t *r = row;
+        for (size_t i = 0; i < (size_t)img->w * 3; i++) {
+            unsigned q = quantise(src[i], maxv);
+            if (bpc == 2) {
+                r[2 * i] = (uint8_t)(q >> 8);
+                r[2 * i + 1] = (uint8_t)(q & 0xff);
+            } else {
+                r[i] = (uint8_t)q;
+            }
+        }
+        png_write_row(png, row);
+        if (tick)
+            tick(ctx);
+    }
+    png_write_end(png, NULL);
+    png_destroy_write_struct(&png, &info);
+    free(row);
+    return 0;
+}
+
+static int check_args(const image_t *img, int bits, char *err, size_t errlen, const char *who)
+{
+    if (!img || !img->rgb || img->w < 1 || img->h < 1) {
+        err_set(err, errlen, "%s: empty image", who);
+        return -1;
+    }
+    if (bits != 8 && bits != 16) {
+        err_set(err, errlen, "%s: bits per channel must be 8 or 16, got %d", who, bits);
+        return -1;
+    }
+    return 0;
+}
+
+int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, char *err,
+                     size_t errlen)
+{
+    return image_encode_png_tick(img, bits, out, len, NULL, NULL, err, errlen);
+}
+
+int image_encode_png_tick(const image_t *img, int bits, uint8_t **out, size_t *len,
+                          void (*tick)(void *ctx), void *ctx, char *err, size_t errlen)
+{
+    if (check_args(img, bits, err, errlen, "png"))
+        return -1;
+    png_sink_t sink;
+    memset(&sink, 0, sizeof sink);
+    if (encode(img, bits, &sink, tick, ctx)) {
+        free(sink.buf);
+        err_set(err, errlen, "png: encoding failed: %s", sink.msg);
+        return -1;
+    }
+    *out = sink.buf;
+    *len = sink.len;
+    return 0;
+}
+
+/* ---- atomic file write -------------------------------------------------- */
+
+/* Best effort: makes the rename itself durable by syncing the directory
+ * that holds path (the file is complete and in place either way). */
+static void sync_dir(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    char *dir;
+    if (!slash) {
+        dir = malloc(2);
+        if (dir)
+            memcpy(dir, ".", 2);
+    } else {
+        size_t n = slash == path ? 1 : (size_t)(slash - path);
+        dir = malloc(n + 1);
+        if (dir) {
+            memcpy(dir, path, n);
+            dir[n] = 0;
+        }
+    }
+    if (!dir)
+        return;
+    int fd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd >= 0) {
+        (void)fsync(fd);
+        close(fd);
+    }
+    free(dir);
+}
+
+/* Writes data to path through a temporary file in the same directory:
+ * write, fsync, close, rename, then sync the directory. The temporary
+ * is unlinked on any error. */
+static int write_atomic(const char *path, const uint8_t *data, size_t len, char *err,
+                        size_t errlen)
+{
+    static const char suffix[] = ".tmp-XXXXXX";
+    size_t pl = strlen(path);
+    char *tmp = malloc(pl + sizeof suffix);
+    if (!tmp) {
+        err_set(err, errlen, "%s: out of memory", path);
+        return -1;
+    }
+    memcpy(tmp, path, pl);
+    memcpy(tmp + pl, suffix, sizeof suffix);
+    int fd = mkstemp(tmp);
+    if (fd < 0) {
+        err_set(err, errlen, "%s: cannot create temporary file: %s", path, strerror(errno));
+        free(tmp);
+        return -1;
+    }
+    const char *what = NULL;
+    int e = 0;
+    size_t off = 0;
+    while (off < len) {
+        ssize_t w = write(fd, data + off, len - off);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            what = "write";
+            e = errno;
+            break;
+        }
+        off += (size_t)w;
+    }
+    /* mkstemp makes 0600; an output image is an ordinary file */
+    if (!what && fchmod(fd, 0644) != 0) {
+        what = "chmod";
+        e = errno;
+    }
+    if (!what && fsync(fd) != 0) {
+        what = "fsync";
+        e = errno;
+    }
+    if (close(fd) != 0 && !what) {
+        what = "close";
+        e = errno;
+    }
+    if (!what && rename(tmp, path) != 0) {
+        what = "rename";
+        e = errno;
+    }
+    if (what) {
+        unlink(tmp);
+        err_set(err, errlen, "%s: %s failed: %s", path, what, strerror(e));
+        free(tmp);
+        return -1;
+    }
+    free(tmp);
+    sync_dir(path);
+    return 0;
+}
+
+int image_write_png(const image_t *img, const char *path, int bits, char *err, size_t errlen)
+{
+    if (!path || !path[0]) {
+        err_set(err, errlen, "empty output path");
+        return -1;
+    }
+    if (check_args(img, bits, err, errlen, path))
+        return -1;
+    uint8_t *png = NULL;
+    size_t len = 0;
+    char why[200];
+    if (image_encode_png(img, bits, &png, &len, why, sizeof why)) {
+        err_set(err, errlen, "%s: %s", path, why);
+        return -1;
+    }
+    int rc = write_atomic(path, png, len, err, errlen);
+    free(png);
+    return rc;
+}
+
+/* ---- decoding (through texture.c) --------------------------------------- */
+
+image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t errlen)
+{
+    texture_t *t = texture_new_png("png", data, len, 0, err, errlen);
+    if (!t)
+        return NULL;
+    image_t *img = image_new(t->w, t->h);
+    if (!img) {
+        err_set(err, errlen, "png: out of memory for %dx%d pixels", t->w, t->h);
+        texture_destroy(&t);
+        return NULL;
+    }
+    memcpy(img->rgb, t->texels, (size_t)t->w * (size_t)t->h * 3 * sizeof(float));
+    texture_destroy(&t);
+    return img;
+}
+
+/* ---- heat map ----------------------------------------------------------- */
+
+image_t *image_heatmap(const double *v, int w, int h)
+{
+    image_t *img = image_new(w, h);
+    if (!img || !v)
+        return img;
+    size_t n = (size_t)w * (size_t)h;
+    double max = 0;
+    for (size_t i = 0; i < n; i++)
+        if (isfinite(v[i]) && v[i] > max)
+            max = v[i];
+    /* black - blue - red - yellow - white at 0, 1/4, 1/2, 3/4, 1 */
+    static const float ramp[5][3] = {
+        {0, 0, 0}, {0, 0, 1}, {1, 0, 0}, {1, 1, 0}, {1, 1, 1},
+    };
+    for (size_t i = 0; i < n; i++) {
+        double x = 0;
+        if (max > 0 && v[i] > 0)
+            x = isfinite(v[i]) ? v[i] / max : 1.0;
+        if (x > 1)
+            x = 1;
+        double s = x * 4;
+        int k = (int)s;
+        if (k > 3)
+            k = 3;
+        double f = s - k;
+        for (int c = 0; c < 3; c++)
+            img->rgb[i * 3 + (size_t)c] =
+                (float)(ramp[k][c] + (ramp[k + 1][c] - ramp[k][c]) * f);
+    }
+    return img;
+}

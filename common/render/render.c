@@ -1,0 +1,212 @@
+/*
+ * render.c - render settings and the threaded local renderer. See render.h.
+ */
+#include "render/render.h"
+
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+void render_settings_default(render_settings_t *rs)
+{
+    memset(rs, 0, sizeof *rs);
+    rs->aa = AA_NONE;
+    rs->aa_grid = 4;
+    rs->aa_threshold = 0.1;
+    rs->aa_depth = 2;
+    rs->max_depth = 0;
+    rs->cutoff = 0;
+    rs->tex_filter = -1;
+    rs->debug = DEBUG_NONE;
+}
+
+int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, size_t errlen)
+{
+    if (rs->width == 0)
+        rs->width = s->camera.width;
+    if (rs->height == 0)
+        rs->height = s->camera.height;
+    if (rs->max_depth == 0) /* the SPD procedure fixes depth 5; else the scene's */
+        rs->max_depth = !rs->spd && s->file_depth > 0 ? s->file_depth : 5;
+    const char *bad = NULL;
+    if (rs->width < 1 || rs->height < 1 || rs->width > 65536 || rs->height > 65536)
+        bad = "image size must be 1..65536 on each side";
+    else if (rs->aa < AA_NONE || rs->aa > AA_GRID)
+        bad = "unknown anti-aliasing mode";
+    else if (rs->aa_grid < 1 || rs->aa_grid > 16)
+        bad = "grid anti-aliasing takes 1..16 samples per side";
+    else if (!(rs->aa_threshold >= 0 && rs->aa_threshold <= 1e9))
+        bad = "anti-aliasing threshold must be >= 0";
+    else if (rs->aa_depth < 0 || rs->aa_depth > 6)
+        bad = "anti-aliasing depth must be 0..6";
+    else if (rs->max_depth < 1 || rs->max_depth > 64)
+        bad = "trace depth must be 1..64";
+    else if (!(rs->cutoff >= 0 && rs->cutoff < 1))
+        bad = "contribution cut-off must be in [0, 1)";
+    else if (rs->tex_filter < -1 || rs->tex_filter > 1)
+        bad = "unknown texture filter";
+    else if (rs->debug < DEBUG_NONE || rs->debug > DEBUG_SAMPLES)
+        bad = "unknown debug view";
+    if (bad) {
+        snprintf(err, errlen, "%s", bad);
+        return -1;
+    }
+    if (rs->spd)
+        rs->cutoff = 0;
+    return 0;
+}
+
+int render_parse_aa(render_settings_t *rs, const char *text)
+{
+    if (strcmp(text, "none") == 0) {
+        rs->aa = AA_NONE;
+        return 0;
+    }
+    if (strcmp(text, "whitted") == 0) {
+        rs->aa = AA_WHITTED;
+        return 0;
+    }
+    if (strncmp(text, "grid:", 5) == 0) {
+        char *end;
+        long n = strtol(text + 5, &end, 10);
+        if (*end == 0 && end != text + 5 && n >= 1 && n <= 16) {
+            rs->aa = AA_GRID;
+            rs->aa_grid = (int)n;
+            return 0;
+        }
+    }
+    return -1;
+}
+
+int render_ncpus(void)
+{
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n > 0 ? (int)n : 1;
+}
+
+/* ---- threaded render ----------------------------------------------------- */
+
+typedef struct job {
+    const scene_t *s;
+    const accel_t *a;
+    const render_settings_t *rs;
+    float *rgb;
+    int band_rows;
+    pthread_mutex_t lock;
+    pthread_cond_t progressed;
+    int next_row;   /* first row not yet handed out */
+    int nthreads;   /* threads started (or 1) */
+    int rows_done;  /* rows finished */
+    int running;    /* threads still working */
+    int failed;
+    counters_t total; /* counters of finished bands */
+} job_t;
+
+static void *render_thread(void *arg)
+{
+    job_t *j = arg;
+    int w = j->rs->width, h = j->rs->height;
+    for (;;) {
+        pthread_mutex_lock(&j->lock);
+        /* Bands of band_rows, shrinking near the end (to a share of what
+         * is left) so that the threads finish together. */
+        int y0 = j->next_row, left = h - y0;
+        int rows = left / (2 * j->nthreads);
+        rows = rows < 1 ? 1 : rows > j->band_rows ? j->band_rows : rows;
+        int y1 = y0 + rows < h ? y0 + rows : h;
+        j->next_row = y1;
+        pthread_mutex_unlock(&j->lock);
+        if (y0 >= h)
+            break;
+        counters_t c;
+        memset(&c, 0, sizeof c);
+        int rc = tile_render(j->s, j->a, j->rs, y0, y1, j->rgb + (size_t)y0 * (size_t)w * 3, &c);
+        pthread_mutex_lock(&j->lock);
+        if (rc)
+            j->failed = 1;
+        counters_add(&j->total, &c);
+        j->rows_done += y1 - y0;
+        pthread_cond_signal(&j->progressed);
+        pthread_mutex_unlock(&j->lock);
+    }
+    pthread_mutex_lock(&j->lock);
+    j->running--;
+    pthread_cond_signal(&j->progressed);
+    pthread_mutex_unlock(&j->lock);
+    return NULL;
+}
+
+int render_image(const scene_t *s, const accel_t *a, const render_settings_t *rs, int nthreads,
+                 int band_rows, float *rgb, counters_t *c, render_progress_fn progress, void *ctx)
+{
+    if (nthreads < 1)
+        nthreads = render_ncpus();
+    if (nthreads > 256)
+        nthreads = 256;
+    if (band_rows < 1) {
+        /* about 16 bands per thread, at least 1 row */
+        band_rows = rs->height / (nthreads * 16);
+        if (band_rows < 1)
+            band_rows = 1;
+    }
+    job_t j;
+    memset(&j, 0, sizeof j);
+    j.s = s;
+    j.a = a;
+    j.rs = rs;
+    j.rgb = rgb;
+    j.band_rows = band_rows;
+    j.nthreads = nthreads;
+    pthread_mutex_init(&j.lock, NULL);
+    pthread_cond_init(&j.progressed, NULL);
+
+    pthread_t tids[256];
+    int started = 0;
+    for (int i = 0; i < nthreads; i++) {
+        pthread_mutex_lock(&j.lock);
+        j.running++;
+        pthread_mutex_unlock(&j.lock);
+        if (pthread_create(&tids[i], NULL, render_thread, &j) != 0) {
+            pthread_mutex_lock(&j.lock);
+            j.running--;
+            pthread_mutex_unlock(&j.lock);
+            break;
+        }
+        started++;
+    }
+    if (started == 0) /* no threads: render on this one */
+        render_thread(&j);
+
+    pthread_mutex_lock(&j.lock);
+    while (j.running > 0) {
+        if (progress) {
+            struct timespec ts;
+            clock_gettime(CLOCK_REALTIME, &ts);
+            ts.tv_nsec += 200 * 1000000L;
+            if (ts.tv_nsec >= 1000000000L) {
+                ts.tv_sec++;
+                ts.tv_nsec -= 1000000000L;
+            }
+            pthread_cond_timedwait(&j.progressed, &j.lock, &ts);
+            counters_t sofar = j.total;
+            int done = j.rows_done;
+            pthread_mutex_unlock(&j.lock);
+            progress(ctx, done, rs->height, &sofar);
+            pthread_mutex_lock(&j.lock);
+        } else {
+            pthread_cond_wait(&j.progressed, &j.lock);
+        }
+    }
+    pthread_mutex_unlock(&j.lock);
+    for (int i = 0; i < started; i++)
+        pthread_join(tids[i], NULL);
+    if (progress)
+        progress(ctx, j.rows_done, rs->height, &j.total);
+    pthread_mutex_destroy(&j.lock);
+    pthread_cond_destroy(&j.progressed);
+    counters_add(c, &j.total);
+    return j.failed ? -1 : 0;
+}

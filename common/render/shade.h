@@ -1,0 +1,52 @@
+/*
+ * shade.h - Whitted shading: local Phong terms, shadow rays, reflection and
+ * refraction, with the optics in small pure functions that tests call.
+ */
+#ifndef RF_SHADE_H
+#define RF_SHADE_H
+
+#include <stdbool.h>
+
+#include "base/ray.h"
+#include "base/stats.h"
+#include "render/render.h"
+#include "scene/scene.h"
+
+/* Refraction of unit direction d at a surface with unit normal n facing
+ * the incoming ray (dot(d, n) < 0), relative index eta = eta_i / eta_t.
+ * Returns false on total internal reflection (nothing computed, no sqrt of
+ * a negative); otherwise *t is the unit refracted direction. */
+bool shade_refract(vec3 d, vec3 n, double eta, vec3 *t);
+
+/* Exact unpolarised dielectric Fresnel reflectance for cos_i = -dot(d, n)
+ * in [0, 1] and eta = eta_i / eta_t. Exactly 1 on total internal
+ * reflection; R + T = 1 by construction (T = 1 - R). */
+double shade_fresnel(double cos_i, double eta);
+
+/* Media a ray is inside of, innermost last (materials with kt > 0). */
+#define SHADE_MAX_MEDIA 8
+typedef struct media {
+    uint32_t mat[SHADE_MAX_MEDIA];
+    int n;
+} media_t;
+
+/* Per-thread tracing context. */
+typedef struct shade_ctx {
+    const scene_t *s;
+    const accel_t *a; /* built over s */
+    const render_settings_t *rs;
+    counters_t *c;
+} shade_ctx_t;
+
+/* Radiance along ray r (an eye ray when depth == 1); weight is the ray's
+ * contribution to the pixel (for the cut-off). Eye rays are counted by
+ * the caller. */
+vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weight,
+                 const media_t *media);
+
+/* Transmittance from p (geometric normal ng) to point light position lp:
+ * (0,0,0) when an opaque object blocks it; transparent occluders attenuate
+ * by their kt and colour, once per object crossed. Counts one shadow ray. */
+vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp);
+
+#endif

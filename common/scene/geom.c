@@ -1,0 +1,295 @@
+/*
+ * geom.c - ray/primitive intersection kernels and hit records. See geom.h.
+ *
+ * No fixed epsilons anywhere: every kernel works relative to a point of the
+ * primitive (sphere centre, cone base, plane origin, the ray origin for the
+ * triangle's shear) and accepts tmin < t < tmax. NaN inputs (a zero
+ * direction, say) make every comparison false and so report a miss.
+ */
+#include "scene/geom.h"
+
+#include <assert.h>
+#include <math.h>
+
+#include "base/stats.h"
+
+/* The triangle, sphere and plane kernels are in geom.h (inline). */
+
+#define GEOM_PI 3.14159265358979323846
+
+/* ---- cones ------------------------------------------------------------ */
+
+/* Axis of a cone: unit w, length h, radius slope k = (ra - rb) / h. */
+static void cone_axis(const cone_t *c, vec3 *w, double *h, double *k)
+{
+    vec3 ax = v3_sub(c->apex, c->base);
+    *h = v3_len(ax);
+    *w = *h > 0 ? v3_scale(ax, 1.0 / *h) : v3(0, 0, 1);
+    *k = *h > 0 ? (c->ra - c->rb) / *h : 0;
+}
+
+bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t)
+{
+    vec3 w;
+    double hh, k;
+    cone_axis(c, &w, &hh, &k);
+    if (!(hh > 0))
+        return false;
+    /* Relative to the base: p(t) = f + t d, height h = dot(p, w), radial
+     * part p - h w; on the surface |p - h w| = rb + k h, 0 <= h <= hh. */
+    vec3 f = v3_sub(r->o, c->base);
+    double fh = v3_dot(f, w), dh = v3_dot(r->d, w);
+    vec3 fp = v3_madd(f, w, -fh), dp = v3_madd(r->d, w, -dh);
+    double rf = c->rb + k * fh; /* radius at the origin's height */
+    double a = v3_dot(dp, dp) - k * k * dh * dh;
+    double bh = -(v3_dot(fp, dp) - k * dh * rf);
+    double cc = v3_dot(fp, fp) - rf * rf;
+    double roots[2];
+    int n = 0;
+    if (a == 0) {
+        /* Ray parallel to a generator line: linear, -2 bh t + cc = 0. */
+        if (bh == 0)
+            return false;
+        roots[0] = cc / (2 * bh);
+        n = 1;
+    } else {
+        double disc = bh * bh - a * cc;
+        if (!(disc >= 0))
+            return false;
+        n = geom_quad_roots(a, bh, cc, disc, &roots[0], &roots[1]);
+    }
+    for (int i = 0; i < n; i++) {
+        double tt = roots[i];
+        if (!(tt > r->tmin && tt < tmax))
+            continue;
+        double h = fh + tt * dh;
+        if (h >= 0 && h <= hh && c->rb + k * h >= 0) {
+            *t = tt;
+            return true;
+        }
+    }
+    return false;
+}
+
+/* ---- the shared update ------------------------------------------------ */
+
+bool geom_prim_update(const scene_t *s, uint32_t id, const ray_t *r, const ray_pre_t *pre,
+                      hit_t *h, counters_t *c)
+{
+    uint32_t i = PRIM_INDEX(id);
+    double t = 0, b1 = 0, b2 = 0;
+    bool hit = false;
+    /* Kernels run to r->tmax, not h->t, so that a hit at exactly h->t
+     * reaches the tie-break below. */
+    switch (PRIM_KIND(id)) {
+    case PRIM_SPHERE:
+        if (c)
+            c->tests_sphere++;
+        hit = geom_sphere(&s->spheres[i], r, r->tmax, &t);
+        break;
+    case PRIM_CONE:
+        if (c)
+            c->tests_cone++;
+        hit = geom_cone(&s->cones[i], r, r->tmax, &t);
+        break;
+    case PRIM_TRI: {
+        if (c)
+            c->tests_tri++;
+        const tri_t *tr = &s->tris[i];
+        hit = geom_tri(s->pos[tr->v[0]], s->pos[tr->v[1]], s->pos[tr->v[2]], r, pre, r->tmax, &t,
+                       &b1, &b2);
+        break;
+    }
+    default:
+        if (c)
+            c->tests_plane++;
+        hit = geom_plane(&s->planes[i], r, r->tmax, &t);
+        break;
+    }
+    return hit && geom_hit_update(h, id, t, b1, b2);
+}
+
+/* ---- surfaces --------------------------------------------------------- */
+
+/* u in [0, 1) from an angle in (-pi, pi]. */
+static double angle_u(double y, double x)
+{
+    double u = atan2(y, x) / (2 * GEOM_PI);
+    if (u < 0)
+        u += 1;
+    if (!(u < 1) || !(u >= 0)) /* rounding of -tiny + 1, or NaN */
+        u = 0;
+    return u;
+}
+
+static double clamp1(double x) { return x < -1 ? -1 : x > 1 ? 1 : x; }
+
+static void surface_tri(const scene_t *s, const hit_t *h, surface_t *sf)
+{
+    const tri_t *tr = &s->tris[PRIM_INDEX(h->prim)];
+    vec3 p0 = s->pos[tr->v[0]], p1 = s->pos[tr->v[1]], p2 = s->pos[tr->v[2]];
+    double b0 = 1 - h->b1 - h->b2;
+    sf->p = v3_add(v3_add(v3_scale(p0, b0), v3_scale(p1, h->b1)), v3_scale(p2, h->b2));
+    sf->ng = v3_norm(v3_cross(v3_sub(p1, p0), v3_sub(p2, p0)));
+    sf->ns = sf->ng;
+    if (tr->material & TRI_SMOOTH) {
+        vec3 n0 = s->nrm[tr->v[0]], n1 = s->nrm[tr->v[1]], n2 = s->nrm[tr->v[2]];
+        vec3 n = v3_add(v3_add(v3_scale(n0, b0), v3_scale(n1, h->b1)), v3_scale(n2, h->b2));
+        double l = v3_len(n);
+        if (l > 0 && isfinite(l)) {
+            n = v3_scale(n, 1.0 / l);
+            sf->ns = v3_dot(n, sf->ng) < 0 ? v3_neg(n) : n;
+        }
+    }
+    if (tr->material & TRI_UV) {
+        vec2 t0 = s->uv[tr->v[0]], t1 = s->uv[tr->v[1]], t2 = s->uv[tr->v[2]];
+        sf->u = b0 * t0.u + h->b1 * t1.u + h->b2 * t2.u;
+        sf->v = b0 * t0.v + h->b1 * t1.v + h->b2 * t2.v;
+    } else {
+        sf->u = h->b1;
+        sf->v = h->b2;
+    }
+}
+
+static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                           bool want_uv)
+{
+    const sphere_t *sp = &s->spheres[PRIM_INDEX(h->prim)];
+    vec3 q = v3_sub(v3_madd(r->o, r->d, h->t), sp->c);
+    vec3 n = v3_norm(q);
+    if (v3_is_zero(n))
+        n = v3(0, 0, 1);
+    sf->p = v3_madd(sp->c, n, sp->r);
+    sf->ng = n;
+    sf->ns = n;
+    if (want_uv) {
+        sf->u = angle_u(n.y, n.x);
+        sf->v = acos(clamp1(n.z)) / GEOM_PI;
+    } else {
+        sf->u = sf->v = 0;
+    }
+}
+
+static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
+{
+    const plane_t *pl = &s->planes[PRIM_INDEX(h->prim)];
+    vec3 p = v3_madd(r->o, r->d, h->t);
+    vec3 q = v3_sub(p, pl->origin);
+    q = v3_madd(q, pl->n, -v3_dot(q, pl->n)); /* onto the plane */
+    sf->p = v3_add(pl->origin, q);
+    sf->ng = pl->n;
+    sf->ns = pl->n;
+    sf->u = v3_dot(q, pl->tu);
+    sf->v = v3_dot(q, pl->tv);
+}
+
+static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                         bool want_uv)
+{
+    const cone_t *c = &s->cones[PRIM_INDEX(h->prim)];
+    vec3 w;
+    double hh, k;
+    cone_axis(c, &w, &hh, &k);
+    vec3 tu, tv;
+    v3_frame(w, &tu, &tv);
+    vec3 q = v3_sub(v3_madd(r->o, r->d, h->t), c->base);
+    double ht = v3_dot(q, w);
+    ht = ht < 0 ? 0 : ht > hh ? hh : ht;
+    vec3 radial = v3_norm(v3_madd(q, w, -v3_dot(q, w)));
+    if (v3_is_zero(radial))
+        radial = tu; /* on the axis (a pointed apex): any direction */
+    double rad = c->rb + k * ht;
+    sf->p = v3_add(v3_add(c->base, v3_scale(w, ht)), v3_scale(radial, rad));
+    /* Gradient of |q_perp| - (rb + k h): outward. */
+    sf->ng = v3_norm(v3_madd(radial, w, -k));
+    sf->ns = sf->ng;
+    sf->u = want_uv ? angle_u(v3_dot(radial, tv), v3_dot(radial, tu)) : 0;
+    sf->v = hh > 0 ? ht / hh : 0;
+}
+
+void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf)
+{
+    geom_surface_ex(s, r, h, sf, true);
+}
+
+void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                     bool want_uv)
+{
+    assert(h->prim != PRIM_NONE); /* only hits have surfaces */
+    switch (PRIM_KIND(h->prim)) {
+    case PRIM_TRI:
+        surface_tri(s, h, sf);
+        break;
+    case PRIM_SPHERE:
+        surface_sphere(s, r, h, sf, want_uv);
+        break;
+    case PRIM_CONE:
+        surface_cone(s, r, h, sf, want_uv);
+        break;
+    default:
+        surface_plane(s, r, h, sf);
+        break;
+    }
+    sf->material = geom_material(s, h->prim);
+}
+
+uint32_t geom_material(const scene_t *s, uint32_t id)
+{
+    uint32_t i = PRIM_INDEX(id);
+    switch (PRIM_KIND(id)) {
+    case PRIM_SPHERE:
+        return s->spheres[i].material;
+    case PRIM_CONE:
+        return s->cones[i].material;
+    case PRIM_TRI:
+        return s->tris[i].material & TRI_MAT_MASK;
+    default:
+        return s->planes[i].material;
+    }
+}
+
+/* ---- bounds ----------------------------------------------------------- */
+
+void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi)
+{
+    uint32_t i = PRIM_INDEX(id);
+    switch (PRIM_KIND(id)) {
+    case PRIM_SPHERE: {
+        const sphere_t *sp = &s->spheres[i];
+        vec3 r = v3(sp->r, sp->r, sp->r);
+        *lo = v3_sub(sp->c, r);
+        *hi = v3_add(sp->c, r);
+        break;
+    }
+    case PRIM_CONE: {
+        /* Each end disc (centre C, radius R, axis w) spans
+         * R sqrt(1 - w_i^2) along axis i; the cone is their hull. */
+        const cone_t *c = &s->cones[i];
+        vec3 w;
+        double hh, k;
+        cone_axis(c, &w, &hh, &k);
+        vec3 e = v3(sqrt(fmax(0, 1 - w.x * w.x)), sqrt(fmax(0, 1 - w.y * w.y)),
+                    sqrt(fmax(0, 1 - w.z * w.z)));
+        vec3 eb = v3_scale(e, c->rb), ea = v3_scale(e, c->ra);
+        *lo = v3_min(v3_sub(c->base, eb), v3_sub(c->apex, ea));
+        *hi = v3_max(v3_add(c->base, eb), v3_add(c->apex, ea));
+        /* The square roots and products round: widen by far more than
+         * their error so the box is conservative. */
+        double pad = 0x1p-40 * (fmax(v3_maxabs(*lo), v3_maxabs(*hi)) + fmax(c->rb, c->ra));
+        *lo = v3_sub(*lo, v3(pad, pad, pad));
+        *hi = v3_add(*hi, v3(pad, pad, pad));
+        break;
+    }
+    case PRIM_TRI: {
+        const tri_t *tr = &s->tris[i];
+        vec3 p0 = s->pos[tr->v[0]], p1 = s->pos[tr->v[1]], p2 = s->pos[tr->v[2]];
+        *lo = v3_min(p0, v3_min(p1, p2));
+        *hi = v3_max(p0, v3_max(p1, p2));
+        break;
+    }
+    default: /* planes are unbounded */
+        *lo = v3(-INFINITY, -INFINITY, -INFINITY);
+        *hi = v3(INFINITY, INFINITY, INFINITY);
+        break;
+    }
+}

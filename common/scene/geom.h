@@ -1,0 +1,238 @@
+/*
+ * geom.h - ray/primitive intersection kernels and hit records.
+ *
+ * Robust by construction, without fixed epsilons:
+ *  - triangles: the watertight test of Woop, Benthin and Wald (JCGT 2013),
+ *    with a per-ray precomputation (geom_ray_pre); a ray through a shared
+ *    edge or vertex hits at least one of the triangles sharing it;
+ *  - spheres: the numerically stable quadratic of Ray Tracing Gems ch. 7
+ *    (solve relative to the centre, no catastrophic cancellation);
+ *  - cones and planes: computed relative to a point on the primitive.
+ * Every kernel accepts hits with tmin < t < tmax only and never returns NaN.
+ * Degenerate (zero-area) triangles never report a hit.
+ */
+#ifndef RF_GEOM_H
+#define RF_GEOM_H
+
+#include <math.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "base/ray.h"
+#include "base/vec3.h"
+#include "scene/scene.h"
+
+/* The nearest hit of a ray. */
+typedef struct hit {
+    double t;      /* ray parameter of the hit */
+    uint32_t prim; /* PRIM_ID of the primitive hit, PRIM_NONE if none */
+    double b1, b2; /* triangles: barycentrics of v[1], v[2]; cones: unused */
+} hit_t;
+
+/* Per-ray data of the watertight triangle test. */
+typedef struct ray_pre {
+    int kx, ky, kz;    /* axis permutation: kz = largest |d| component */
+    double sx, sy, sz; /* shear constants */
+} ray_pre_t;
+
+/* ---- the kernels ------------------------------------------------------ */
+/* Defined here, inline, so that the traversal loops of every scheme
+ * compile them in (they are most of the work of a ray). */
+#if defined(__GNUC__)
+#define GEOM_INLINE static inline __attribute__((always_inline))
+#else
+#define GEOM_INLINE static inline
+#endif
+
+/* The per-ray shear of the watertight triangle test (Woop, Benthin, Wald
+ * 2013); computed once per ray, only when it meets a triangle. */
+GEOM_INLINE void geom_ray_pre(const ray_t *r, ray_pre_t *pre)
+{
+    double ad[3] = {fabs(r->d.x), fabs(r->d.y), fabs(r->d.z)};
+    double d[3] = {r->d.x, r->d.y, r->d.z};
+    int kz = 0;
+    if (ad[1] > ad[kz])
+        kz = 1;
+    if (ad[2] > ad[kz])
+        kz = 2;
+    int kx = (kz + 1) % 3;
+    int ky = (kx + 1) % 3;
+    if (d[kz] < 0) { /* keep the winding: swap the other two axes */
+        int tmp = kx;
+        kx = ky;
+        ky = tmp;
+    }
+    pre->kx = kx;
+    pre->ky = ky;
+    pre->kz = kz;
+    pre->sx = d[kx] / d[kz];
+    pre->sy = d[ky] / d[kz];
+    pre->sz = 1.0 / d[kz];
+}
+
+/* Each kernel returns true and sets *t (and barycentrics) for a hit with
+ * r->tmin < t < tmax. */
+GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_pre_t *pre, double tmax,
+              double *t, double *b1, double *b2)
+{
+    /* Vertices relative to the ray origin. */
+    double a[3] = {p0.x - r->o.x, p0.y - r->o.y, p0.z - r->o.z};
+    double b[3] = {p1.x - r->o.x, p1.y - r->o.y, p1.z - r->o.z};
+    double c[3] = {p2.x - r->o.x, p2.y - r->o.y, p2.z - r->o.z};
+    const int kx = pre->kx, ky = pre->ky, kz = pre->kz;
+
+    /* Shear so that the ray runs along +z from the origin. */
+    double ax = a[kx] - pre->sx * a[kz], ay = a[ky] - pre->sy * a[kz];
+    double bx = b[kx] - pre->sx * b[kz], by = b[ky] - pre->sy * b[kz];
+    double cx = c[kx] - pre->sx * c[kz], cy = c[ky] - pre->sy * c[kz];
+
+    /* Scaled barycentrics: 2D edge functions. An edge shared by two
+     * triangles gives exactly opposite values in both (the products are
+     * the same, the subtraction is mirrored and rounds symmetrically), so a
+     * ray on the edge is inside at least one of them. */
+    double u = cx * by - cy * bx;
+    double v = ax * cy - ay * cx;
+    double w = bx * ay - by * ax;
+
+    /* Two-sided: all of one sign (zeros count as either). */
+    if ((u < 0 || v < 0 || w < 0) && (u > 0 || v > 0 || w > 0))
+        return false;
+    double det = u + v + w;
+    if (!(det != 0)) /* also false for NaN */
+        return false;
+
+    double az = pre->sz * a[kz], bz = pre->sz * b[kz], cz = pre->sz * c[kz];
+    double tt = (u * az + v * bz + w * cz) / det;
+    if (!(tt > r->tmin && tt < tmax))
+        return false;
+
+    /* Degenerate (zero-area) triangles never hit: the projected area can
+     * round to a non-zero value for collinear vertices, so check the
+     * triangle itself. Done only for candidate hits, so it is cheap. */
+    vec3 e1 = v3_sub(p1, p0), e2 = v3_sub(p2, p0);
+    if (v3_is_zero(v3_cross(e1, e2)))
+        return false;
+
+    double rdet = 1.0 / det;
+    *t = tt;
+    *b1 = v * rdet;
+    *b2 = w * rdet;
+    return true;
+}
+
+/* Roots of a t^2 - 2 bh t + c = 0 given disc = bh^2 - a c >= 0 computed
+ * by the caller in a stable form, as t0 <= t1 (Ray Tracing Gems ch. 7:
+ * q = bh + sign(bh) sqrt(disc), roots c / q and q / a). Returns the number
+ * of usable roots (0 when q = 0 and c = 0 make both roots 0/0). */
+GEOM_INLINE int geom_quad_roots(double a, double bh, double c, double disc, double *t0, double *t1)
+{
+    double sq = sqrt(disc);
+    double q = bh >= 0 ? bh + sq : bh - sq;
+    if (q == 0) {
+        /* bh = 0 and disc = 0: a double root at 0 (when c = 0). */
+        if (c != 0)
+            return 0;
+        *t0 = *t1 = 0;
+        return 2;
+    }
+    double r0 = c / q, r1 = q / a;
+    if (r0 > r1) {
+        double tmp = r0;
+        r0 = r1;
+        r1 = tmp;
+    }
+    *t0 = r0;
+    *t1 = r1;
+    return 2;
+}
+
+GEOM_INLINE bool geom_sphere(const sphere_t *s, const ray_t *r, double tmax, double *t)
+{
+    vec3 f = v3_sub(r->o, s->c);
+    double a = v3_dot(r->d, r->d);
+    double bh = -v3_dot(f, r->d);
+    double r2 = s->r * s->r;
+    /* disc = bh^2 - a c = a (r^2 - |f + (bh / a) d|^2): no cancellation
+     * between two large terms when the sphere is far away. */
+    vec3 l = v3_madd(f, r->d, bh / a);
+    double disc = a * (r2 - v3_dot(l, l));
+    if (!(disc >= 0))
+        return false;
+    double c = v3_dot(f, f) - r2;
+    double t0, t1;
+    if (geom_quad_roots(a, bh, c, disc, &t0, &t1) == 0)
+        return false;
+    if (t0 > r->tmin && t0 < tmax) {
+        *t = t0;
+        return true;
+    }
+    if (t1 > r->tmin && t1 < tmax) {
+        *t = t1;
+        return true;
+    }
+    return false;
+}
+
+GEOM_INLINE bool geom_plane(const plane_t *p, const ray_t *r, double tmax, double *t)
+{
+    double dn = v3_dot(p->n, r->d);
+    if (!(dn != 0))
+        return false;
+    double tt = v3_dot(p->n, v3_sub(p->origin, r->o)) / dn;
+    if (!(tt > r->tmin && tt < tmax))
+        return false;
+    *t = tt;
+    return true;
+}
+
+/* The tie-break every scheme shares: a hit replaces *h when it is nearer,
+ * or at the same t with a smaller primitive id. True when it did. */
+static inline bool geom_hit_update(hit_t *h, uint32_t id, double t, double b1, double b2)
+{
+    if (!(t < h->t || (t == h->t && id < h->prim)))
+        return false;
+    h->t = t;
+    h->prim = id;
+    h->b1 = b1;
+    h->b2 = b2;
+    return true;
+}
+
+/* Open truncated cone (not inline: rare). */
+bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t);
+
+/* Tests primitive id against r, updating *h when it is nearer, or at the
+ * same t with a smaller id (the tie-break every scheme shares). Counts the
+ * test in the matching counters field (c may be NULL). Returns true when *h
+ * was updated. */
+struct counters;
+bool geom_prim_update(const scene_t *s, uint32_t id, const ray_t *r, const ray_pre_t *pre,
+                      hit_t *h, struct counters *c);
+
+/* Everything shading needs about a hit. */
+typedef struct surface {
+    vec3 p;            /* hit point (re-projected onto the primitive) */
+    vec3 ng;           /* unit geometric normal, outward (front side) */
+    vec3 ns;           /* unit shading normal, same hemisphere as ng */
+    double u, v;       /* texture coordinates */
+    uint32_t material; /* material index */
+} surface_t;
+
+/* Fills *sf for hit h of ray r. Normals are the primitive's outward ones;
+ * the shader decides the side from dot(r->d, ng). Never NaN: degenerate
+ * interpolated normals fall back to the geometric normal. */
+void geom_surface(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf);
+
+/* geom_surface() with (u, v) computed only when want_uv (else 0): the
+ * shader asks for them only in scenes with textures, which saves the
+ * atan2 and acos of every sphere and cone hit elsewhere. */
+void geom_surface_ex(const scene_t *s, const ray_t *r, const hit_t *h, surface_t *sf,
+                     bool want_uv);
+
+/* The material index of primitive id (what geom_surface() reports). */
+uint32_t geom_material(const scene_t *s, uint32_t id);
+
+/* Axis-aligned bounds of a primitive (not for planes). */
+void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi);
+
+#endif
