@@ -2,7 +2,8 @@
  * cmd_bench.c - measurements that show what accuracy and bounds cost.
  *
  *   rayfarm bench extents [SCENE] [--size WxH] [--threads N] [--md FILE]
- *       the seed's bounding-volume table: the same image with every
+ *       the bounding-volume table of the student ray tracer rayfarm grew
+ *       from, reproduced: the same image with every
  *       acceleration scheme, time, time relative to none, tests per ray.
  *   rayfarm bench accuracy SCENE [--size WxH] [--threads N] [--csv FILE]
  *                          [--plot FILE.png] [--heatmap FILE.png] [--md FILE]
@@ -95,7 +96,7 @@ static int bench_extents(int argc, char **argv)
     }
     static const struct {
         enum accel_kind kind;
-        const char *seed;      /* the seed's time on a 1.9 GHz Pentium 4 */
+        const char *seed;      /* the original tracer's time on a 1.9 GHz Pentium 4 */
         double seed_min;
     } rows[] = {{ACCEL_NONE, "150 min", 150},
                 {ACCEL_SPHERE, "78 min", 78},

@@ -6,7 +6,7 @@
  * and no scheme discards a bound whose entry distance is within the
  * current best t, so all schemes return the same closest hit.
  *
- * The seed's bounding spheres: centre at the middle of the box of the
+ * Bounding spheres (ACCEL_SPHERE, ACCEL_SPHERES): centre at the middle of the box of the
  * bounded vertices, radius the largest distance to them, padded by a
  * relative 2^-30; the ray/sphere test is conservative by the same margin.
  */

@@ -1,5 +1,5 @@
 /*
- * accel.h - acceleration structures: none, the seed's bounding spheres, BVH.
+ * accel.h - acceleration structures: none, bounding spheres, BVH, Embree.
  *
  * Built by the caller over a committed scene (the scene does not own it)
  * and read-only afterwards; one scene may carry several. Every native
@@ -9,9 +9,11 @@
  * for bit across them.
  *
  *  ACCEL_NONE    every ray against every primitive;
- *  ACCEL_SPHERE  one bounding sphere per mesh object (the seed's extent);
+ *  ACCEL_SPHERE  one bounding sphere per mesh object (the extent test of
+ *                the student ray tracer rayfarm grew from);
  *  ACCEL_SPHERES a bounding sphere per group of an object (a teapot patch)
- *                under the object's sphere (the seed's hierarchy);
+ *                under the object's sphere (that tracer's two-level
+ *                hierarchy of bounding spheres);
  *  ACCEL_BVH     binned SAH BVH over all bounded primitives, collapsed to
  *                an 8-wide tree with SSE float box tests (conservative),
  *                ordered traversal; planes are tested apart (bvh.h).

@@ -14,7 +14,7 @@
  * power of ten) that falls back to strtod() on the same text for anything
  * else, so every value, end pointer and message is strtod()'s. It exists
  * because glibc strtod() was the largest single cost of loading the SPD
- * teapot (load 0.029 -> 0.022 s). Both read numbers as in the C locale:
+ * teapot (docs/spd.md has the numbers). Both read numbers as in the C locale:
  * no rayfarm program calls setlocale().
  *
  * Records and what they become:
@@ -48,7 +48,7 @@
  *
  * Bounding groups: consecutive polygons ('p' and 'pp') of the same material
  * form one object (scene_add_object) with groups of NFF_GROUP_SIZE (64)
- * triangles, so the seed's bounding-sphere schemes have something to bound
+ * triangles, so the bounding-sphere schemes (ACCEL_SPHERE, ACCEL_SPHERES) have something to bound
  * (for the teapot: the white and grey checks and the teapot itself). Other
  * primitives between them do not interrupt a group; another material does.
  *

@@ -22,7 +22,7 @@
  * three of its vertices have normals. Meshes (OBJ files, the teapot, NFF
  * polygon patches) are "objects": contiguous ranges of triangles, cut into
  * groups of group_size triangles (one Bezier patch of the teapot), which
- * the seed's bounding-sphere schemes bound.
+ * bounding-sphere schemes of accel/ (ACCEL_SPHERES) bound.
  *
  * Errors: functions returning int give 0 on success, -1 on failure with a
  * message in err (when err is not NULL).
