@@ -1,6 +1,8 @@
 /* render_opts.c - options shared by render, submit and bench. */
 #include "render_opts.h"
 
+#include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -36,28 +38,46 @@ void render_opts_default(render_opts_t *o)
     o->bits = 8;
 }
 
+/* An integer option in lo..hi; the message names the option. */
 static int parse_int(const char *opt, const char *v, int lo, int hi, int *out)
 {
     char *end;
     long n = strtol(v, &end, 10);
     if (*v == 0 || *end != 0 || n < lo || n > hi) {
-        fprintf(stderr, "rayfarm: %s: expected an integer in %d..%d, got '%s'\n", opt, lo, hi, v);
+        if (lo == INT_MIN && hi == INT_MAX)
+            fprintf(stderr, "rayfarm: %s: expected an integer, got '%s'\n", opt, v);
+        else
+            fprintf(stderr, "rayfarm: %s: expected an integer in %d..%d, got '%s'\n", opt, lo,
+                    hi, v);
         return -1;
     }
     *out = (int)n;
     return 0;
 }
 
-static int parse_double(const char *opt, const char *v, double lo, double hi, double *out)
+/* A finite number (its range is the setting's: check_setting). */
+static int parse_number(const char *opt, const char *v, double *out)
 {
     char *end;
     double d = strtod(v, &end);
-    if (*v == 0 || *end != 0 || !(d >= lo && d <= hi)) {
-        fprintf(stderr, "rayfarm: %s: expected a number in [%g, %g], got '%s'\n", opt, lo, hi, v);
+    if (*v == 0 || *end != 0 || !isfinite(d)) {
+        fprintf(stderr, "rayfarm: %s: expected a number, got '%s'\n", opt, v);
         return -1;
     }
     *out = d;
     return 0;
+}
+
+/* The setting an option has just set, checked by the one validator
+ * (render/settings.h) with the limits of an in-process render; a farm
+ * job's tighter limits are checked when it is submitted. 0 / -1. */
+static int check_setting(const char *opt, const render_settings_t *rs, enum render_field f)
+{
+    char err[256];
+    if (render_settings_check_field(rs, f, &render_limits_local, err, sizeof err) == 0)
+        return 0;
+    fprintf(stderr, "rayfarm: %s: %s\n", opt, err);
+    return -1;
 }
 
 int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
@@ -89,6 +109,7 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
             return 0;
         return 1;
     }
+    render_settings_t *rs = &o->rs;
     if (strcmp(a, "-o") == 0 || strcmp(a, "--output") == 0) {
         o->out = v;
     } else if (strcmp(a, "--stats-json") == 0) {
@@ -96,27 +117,35 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     } else if (strcmp(a, "--size") == 0) {
         int w, h;
         char tail;
-        if (sscanf(v, "%dx%d%c", &w, &h, &tail) != 2 || w < 1 || h < 1 || w > 65536 ||
-            h > 65536) {
-            fprintf(stderr, "rayfarm: --size: expected WxH (1..65536), got '%s'\n", v);
+        if (sscanf(v, "%dx%d%c", &w, &h, &tail) != 2) {
+            fprintf(stderr, "rayfarm: --size: expected WxH, got '%s'\n", v);
             return -1;
         }
-        o->rs.width = w;
-        o->rs.height = h;
+        rs->width = w;
+        rs->height = h;
+        if (check_setting(a, rs, RENDER_F_SIZE))
+            return -1;
     } else if (strcmp(a, "--aa") == 0) {
-        if (render_parse_aa(&o->rs, v)) {
-            fprintf(stderr, "rayfarm: --aa: expected none, whitted or grid:N (N 1..16), got '%s'\n",
-                    v);
+        if (render_parse_aa(rs, v)) {
+            fprintf(stderr,
+                    "rayfarm: --aa: expected none, whitted or grid:N (N 1..%d), got '%s'\n",
+                    RENDER_MAX_AA_GRID, v);
             return -1;
         }
     } else if (strcmp(a, "--aa-threshold") == 0) {
-        return parse_double(a, v, 0, 1e9, &o->rs.aa_threshold) ? -1 : 1;
+        if (parse_number(a, v, &rs->aa_threshold) || check_setting(a, rs, RENDER_F_AA_THRESHOLD))
+            return -1;
     } else if (strcmp(a, "--aa-depth") == 0) {
-        return parse_int(a, v, 0, 6, &o->rs.aa_depth) ? -1 : 1;
+        if (parse_int(a, v, INT_MIN, INT_MAX, &rs->aa_depth) ||
+            check_setting(a, rs, RENDER_F_AA_DEPTH))
+            return -1;
     } else if (strcmp(a, "--depth") == 0) {
-        return parse_int(a, v, 1, 64, &o->rs.max_depth) ? -1 : 1;
+        if (parse_int(a, v, INT_MIN, INT_MAX, &rs->max_depth) ||
+            check_setting(a, rs, RENDER_F_MAX_DEPTH))
+            return -1;
     } else if (strcmp(a, "--cutoff") == 0) {
-        return parse_double(a, v, 0, 0.999999, &o->rs.cutoff) ? -1 : 1;
+        if (parse_number(a, v, &rs->cutoff) || check_setting(a, rs, RENDER_F_CUTOFF))
+            return -1;
     } else if (strcmp(a, "--accel") == 0) {
         if (accel_kind_parse(v, &o->accel)) {
             fprintf(stderr, "rayfarm: --accel: expected none, sphere, spheres, bvh or embree, got '%s'\n",
@@ -125,21 +154,17 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
         }
     } else if (strcmp(a, "--texture-filter") == 0) {
         if (strcmp(v, "bilinear") == 0)
-            o->rs.tex_filter = TEX_BILINEAR;
+            rs->tex_filter = TEX_BILINEAR;
         else if (strcmp(v, "nearest") == 0)
-            o->rs.tex_filter = TEX_NEAREST;
+            rs->tex_filter = TEX_NEAREST;
         else {
             fprintf(stderr, "rayfarm: --texture-filter: expected bilinear or nearest, got '%s'\n",
                     v);
             return -1;
         }
     } else if (strcmp(a, "--debug") == 0) {
-        if (strcmp(v, "cost") == 0)
-            o->rs.debug = DEBUG_COST;
-        else if (strcmp(v, "normals") == 0)
-            o->rs.debug = DEBUG_NORMALS;
-        else {
-            fprintf(stderr, "rayfarm: --debug: expected cost or normals, got '%s'\n", v);
+        if (render_debug_view_parse(v, &rs->debug)) {
+            fprintf(stderr, "rayfarm: --debug: expected none, cost or normals, got '%s'\n", v);
             return -1;
         }
     } else if (strcmp(a, "--threads") == 0) {
@@ -147,7 +172,7 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     } else if (strcmp(a, "--workers") == 0) {
         return parse_int(a, v, 1, 64, &o->workers) ? -1 : 1;
     } else if (strcmp(a, "--band-rows") == 0) {
-        return parse_int(a, v, 1, 65536, &o->band_rows) ? -1 : 1;
+        return parse_int(a, v, 1, RENDER_MAX_SIDE, &o->band_rows) ? -1 : 1;
     }
     return 1;
 }

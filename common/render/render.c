@@ -1,5 +1,5 @@
 /*
- * render.c - render settings and the threaded local renderer. See render.h.
+ * render.c - the threaded local renderer. See render.h.
  */
 #include "render/render.h"
 
@@ -9,77 +9,6 @@
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
-
-void render_settings_default(render_settings_t *rs)
-{
-    memset(rs, 0, sizeof *rs);
-    rs->aa = AA_NONE;
-    rs->aa_grid = 4;
-    rs->aa_threshold = 0.1;
-    rs->aa_depth = 2;
-    rs->max_depth = 0;
-    rs->cutoff = 0;
-    rs->tex_filter = -1;
-    rs->debug = DEBUG_NONE;
-}
-
-int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, size_t errlen)
-{
-    if (rs->width == 0)
-        rs->width = s->camera.width;
-    if (rs->height == 0)
-        rs->height = s->camera.height;
-    if (rs->max_depth == 0) /* the SPD procedure fixes depth 5; else the scene's */
-        rs->max_depth = !rs->spd && s->file_depth > 0 ? s->file_depth : 5;
-    const char *bad = NULL;
-    if (rs->width < 1 || rs->height < 1 || rs->width > 65536 || rs->height > 65536)
-        bad = "image size must be 1..65536 on each side";
-    else if (rs->aa < AA_NONE || rs->aa > AA_GRID)
-        bad = "unknown anti-aliasing mode";
-    else if (rs->aa_grid < 1 || rs->aa_grid > 16)
-        bad = "grid anti-aliasing takes 1..16 samples per side";
-    else if (!(rs->aa_threshold >= 0 && rs->aa_threshold <= 1e9))
-        bad = "anti-aliasing threshold must be >= 0";
-    else if (rs->aa_depth < 0 || rs->aa_depth > 6)
-        bad = "anti-aliasing depth must be 0..6";
-    else if (rs->max_depth < 1 || rs->max_depth > 64)
-        bad = "trace depth must be 1..64";
-    else if (!(rs->cutoff >= 0 && rs->cutoff < 1))
-        bad = "contribution cut-off must be in [0, 1)";
-    else if (rs->tex_filter < -1 || rs->tex_filter > 1)
-        bad = "unknown texture filter";
-    else if (rs->debug < DEBUG_NONE || rs->debug > DEBUG_SAMPLES)
-        bad = "unknown debug view";
-    if (bad) {
-        snprintf(err, errlen, "%s", bad);
-        return -1;
-    }
-    if (rs->spd)
-        rs->cutoff = 0;
-    return 0;
-}
-
-int render_parse_aa(render_settings_t *rs, const char *text)
-{
-    if (strcmp(text, "none") == 0) {
-        rs->aa = AA_NONE;
-        return 0;
-    }
-    if (strcmp(text, "whitted") == 0) {
-        rs->aa = AA_WHITTED;
-        return 0;
-    }
-    if (strncmp(text, "grid:", 5) == 0) {
-        char *end;
-        long n = strtol(text + 5, &end, 10);
-        if (*end == 0 && end != text + 5 && n >= 1 && n <= 16) {
-            rs->aa = AA_GRID;
-            rs->aa_grid = (int)n;
-            return 0;
-        }
-    }
-    return -1;
-}
 
 int render_ncpus(void)
 {

@@ -1,0 +1,220 @@
+/*
+ * settings.c - render settings: defaults, the one validator, names. See
+ * settings.h.
+ */
+#include "render/settings.h"
+
+#include <limits.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "scene/texture.h"
+
+const render_limits_t render_limits_local = {
+    RENDER_MAX_SIDE, (uint64_t)RENDER_MAX_SIDE * RENDER_MAX_SIDE, DEBUG_SAMPLES, NULL};
+
+static void seterr(char *err, size_t errlen, const char *fmt, ...)
+{
+    if (!err || errlen == 0)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+}
+
+void render_settings_default(render_settings_t *rs)
+{
+    memset(rs, 0, sizeof *rs);
+    rs->aa = AA_NONE;
+    rs->aa_grid = 4;
+    rs->aa_threshold = 0.1;
+    rs->aa_depth = 2;
+    rs->max_depth = 0;
+    rs->cutoff = 0;
+    rs->tex_filter = -1;
+    rs->debug = DEBUG_NONE;
+}
+
+/* ---- the validator ------------------------------------------------------- */
+
+/* The fields that are one number in a fixed range (int, or double when
+ * real), by enum render_field; name is the field's name in messages and
+ * on the wire. */
+static const struct range {
+    const char *name;
+    size_t off;
+    bool real;
+    double lo, hi;
+} ranges[RENDER_NFIELDS] = {
+    [RENDER_F_AA_GRID] = {"aa_grid", offsetof(render_settings_t, aa_grid), false, 1,
+                          RENDER_MAX_AA_GRID},
+    [RENDER_F_AA_THRESHOLD] = {"aa_threshold", offsetof(render_settings_t, aa_threshold), true, 0,
+                               RENDER_MAX_AA_THRESHOLD},
+    [RENDER_F_AA_DEPTH] = {"aa_depth", offsetof(render_settings_t, aa_depth), false, 0,
+                           RENDER_MAX_AA_DEPTH},
+    [RENDER_F_MAX_DEPTH] = {"max_depth", offsetof(render_settings_t, max_depth), false, 1,
+                            RENDER_MAX_DEPTH},
+    [RENDER_F_CUTOFF] = {"cutoff", offsetof(render_settings_t, cutoff), true, 0,
+                         RENDER_MAX_CUTOFF},
+    /* -1 = each texture's own filter, else enum tex_filter */
+    [RENDER_F_TEX_FILTER] = {"tex_filter", offsetof(render_settings_t, tex_filter), false, -1,
+                             TEX_NEAREST},
+};
+
+static int check_range(const render_settings_t *rs, const struct range *r, char *err,
+                       size_t errlen)
+{
+    const char *p = (const char *)rs + r->off;
+    if (r->real) {
+        double v;
+        memcpy(&v, p, sizeof v);
+        if (v >= r->lo && v <= r->hi) /* false for NaN */
+            return 0;
+        seterr(err, errlen, "%s %g: must be a number in [%g, %g]", r->name, v, r->lo, r->hi);
+        return -1;
+    }
+    int v;
+    memcpy(&v, p, sizeof v);
+    if (v >= r->lo && v <= r->hi)
+        return 0;
+    seterr(err, errlen, "%s %d: must be %d..%d", r->name, v, (int)r->lo, (int)r->hi);
+    return -1;
+}
+
+int render_settings_check_field(const render_settings_t *rs, enum render_field f,
+                                const render_limits_t *lim, char *err, size_t errlen)
+{
+    switch (f) {
+    case RENDER_F_SIZE: {
+        int w = rs->width, h = rs->height;
+        if (w >= 1 && h >= 1 && w <= lim->max_side && h <= lim->max_side &&
+            (uint64_t)w * (uint64_t)h <= lim->max_pixels)
+            return 0;
+        char px[64] = "";
+        if (lim->max_pixels < (uint64_t)lim->max_side * (uint64_t)lim->max_side)
+            snprintf(px, sizeof px, ", and at most %llu pixels",
+                     (unsigned long long)lim->max_pixels);
+        seterr(err, errlen, "image size %dx%d: at least 1 and at most %d per side%s%s%s", w, h,
+               lim->max_side, px, lim->scope ? " " : "", lim->scope ? lim->scope : "");
+        return -1;
+    }
+    case RENDER_F_AA:
+        if ((int)rs->aa >= AA_NONE && (int)rs->aa <= AA_GRID)
+            return 0;
+        seterr(err, errlen, "aa mode %d: must be %d..%d (none, whitted, grid)", (int)rs->aa,
+               AA_NONE, AA_GRID);
+        return -1;
+    case RENDER_F_DEBUG:
+        if ((int)rs->debug >= DEBUG_NONE && (int)rs->debug <= (int)lim->max_debug)
+            return 0;
+        seterr(err, errlen, "debug view %d: must be %d..%d%s%s", (int)rs->debug, DEBUG_NONE,
+               (int)lim->max_debug, lim->scope ? " " : "", lim->scope ? lim->scope : "");
+        return -1;
+    case RENDER_F_AA_GRID:
+    case RENDER_F_AA_THRESHOLD:
+    case RENDER_F_AA_DEPTH:
+    case RENDER_F_MAX_DEPTH:
+    case RENDER_F_CUTOFF:
+    case RENDER_F_TEX_FILTER:
+        return check_range(rs, &ranges[f], err, errlen);
+    case RENDER_NFIELDS:
+        break;
+    }
+    seterr(err, errlen, "render settings: no field %d", (int)f);
+    return -1;
+}
+
+int render_settings_check(const render_settings_t *rs, const render_limits_t *lim, char *err,
+                          size_t errlen)
+{
+    for (int f = 0; f < RENDER_NFIELDS; f++)
+        if (render_settings_check_field(rs, (enum render_field)f, lim, err, errlen) < 0)
+            return -1;
+    return 0;
+}
+
+int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, size_t errlen)
+{
+    if (rs->width == 0)
+        rs->width = s->camera.width;
+    if (rs->height == 0)
+        rs->height = s->camera.height;
+    if (rs->max_depth == 0) /* the SPD procedure fixes depth 5; else the scene's */
+        rs->max_depth = !rs->spd && s->file_depth > 0 ? s->file_depth : 5;
+    if (render_settings_check(rs, &render_limits_local, err, errlen) < 0)
+        return -1;
+    if (rs->spd)
+        rs->cutoff = 0;
+    return 0;
+}
+
+/* ---- names ---------------------------------------------------------------- */
+
+static const char *const aa_names[] = {"none", "whitted", "grid"}; /* by enum aa_mode */
+/* by enum debug_view; DEBUG_SAMPLES has no name */
+static const char *const debug_names[] = {"none", "cost", "normals"};
+
+#define NNAMES(a) ((int)(sizeof(a) / sizeof((a)[0])))
+
+static const char *name_of(const char *const *names, int n, int v)
+{
+    return v >= 0 && v < n ? names[v] : "?";
+}
+
+static int index_of(const char *const *names, int n, const char *name)
+{
+    for (int i = 0; i < n; i++)
+        if (strcmp(names[i], name) == 0)
+            return i;
+    return -1;
+}
+
+const char *render_aa_mode_name(enum aa_mode m)
+{
+    return name_of(aa_names, NNAMES(aa_names), (int)m);
+}
+
+int render_aa_mode_parse(const char *name, enum aa_mode *m)
+{
+    int i = index_of(aa_names, NNAMES(aa_names), name);
+    if (i < 0)
+        return -1;
+    *m = (enum aa_mode)i;
+    return 0;
+}
+
+const char *render_debug_view_name(enum debug_view v)
+{
+    return name_of(debug_names, NNAMES(debug_names), (int)v);
+}
+
+int render_debug_view_parse(const char *name, enum debug_view *v)
+{
+    int i = index_of(debug_names, NNAMES(debug_names), name);
+    if (i < 0)
+        return -1;
+    *v = (enum debug_view)i;
+    return 0;
+}
+
+int render_parse_aa(render_settings_t *rs, const char *text)
+{
+    render_settings_t t = *rs;
+    if (strncmp(text, "grid:", 5) == 0) {
+        char *end;
+        long n = strtol(text + 5, &end, 10);
+        if (*end != 0 || end == text + 5 || n < INT_MIN || n > INT_MAX)
+            return -1;
+        t.aa = AA_GRID;
+        t.aa_grid = (int)n;
+        if (render_settings_check_field(&t, RENDER_F_AA_GRID, &render_limits_local, NULL, 0) < 0)
+            return -1;
+    } else if (render_aa_mode_parse(text, &t.aa) < 0 || t.aa == AA_GRID) {
+        return -1; /* plain "grid": the grid needs its N */
+    }
+    *rs = t;
+    return 0;
+}

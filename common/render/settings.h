@@ -1,0 +1,125 @@
+/*
+ * settings.h - render settings: the struct, its defaults, its limits, the
+ * one validator, and the names of anti-aliasing modes and debug views.
+ *
+ * Every entry point checks settings here and nowhere else: the command
+ * line (cli/render_opts.c, one field per option), render_settings_resolve()
+ * before a local render or a worker's band, and the farm's protocol
+ * decoder (proto_job_check() in farm/proto.c). The limits of each field
+ * are the constants below; docs/rendering.md lists them.
+ *
+ * Only the image size and the debug views have limits that depend on who
+ * asks (render_limits_t): an in-process render takes render_limits_local;
+ * a farm job takes tighter ones (farm/proto.h: PROTO_MAX_SIDE,
+ * PROTO_MAX_PIXELS, the named debug views), checked by the same code.
+ *
+ * Failures fill err with the field, its value and its limit, for example
+ * "image size 40000x10: at least 1 and at most 32768 per side, and at most
+ * 67108864 pixels" or "cutoff 2: must be a number in [0, 1]".
+ */
+#ifndef RF_SETTINGS_H
+#define RF_SETTINGS_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "scene/scene.h"
+
+enum aa_mode { AA_NONE = 0, AA_WHITTED = 1, AA_GRID = 2 };
+/* Debug views. DEBUG_COST: channel 0 = bounding + primitive tests of the
+ * pixel's centre ray tree. DEBUG_NORMALS: the shading normal of the first
+ * hit as a colour, (n + 1) / 2, through the usual sampler. DEBUG_SAMPLES: the normal image, but channel
+ * 0 of every pixel holds the number of radiance samples spent on it
+ * (corner samples count 1 per pixel: each is shared by four pixels); it
+ * has no name: `rayfarm bench` sets it, no user option or farm job can. */
+enum debug_view { DEBUG_NONE = 0, DEBUG_COST = 1, DEBUG_NORMALS = 2, DEBUG_SAMPLES = 3 };
+
+/* ---- limits ----------------------------------------------------------------
+ * Ranges of the fields, inclusive. The size limit is the in-process one
+ * (render_limits_local); a farm job's is tighter (farm/proto.h). */
+#define RENDER_MAX_SIDE 65536          /* width, height: 1..RENDER_MAX_SIDE */
+#define RENDER_MAX_AA_GRID 16          /* aa_grid: 1..16 samples per side */
+#define RENDER_MAX_AA_DEPTH 6          /* aa_depth: 0..6 subdivisions */
+#define RENDER_MAX_AA_THRESHOLD 1e30   /* aa_threshold: [0, 1e30] */
+#define RENDER_MAX_DEPTH 64            /* max_depth: 1..64, eye ray = 1 */
+#define RENDER_MAX_CUTOFF 1.0          /* cutoff: [0, 1] */
+
+typedef struct render_settings {
+    int width, height;   /* image size; 0 = the scene's camera size */
+    enum aa_mode aa;     /* anti-aliasing scheme */
+    int aa_grid;         /* AA_GRID: N x N samples per pixel */
+    double aa_threshold; /* AA_WHITTED: subdivide when corners differ more (max channel) */
+    int aa_depth;        /* AA_WHITTED: maximum subdivision depth */
+    int max_depth;       /* maximum tree depth, eye ray = 1; 0 = 5 with spd, else scene's or 5 */
+    double cutoff;       /* contribution cut-off: rays of weight below are not traced (0 = off) */
+    bool spd;            /* SPD procedure: corners averaged, every reflective hit reflects */
+    int tex_filter;      /* -1 = each texture's own, else enum tex_filter */
+    enum debug_view debug;
+} render_settings_t;
+
+/* The limits that depend on who asks for the render. */
+typedef struct render_limits {
+    int max_side;              /* width and height: 1..max_side */
+    uint64_t max_pixels;       /* width * height at most */
+    enum debug_view max_debug; /* debug views DEBUG_NONE..max_debug */
+    const char *scope;         /* whose limits, ending their messages ("on a farm"), or NULL */
+} render_limits_t;
+
+/* An in-process render (rayfarm render, bench, export, a worker's band):
+ * RENDER_MAX_SIDE per side, no limit on the pixels beyond that, every
+ * debug view. */
+extern const render_limits_t render_limits_local;
+
+/* The fields render_settings_check_field() checks, one rule each. */
+enum render_field {
+    RENDER_F_SIZE,         /* width and height together */
+    RENDER_F_AA,
+    RENDER_F_AA_GRID,
+    RENDER_F_AA_THRESHOLD,
+    RENDER_F_AA_DEPTH,
+    RENDER_F_MAX_DEPTH,
+    RENDER_F_CUTOFF,
+    RENDER_F_TEX_FILTER,
+    RENDER_F_DEBUG,
+    RENDER_NFIELDS
+};
+
+/* Defaults: size from scene, AA none, grid 4, threshold 0.1, depth 2,
+ * max_depth 0 (scene's or 5), cutoff 0, spd off, tex_filter -1. */
+void render_settings_default(render_settings_t *rs);
+
+/* Checks one field of resolved settings against its limits (width,
+ * height and max_depth 0 - "the scene's" - are refused: resolve first).
+ * 0 / -1 with err naming the field, its value and the limit. */
+int render_settings_check_field(const render_settings_t *rs, enum render_field f,
+                                const render_limits_t *lim, char *err, size_t errlen);
+
+/* Checks every field of resolved settings: 0 / -1 with err (the first
+ * field out of range, as render_settings_check_field() says it). */
+int render_settings_check(const render_settings_t *rs, const render_limits_t *lim, char *err,
+                          size_t errlen);
+
+/* Resolves width/height/max_depth from the scene, checks every field
+ * with render_limits_local, then drops the cut-off under spd. 0 / -1
+ * with err. */
+int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, size_t errlen);
+
+/* ---- names -----------------------------------------------------------------
+ * The one table of names of each enum, for options, logs and the wire
+ * protocol. *_name() gives "?" for a value without a name; *_parse()
+ * returns 0, or -1 for an unknown name (leaving the output alone). */
+
+/* "none", "whitted", "grid". */
+const char *render_aa_mode_name(enum aa_mode m);
+int render_aa_mode_parse(const char *name, enum aa_mode *m);
+
+/* Parses an --aa value, "none", "whitted" or "grid:N" (AA_GRID with N
+ * samples per side, 1..RENDER_MAX_AA_GRID), into rs. 0 / -1. */
+int render_parse_aa(render_settings_t *rs, const char *text);
+
+/* "none", "cost", "normals" (DEBUG_SAMPLES has no name). */
+const char *render_debug_view_name(enum debug_view v);
+int render_debug_view_parse(const char *name, enum debug_view *v);
+
+#endif

@@ -1,0 +1,262 @@
+/*
+ * test_settings.c - the one validator of render settings: every field at
+ * and beyond its limits, messages that name the field and the limit, the
+ * limits that depend on who asks, resolve, and the name tables.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+
+#include "render/settings.h"
+#include "scene/scene.h"
+
+/* Resolved defaults: 320x240, depth 5. */
+static render_settings_t resolved(void)
+{
+    render_settings_t rs;
+    render_settings_default(&rs);
+    rs.width = 320;
+    rs.height = 240;
+    rs.max_depth = 5;
+    return rs;
+}
+
+/* Checks rs with lim: expect_ok, or a refusal whose message holds want. */
+static void expect(const render_settings_t *rs, const render_limits_t *lim, bool expect_ok,
+                   const char *want)
+{
+    char err[256];
+    err[0] = 0;
+    int rc = render_settings_check(rs, lim, err, sizeof err);
+    if (expect_ok) {
+        if (rc != 0)
+            fail_msg("refused: %s", err);
+        return;
+    }
+    assert_int_equal(rc, -1);
+    if (!strstr(err, want))
+        fail_msg("message \"%s\" does not say \"%s\"", err, want);
+}
+
+static void test_defaults_pass(void **state)
+{
+    (void)state;
+    render_settings_t rs = resolved();
+    expect(&rs, &render_limits_local, true, NULL);
+    /* unresolved: the scene's size and depth are not there yet */
+    render_settings_default(&rs);
+    expect(&rs, &render_limits_local, false, "image size 0x0");
+}
+
+/* Every number field at both ends of its range, and one step beyond. */
+static void test_ranges(void **state)
+{
+    (void)state;
+    const render_limits_t *L = &render_limits_local;
+    static const struct {
+        enum render_field f;
+        size_t off;
+        bool real;
+        double lo, hi, below, above;
+        const char *name;
+    } cases[] = {
+        {RENDER_F_AA_GRID, offsetof(render_settings_t, aa_grid), false, 1, RENDER_MAX_AA_GRID, 0,
+         17, "aa_grid"},
+        {RENDER_F_AA_DEPTH, offsetof(render_settings_t, aa_depth), false, 0, RENDER_MAX_AA_DEPTH,
+         -1, 7, "aa_depth"},
+        {RENDER_F_MAX_DEPTH, offsetof(render_settings_t, max_depth), false, 1, RENDER_MAX_DEPTH, 0,
+         65, "max_depth"},
+        {RENDER_F_TEX_FILTER, offsetof(render_settings_t, tex_filter), false, -1, 1, -2, 2,
+         "tex_filter"},
+        {RENDER_F_AA_THRESHOLD, offsetof(render_settings_t, aa_threshold), true, 0,
+         RENDER_MAX_AA_THRESHOLD, -1e-300, 1.0000001e30, "aa_threshold"},
+        {RENDER_F_CUTOFF, offsetof(render_settings_t, cutoff), true, 0, RENDER_MAX_CUTOFF, -1e-9,
+         1.000001, "cutoff"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        double vals[4] = {cases[i].lo, cases[i].hi, cases[i].below, cases[i].above};
+        for (int k = 0; k < 4; k++) {
+            render_settings_t rs = resolved();
+            char *p = (char *)&rs + cases[i].off;
+            if (cases[i].real) {
+                memcpy(p, &vals[k], sizeof vals[k]);
+            } else {
+                int v = (int)vals[k];
+                memcpy(p, &v, sizeof v);
+            }
+            char want[128];
+            if (cases[i].real)
+                snprintf(want, sizeof want, "%s %g: must be a number in [%g, %g]", cases[i].name,
+                         vals[k], cases[i].lo, cases[i].hi);
+            else
+                snprintf(want, sizeof want, "%s %d: must be %d..%d", cases[i].name, (int)vals[k],
+                         (int)cases[i].lo, (int)cases[i].hi);
+            expect(&rs, L, k < 2, want);
+            /* the field's own check says the same */
+            char err[256];
+            assert_int_equal(render_settings_check_field(&rs, cases[i].f, L, err, sizeof err),
+                             k < 2 ? 0 : -1);
+        }
+    }
+    /* NaN is in no range */
+    render_settings_t rs = resolved();
+    rs.cutoff = NAN;
+    expect(&rs, L, false, "cutoff nan: must be a number in [0, 1]");
+    rs = resolved();
+    rs.aa_threshold = NAN;
+    expect(&rs, L, false, "aa_threshold nan");
+    rs = resolved();
+    rs.aa = (enum aa_mode)3;
+    expect(&rs, L, false, "aa mode 3: must be 0..2");
+}
+
+static void test_size_and_who_asks(void **state)
+{
+    (void)state;
+    render_settings_t rs = resolved();
+    rs.width = RENDER_MAX_SIDE;
+    rs.height = 1;
+    expect(&rs, &render_limits_local, true, NULL);
+    rs.width = RENDER_MAX_SIDE + 1;
+    expect(&rs, &render_limits_local, false,
+           "image size 65537x1: at least 1 and at most 65536 per side");
+    rs.width = 0;
+    expect(&rs, &render_limits_local, false, "image size 0x1");
+    rs.width = 5;
+    rs.height = -3;
+    expect(&rs, &render_limits_local, false, "image size 5x-3");
+
+    /* tighter limits with a pixel budget and a scope, as the farm has */
+    const render_limits_t farm = {32768, 1u << 26, DEBUG_NORMALS, "on a farm"};
+    rs = resolved();
+    rs.width = 32768;
+    rs.height = 2048; /* exactly 2^26 pixels */
+    expect(&rs, &farm, true, NULL);
+    rs.height = 2049;
+    expect(&rs, &farm, false,
+           "image size 32768x2049: at least 1 and at most 32768 per side, and at most 67108864 "
+           "pixels on a farm");
+    rs.width = 40000;
+    rs.height = 10;
+    expect(&rs, &render_limits_local, true, NULL);
+    expect(&rs, &farm, false, "image size 40000x10");
+
+    /* debug views: every one in-process, the named ones on the farm */
+    rs = resolved();
+    rs.debug = DEBUG_SAMPLES;
+    expect(&rs, &render_limits_local, true, NULL);
+    expect(&rs, &farm, false, "debug view 3: must be 0..2 on a farm");
+    rs.debug = DEBUG_NORMALS;
+    expect(&rs, &farm, true, NULL);
+    rs.debug = (enum debug_view)4;
+    expect(&rs, &render_limits_local, false, "debug view 4: must be 0..3");
+}
+
+static void test_resolve(void **state)
+{
+    (void)state;
+    scene_t s;
+    memset(&s, 0, sizeof s);
+    s.camera.width = 64;
+    s.camera.height = 48;
+    s.file_depth = 9;
+    char err[256];
+    render_settings_t rs;
+    render_settings_default(&rs);
+    rs.cutoff = 0.25;
+    assert_int_equal(render_settings_resolve(&rs, &s, err, sizeof err), 0);
+    assert_int_equal(rs.width, 64);
+    assert_int_equal(rs.height, 48);
+    assert_int_equal(rs.max_depth, 9);
+    assert_true(rs.cutoff == 0.25);
+    /* the SPD procedure: depth 5, no cut-off */
+    render_settings_default(&rs);
+    rs.spd = true;
+    rs.cutoff = 0.25;
+    assert_int_equal(render_settings_resolve(&rs, &s, err, sizeof err), 0);
+    assert_int_equal(rs.max_depth, 5);
+    assert_true(rs.cutoff == 0);
+    /* no depth in the file: 5 */
+    s.file_depth = 0;
+    render_settings_default(&rs);
+    assert_int_equal(render_settings_resolve(&rs, &s, err, sizeof err), 0);
+    assert_int_equal(rs.max_depth, 5);
+    /* what is set is kept, and checked */
+    render_settings_default(&rs);
+    rs.width = 100000;
+    assert_int_equal(render_settings_resolve(&rs, &s, err, sizeof err), -1);
+    assert_non_null(strstr(err, "image size 100000x48"));
+    render_settings_default(&rs);
+    rs.cutoff = 1; /* the top of its range: traces only rays of full weight */
+    assert_int_equal(render_settings_resolve(&rs, &s, err, sizeof err), 0);
+}
+
+static void test_names(void **state)
+{
+    (void)state;
+    for (int m = AA_NONE; m <= AA_GRID; m++) {
+        enum aa_mode back = (enum aa_mode)-1;
+        assert_string_not_equal(render_aa_mode_name((enum aa_mode)m), "?");
+        assert_int_equal(render_aa_mode_parse(render_aa_mode_name((enum aa_mode)m), &back), 0);
+        assert_int_equal(back, m);
+    }
+    for (int v = DEBUG_NONE; v <= DEBUG_NORMALS; v++) {
+        enum debug_view back = (enum debug_view)-1;
+        assert_int_equal(render_debug_view_parse(render_debug_view_name((enum debug_view)v), &back),
+                         0);
+        assert_int_equal(back, v);
+    }
+    assert_string_equal(render_aa_mode_name(AA_WHITTED), "whitted");
+    assert_string_equal(render_debug_view_name(DEBUG_COST), "cost");
+    assert_string_equal(render_debug_view_name(DEBUG_SAMPLES), "?"); /* no name */
+    assert_string_equal(render_aa_mode_name((enum aa_mode)7), "?");
+    enum debug_view d = DEBUG_COST;
+    assert_int_equal(render_debug_view_parse("samples", &d), -1);
+    assert_int_equal(render_debug_view_parse("?", &d), -1);
+    assert_int_equal(d, DEBUG_COST); /* left alone */
+    enum aa_mode a = AA_WHITTED;
+    assert_int_equal(render_aa_mode_parse("Grid", &a), -1);
+    assert_int_equal(a, AA_WHITTED);
+}
+
+static void test_parse_aa(void **state)
+{
+    (void)state;
+    render_settings_t rs;
+    render_settings_default(&rs);
+    assert_int_equal(render_parse_aa(&rs, "whitted"), 0);
+    assert_int_equal(rs.aa, AA_WHITTED);
+    assert_int_equal(render_parse_aa(&rs, "grid:16"), 0);
+    assert_int_equal(rs.aa, AA_GRID);
+    assert_int_equal(rs.aa_grid, 16);
+    assert_int_equal(render_parse_aa(&rs, "grid:1"), 0);
+    assert_int_equal(rs.aa_grid, 1);
+    assert_int_equal(render_parse_aa(&rs, "none"), 0);
+    assert_int_equal(rs.aa, AA_NONE);
+    static const char *const bad[] = {"grid", "grid:", "grid:0", "grid:17", "grid:x", "grid:4x",
+                                      "grid:99999999999", "grid:-4", "Whitted", "", "cost"};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        render_settings_t before = rs;
+        if (render_parse_aa(&rs, bad[i]) != -1)
+            fail_msg("render_parse_aa took \"%s\"", bad[i]);
+        assert_memory_equal(&rs, &before, sizeof rs); /* left alone */
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_defaults_pass),
+        cmocka_unit_test(test_ranges),
+        cmocka_unit_test(test_size_and_who_asks),
+        cmocka_unit_test(test_resolve),
+        cmocka_unit_test(test_names),
+        cmocka_unit_test(test_parse_aa),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
