@@ -690,6 +690,398 @@ static void test_truncations_and_fuzz(void **state)
     }
 }
 
+/* ---- the field tables: bytes, round trips, refusals ------------------------ */
+
+/* The JSON frame (index i) of m's encoding must be exactly want: the keys,
+ * their order and the number formatting are the protocol. */
+static void assert_json_frame(const proto_msg_t *m, int i, const char *want)
+{
+    frames_t fr;
+    assert_int_equal(proto_encode(m, &fr), 0);
+    assert_true(i < fr.n);
+    if (fr.f[i].len != strlen(want) || memcmp(fr.f[i].data, want, fr.f[i].len) != 0)
+        fail_msg("encoded %.*s\nexpected %s", (int)fr.f[i].len, (const char *)fr.f[i].data, want);
+    frames_release(&fr);
+}
+
+/* Decodes one JSON payload frame of cmd (with the other frames the command
+ * needs); PROTO_OK or PROTO_EBAD, err filled. */
+static int decode_json(int cmd, const char *js, proto_msg_t *m, char *err, size_t errlen)
+{
+    frames_t fr;
+    uint8_t hash[PROTO_HASH_LEN] = {0};
+    uint8_t th[PROTO_TASK_HEAD_LEN] = {0};
+    th[16] = 1; /* rows 0..1 */
+    if (cmd == PROTO_SUBMIT)
+        make(&fr, PROTO_HEADER, cmd, 3, js, strlen(js), hash, sizeof hash, "x", (size_t)1);
+    else if (cmd == PROTO_TASK)
+        make(&fr, PROTO_HEADER, cmd, 3, th, sizeof th, hash, sizeof hash, js, strlen(js));
+    else
+        make(&fr, PROTO_HEADER, cmd, 1, js, strlen(js));
+    err[0] = 0;
+    int rc = proto_decode(&fr, m, err, errlen);
+    frames_release(&fr);
+    return rc;
+}
+
+/* The bytes of every JSON payload, as the hand-written codec wrote them
+ * before the field tables: any change here is a protocol change. */
+static const char golden_hello[] =
+    "{\"threads\":12,\"credit\":24,\"name\":\"host:123 \\\"quoted\\\"\"}";
+static const char golden_welcome[] = "{\"heartbeat_ms\":250,\"liveness\":4,\"credit\":8}";
+static const char golden_job[] =
+    "{\"width\":641,\"height\":479,\"aa\":\"whitted\",\"aa_grid\":5,"
+    "\"aa_threshold\":0.10000000000000002,\"aa_depth\":3,\"max_depth\":7,"
+    "\"cutoff\":0.33333333333333331,\"spd\":true,\"tex_filter\":1,\"debug\":\"normals\","
+    "\"accel\":\"spheres\",\"bits\":16,\"band_rows\":13,\"priority\":-7,"
+    "\"scene\":\"dir/scene.json\",\"token\":\"0123456789abcdef0123456789abcdef\"}";
+static const char golden_job_default[] =
+    "{\"width\":320,\"height\":240,\"aa\":\"none\",\"aa_grid\":4,"
+    "\"aa_threshold\":0.10000000000000001,\"aa_depth\":2,\"max_depth\":5,\"cutoff\":0,"
+    "\"spd\":false,\"tex_filter\":-1,\"debug\":\"none\",\"accel\":\"bvh\",\"bits\":8,"
+    "\"band_rows\":0,\"priority\":0,\"scene\":\"a.json\"}";
+static const char golden_reply[] =
+    "{\"ok\":true,\"error\":\"\",\"job\":2,\"jobs\":[{\"counters\":{\"primary\":123456789012,"
+    "\"eye_hits\":0,\"shadow\":0,\"reflected\":0,\"refracted\":0,\"samples\":0,\"cutoff\":0,"
+    "\"depth_limit\":0,\"tir\":0,\"tests_sphere\":0,\"tests_tri\":0,\"tests_cone\":0,"
+    "\"tests_plane\":0,\"tests_bound\":0,\"texture_lookups\":5},\"id\":1,\"state\":\"running\","
+    "\"width\":640,\"height\":480,\"priority\":3,\"bands_done\":3,\"bands_total\":40,"
+    "\"rows_done\":36,\"elapsed_s\":1.5,\"render_s\":0.3,\"scene\":\"seed.json\",\"error\":\"\"},"
+    "{\"counters\":{\"primary\":0,\"eye_hits\":0,\"shadow\":0,\"reflected\":0,\"refracted\":0,"
+    "\"samples\":0,\"cutoff\":0,\"depth_limit\":0,\"tir\":0,\"tests_sphere\":0,\"tests_tri\":0,"
+    "\"tests_cone\":0,\"tests_plane\":0,\"tests_bound\":0,\"texture_lookups\":0},"
+    "\"id\":9.00719925474099e+15,\"state\":\"failed\",\"width\":0,\"height\":0,\"priority\":0,"
+    "\"bands_done\":0,\"bands_total\":0,\"rows_done\":0,\"elapsed_s\":0,\"render_s\":0,"
+    "\"scene\":\"\",\"error\":\"worker 1: bad scene\"}],\"workers\":[{\"id\":7,\"name\":\"box:42\","
+    "\"threads\":4,\"credit\":8,\"inflight\":2,\"bands_done\":3000000000,\"last_seen_s\":0.25}]}";
+static const char golden_reply_refused[] = "{\"ok\":false,\"error\":\"no job 9\",\"job\":0}";
+
+static void test_golden_bytes(void **state)
+{
+    (void)state;
+    proto_msg_t m;
+    proto_msg_init(&m, PROTO_HELLO);
+    m.hello.threads = 12;
+    m.hello.credit = 24;
+    snprintf(m.hello.name, sizeof m.hello.name, "host:123 \"quoted\"");
+    assert_json_frame(&m, 2, golden_hello);
+
+    proto_msg_init(&m, PROTO_WELCOME);
+    m.welcome.heartbeat_ms = 250;
+    m.welcome.liveness = 4;
+    m.welcome.credit = 8;
+    assert_json_frame(&m, 2, golden_welcome);
+
+    proto_msg_init(&m, PROTO_SUBMIT);
+    m.jobspec = sample_job();
+    assert_json_frame(&m, 2, golden_job);
+    proto_msg_init(&m, PROTO_TASK);
+    m.jobspec = sample_job();
+    m.y1 = 1;
+    assert_json_frame(&m, 4, golden_job);
+    proto_job_t j;
+    proto_job_default(&j);
+    snprintf(j.scene, sizeof j.scene, "a.json");
+    char *s = proto_job_to_json(&j);
+    assert_non_null(s);
+    assert_string_equal(s, golden_job_default); /* the journal's text: no token */
+    free(s);
+
+    proto_job_status_t js[2];
+    proto_worker_info_t ws[1];
+    memset(js, 0, sizeof js);
+    memset(ws, 0, sizeof ws);
+    js[0].id = 1;
+    js[0].state = JOB_RUNNING;
+    js[0].width = 640;
+    js[0].height = 480;
+    js[0].priority = 3;
+    js[0].bands_done = 3;
+    js[0].bands_total = 40;
+    js[0].rows_done = 36;
+    js[0].counters.primary = 123456789012ULL;
+    js[0].counters.texture_lookups = 5;
+    js[0].elapsed_s = 1.5;
+    js[0].render_s = 0.1 + 0.2; /* cJSON writes 15 digits when they compare equal: 0.3 */
+    snprintf(js[0].scene, sizeof js[0].scene, "seed.json");
+    js[1].id = 9007199254740992ULL; /* 2^53, written with 15 digits too */
+    js[1].state = JOB_FAILED;
+    snprintf(js[1].error, sizeof js[1].error, "worker 1: bad scene");
+    ws[0].id = 7;
+    ws[0].threads = 4;
+    ws[0].credit = 8;
+    ws[0].inflight = 2;
+    ws[0].bands_done = 3000000000ULL;
+    ws[0].last_seen_s = 0.25;
+    snprintf(ws[0].name, sizeof ws[0].name, "box:42");
+    proto_msg_init(&m, PROTO_REPLY);
+    m.reply.ok = true;
+    m.reply.job = 2;
+    m.reply.jobs = js;
+    m.reply.njobs = 2;
+    m.reply.workers = ws;
+    m.reply.nworkers = 1;
+    assert_json_frame(&m, 2, golden_reply);
+    proto_msg_init(&m, PROTO_REPLY);
+    snprintf(m.reply.error, sizeof m.reply.error, "no job 9");
+    assert_json_frame(&m, 2, golden_reply_refused);
+}
+
+/* The golden payloads read back field by field, and write again to the
+ * same bytes. */
+static void test_golden_decode(void **state)
+{
+    (void)state;
+    proto_msg_t d;
+    char err[256];
+    assert_int_equal(decode_json(PROTO_HELLO, golden_hello, &d, err, sizeof err), PROTO_OK);
+    assert_int_equal(d.hello.threads, 12);
+    assert_int_equal(d.hello.credit, 24);
+    assert_string_equal(d.hello.name, "host:123 \"quoted\"");
+    assert_json_frame(&d, 2, golden_hello);
+
+    assert_int_equal(decode_json(PROTO_WELCOME, golden_welcome, &d, err, sizeof err), PROTO_OK);
+    assert_int_equal(d.welcome.heartbeat_ms, 250);
+    assert_int_equal(d.welcome.liveness, 4);
+    assert_int_equal(d.welcome.credit, 8);
+    assert_json_frame(&d, 2, golden_welcome);
+
+    proto_job_t want = sample_job();
+    assert_int_equal(decode_json(PROTO_SUBMIT, golden_job, &d, err, sizeof err), PROTO_OK);
+    assert_job_equal(&d.jobspec, &want);
+    assert_true(memcmp(&d.jobspec.rs.aa_threshold, &want.rs.aa_threshold, sizeof(double)) == 0);
+    d.blob = NULL; /* pointed into the released frames */
+    assert_json_frame(&d, 2, golden_job);
+
+    assert_int_equal(decode_json(PROTO_REPLY, golden_reply, &d, err, sizeof err), PROTO_OK);
+    const proto_reply_t *r = &d.reply;
+    assert_true(r->ok);
+    assert_string_equal(r->error, "");
+    assert_true(r->job == 2);
+    assert_int_equal(r->njobs, 2);
+    const proto_job_status_t *s = &r->jobs[0];
+    assert_true(s->id == 1);
+    assert_int_equal(s->state, JOB_RUNNING);
+    assert_int_equal(s->width, 640);
+    assert_int_equal(s->height, 480);
+    assert_int_equal(s->priority, 3);
+    assert_int_equal(s->bands_done, 3);
+    assert_int_equal(s->bands_total, 40);
+    assert_int_equal(s->rows_done, 36);
+    assert_true(s->elapsed_s == 1.5);
+    assert_true(s->render_s == 0.3);
+    assert_string_equal(s->scene, "seed.json");
+    assert_true(s->counters.primary == 123456789012ULL);
+    assert_true(s->counters.texture_lookups == 5);
+    assert_true(s->counters.shadow == 0);
+    assert_true(r->jobs[1].id == 9007199254740990ULL); /* what 15 digits of 2^53 say */
+    assert_int_equal(r->jobs[1].state, JOB_FAILED);
+    assert_string_equal(r->jobs[1].error, "worker 1: bad scene");
+    assert_int_equal(r->nworkers, 1);
+    const proto_worker_info_t *w = &r->workers[0];
+    assert_true(w->id == 7);
+    assert_string_equal(w->name, "box:42");
+    assert_int_equal(w->threads, 4);
+    assert_int_equal(w->credit, 8);
+    assert_int_equal(w->inflight, 2);
+    assert_true(w->bands_done == 3000000000ULL);
+    assert_true(w->last_seen_s == 0.25);
+    d.blob = NULL;
+    assert_json_frame(&d, 2, golden_reply);
+    proto_msg_release(&d);
+
+    /* a HELLO without credit asks for one band per thread */
+    assert_int_equal(decode_json(PROTO_HELLO, "{\"threads\":6}", &d, err, sizeof err), PROTO_OK);
+    assert_int_equal(d.hello.credit, 6);
+    assert_string_equal(d.hello.name, "");
+}
+
+/* Each field of each table, out of its range or of the wrong type: the
+ * message refusing it names the field. */
+static void test_refusals_name_the_field(void **state)
+{
+    (void)state;
+#define JOB_ "{\"width\":10,\"height\":10,\"scene\":\"a.json\","
+#define JOBS_ "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"done\",\"width\":1,\"height\":1," \
+              "\"bands_done\":0,\"bands_total\":0,\"rows_done\":0,"
+#define WKS_ "{\"ok\":true,\"workers\":[{\"id\":1,\"threads\":1,\"credit\":1,\"inflight\":0," \
+             "\"bands_done\":0,"
+    static const struct {
+        int cmd;
+        const char *json;
+        const char *says; /* in the message */
+    } rows[] = {
+        {PROTO_HELLO, "{\"threads\":0}", "threads 0: must be 1..1024"},
+        {PROTO_HELLO, "{\"threads\":1025}", "threads 1025: must be 1..1024"},
+        {PROTO_HELLO, "{\"threads\":2.5}", "threads: expected an integer"},
+        {PROTO_HELLO, "{\"name\":\"w\"}", "threads: missing"},
+        {PROTO_HELLO, "{\"threads\":1,\"credit\":4097}", "credit 4097: must be 1..4096"},
+        {PROTO_HELLO, "{\"threads\":1,\"credit\":\"2\"}", "credit: expected an integer"},
+        {PROTO_HELLO, "{\"threads\":1,\"name\":[]}", "name: expected a string of at most 255"},
+        {PROTO_WELCOME, "{\"heartbeat_ms\":9,\"liveness\":1,\"credit\":1}",
+         "heartbeat_ms 9: must be 10..3600000"},
+        {PROTO_WELCOME, "{\"heartbeat_ms\":10,\"liveness\":1001,\"credit\":1}",
+         "liveness 1001: must be 1..1000"},
+        {PROTO_WELCOME, "{\"heartbeat_ms\":10,\"liveness\":1}", "credit: missing"},
+        {PROTO_SUBMIT, "{\"height\":10,\"scene\":\"a.json\"}", "width: missing"},
+        {PROTO_SUBMIT, "{\"width\":0,\"height\":10,\"scene\":\"a.json\"}", "image size 0x10"},
+        {PROTO_SUBMIT, "{\"width\":10,\"height\":32769,\"scene\":\"a.json\"}",
+         "image size 10x32769: at least 1 and at most 32768 per side"},
+        {PROTO_SUBMIT, "{\"width\":10000,\"height\":10000,\"scene\":\"a.json\"}",
+         "and at most 67108864 pixels"},
+        {PROTO_SUBMIT, "{\"width\":1e10,\"height\":10,\"scene\":\"a.json\"}",
+         "width 10000000000: must be -2147483648..2147483647"},
+        {PROTO_SUBMIT, JOB_ "\"aa\":\"grid:4\"}", "aa: unknown value \"grid:4\""},
+        {PROTO_SUBMIT, JOB_ "\"aa\":3}", "aa: expected a name"},
+        {PROTO_SUBMIT, JOB_ "\"aa_grid\":0}", "aa_grid 0: must be 1..16"},
+        {PROTO_SUBMIT, JOB_ "\"aa_grid\":17}", "aa_grid 17: must be 1..16"},
+        {PROTO_SUBMIT, JOB_ "\"aa_threshold\":-0.5}",
+         "aa_threshold -0.5: must be a number in [0, 1e+30]"},
+        {PROTO_SUBMIT, JOB_ "\"aa_threshold\":2e30}", "aa_threshold 2e+30"},
+        {PROTO_SUBMIT, JOB_ "\"aa_threshold\":\"x\"}", "aa_threshold: expected a number"},
+        {PROTO_SUBMIT, JOB_ "\"aa_depth\":7}", "aa_depth 7: must be 0..6"},
+        {PROTO_SUBMIT, JOB_ "\"aa_depth\":-1}", "aa_depth -1: must be 0..6"},
+        {PROTO_SUBMIT, JOB_ "\"max_depth\":65}", "max_depth 65: must be 1..64"},
+        {PROTO_SUBMIT, JOB_ "\"max_depth\":0}", "max_depth 0: must be 1..64"},
+        {PROTO_SUBMIT, JOB_ "\"cutoff\":1.5}", "cutoff 1.5: must be a number in [0, 1]"},
+        {PROTO_SUBMIT, JOB_ "\"cutoff\":-1}", "cutoff -1"},
+        {PROTO_SUBMIT, JOB_ "\"spd\":\"yes\"}", "spd: expected true or false"},
+        {PROTO_SUBMIT, JOB_ "\"tex_filter\":-2}", "tex_filter -2: must be -1..1"},
+        {PROTO_SUBMIT, JOB_ "\"debug\":\"samples\"}", "debug: unknown value \"samples\""},
+        {PROTO_SUBMIT, JOB_ "\"accel\":\"embree\"}", "accel embree: a farm job takes"},
+        {PROTO_SUBMIT, JOB_ "\"accel\":\"kd\"}", "accel: unknown value \"kd\""},
+        {PROTO_SUBMIT, JOB_ "\"bits\":12}", "bits 12: must be 8 or 16"},
+        {PROTO_SUBMIT, JOB_ "\"band_rows\":11}", "band_rows 11: must be 0..10"},
+        {PROTO_SUBMIT, JOB_ "\"band_rows\":-1}", "band_rows -1"},
+        {PROTO_SUBMIT, JOB_ "\"priority\":1001}", "priority 1001: must be -1000..1000"},
+        {PROTO_SUBMIT, JOB_ "\"priority\":-1001}", "priority -1001: must be -1000..1000"},
+        {PROTO_SUBMIT, "{\"width\":10,\"height\":10}", "scene: missing"},
+        {PROTO_SUBMIT, "{\"width\":10,\"height\":10,\"scene\":\"/a\"}", "scene: must be"},
+        {PROTO_SUBMIT, JOB_ "\"token\":\"XY\"}", "token: must be at most 32 lower-case hex"},
+        {PROTO_TASK, JOB_ "\"max_depth\":99}", "TASK: job: max_depth 99"},
+        {PROTO_REPLY, "{\"ok\":\"yes\"}", "ok: expected true or false"},
+        {PROTO_REPLY, "{\"error\":\"e\"}", "ok: missing"},
+        {PROTO_REPLY, "{\"ok\":true,\"job\":-1}", "job -1: must be 0..9007199254740992"},
+        {PROTO_REPLY, "{\"ok\":true,\"job\":1e16}", "job 10000000000000000"},
+        {PROTO_REPLY, "{\"ok\":true,\"error\":5}", "error: expected a string"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":{}}", "jobs: expected an array of at most 1024"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[7]}", "jobs[0]: expected an object"},
+        {PROTO_REPLY, JOBS_ "\"priority\":2000}]}", "jobs[0].priority 2000: must be -1000..1000"},
+        {PROTO_REPLY, JOBS_ "\"elapsed_s\":-1}]}",
+         "jobs[0].elapsed_s -1: must be a number in [0, 1e+12]"},
+        {PROTO_REPLY, JOBS_ "\"render_s\":2e12}]}", "jobs[0].render_s 2e+12"},
+        {PROTO_REPLY, JOBS_ "\"scene\":false}]}", "jobs[0].scene: expected a string"},
+        {PROTO_REPLY, JOBS_ "\"counters\":[]}]}", "jobs[0].counters: expected an object"},
+        {PROTO_REPLY, JOBS_ "\"counters\":{\"shadow\":-1}}]}", "jobs[0].counters.shadow -1"},
+        {PROTO_REPLY, JOBS_ "\"counters\":{\"tir\":0.5}}]}",
+         "jobs[0].counters.tir: expected an integer"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"lost\"}]}",
+         "jobs[0].state: unknown value \"lost\""},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"\"}]}",
+         "jobs[0].state: missing"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[{\"state\":\"done\"}]}", "jobs[0].id: missing"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"done\",\"width\":32769}]}",
+         "jobs[0].width 32769: must be 0..32768"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"done\",\"width\":1,"
+                      "\"height\":1,\"bands_done\":4294967296}]}",
+         "jobs[0].bands_done 4294967296: must be 0..4294967295"},
+        {PROTO_REPLY, "{\"ok\":true,\"jobs\":[{\"id\":1,\"state\":\"done\",\"width\":1,"
+                      "\"height\":1,\"bands_done\":0,\"bands_total\":0,\"rows_done\":32769}]}",
+         "jobs[0].rows_done 32769: must be 0..32768"},
+        {PROTO_REPLY, "{\"ok\":true,\"workers\":[{\"id\":1,\"threads\":1025}]}",
+         "workers[0].threads 1025: must be 0..1024"},
+        {PROTO_REPLY, "{\"ok\":true,\"workers\":[{\"id\":1,\"threads\":1,\"credit\":4097}]}",
+         "workers[0].credit 4097: must be 0..4096"},
+        {PROTO_REPLY, "{\"ok\":true,\"workers\":[{\"id\":1,\"threads\":1,\"credit\":1,"
+                      "\"inflight\":-1}]}",
+         "workers[0].inflight -1"},
+        {PROTO_REPLY, WKS_ "\"last_seen_s\":true}]}", "workers[0].last_seen_s: expected a number"},
+        {PROTO_REPLY, WKS_ "\"name\":1}]}", "workers[0].name: expected a string"},
+        {PROTO_REPLY, "{\"ok\":true,\"workers\":[{\"id\":1,\"threads\":1,\"credit\":1,"
+                      "\"inflight\":0}]}",
+         "workers[0].bands_done: missing"},
+    };
+#undef JOB_
+#undef JOBS_
+#undef WKS_
+    for (size_t i = 0; i < sizeof rows / sizeof rows[0]; i++) {
+        proto_msg_t d;
+        char err[512];
+        int rc = decode_json(rows[i].cmd, rows[i].json, &d, err, sizeof err);
+        proto_msg_release(&d);
+        if (rc != PROTO_EBAD || !strstr(err, rows[i].says))
+            fail_msg("row %zu %s: rc %d, message \"%s\", expected \"%s\"", i, rows[i].json, rc,
+                     err, rows[i].says);
+    }
+    /* the limits themselves are taken */
+    static const struct {
+        int cmd;
+        const char *json;
+    } ok[] = {
+        {PROTO_HELLO, "{\"threads\":1024,\"credit\":4096}"},
+        {PROTO_WELCOME, "{\"heartbeat_ms\":3600000,\"liveness\":1000,\"credit\":4096}"},
+        {PROTO_SUBMIT, "{\"width\":32768,\"height\":2048,\"scene\":\"a.json\",\"aa\":\"grid\","
+                       "\"aa_grid\":16,\"aa_threshold\":1e30,\"aa_depth\":6,\"max_depth\":64,"
+                       "\"cutoff\":1,\"tex_filter\":-1,\"debug\":\"normals\",\"accel\":\"none\","
+                       "\"bits\":16,\"band_rows\":2048,\"priority\":-1000}"},
+        {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa\":\"\","
+                       "\"debug\":\"\"}"}, /* "": the default */
+        {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa_depth\":0,"
+                       "\"max_depth\":1,\"cutoff\":0,\"tex_filter\":1,\"priority\":1000,"
+                       "\"token\":\"0123456789abcdef0123456789abcdef\"}"},
+        {PROTO_REPLY, "{\"ok\":false,\"job\":9007199254740992,\"jobs\":[{\"id\":9007199254740992,"
+                      "\"state\":\"cancelled\",\"width\":32768,\"height\":32768,"
+                      "\"priority\":1000,\"bands_done\":4294967295,\"bands_total\":4294967295,"
+                      "\"rows_done\":32768,\"elapsed_s\":1e12,\"render_s\":1e12,"
+                      "\"counters\":{\"primary\":9007199254740992}}],\"workers\":[{\"id\":0,"
+                      "\"threads\":1024,\"credit\":4096,\"inflight\":4096,"
+                      "\"bands_done\":9007199254740992,\"last_seen_s\":1e12}]}"},
+    };
+    for (size_t i = 0; i < sizeof ok / sizeof ok[0]; i++) {
+        proto_msg_t d;
+        char err[512];
+        int rc = decode_json(ok[i].cmd, ok[i].json, &d, err, sizeof err);
+        proto_msg_release(&d);
+        if (rc != PROTO_OK)
+            fail_msg("%s refused: %s", ok[i].json, err);
+    }
+}
+
+/* proto_job_check holds a job built in code to the limits the decoder
+ * applies. */
+static void test_job_check(void **state)
+{
+    (void)state;
+    proto_job_t j = sample_job();
+    char err[256];
+    assert_int_equal(proto_job_check(&j, err, sizeof err), 0);
+    j.priority = PROTO_MAX_PRIORITY + 1;
+    assert_int_equal(proto_job_check(&j, err, sizeof err), -1);
+    assert_non_null(strstr(err, "priority 1001: must be -1000..1000"));
+    j = sample_job();
+    j.rs.debug = DEBUG_SAMPLES; /* in-process only */
+    assert_int_equal(proto_job_check(&j, err, sizeof err), -1);
+    assert_non_null(strstr(err, "debug view 3: must be 0..2 on a farm"));
+    j = sample_job();
+    j.accel = ACCEL_EMBREE;
+    assert_int_equal(proto_job_check(&j, err, sizeof err), -1);
+    assert_non_null(strstr(err, "accel embree"));
+    j = sample_job();
+    j.rs.width = PROTO_MAX_SIDE + 1; /* fine in-process, not on a farm */
+    assert_int_equal(proto_job_check(&j, err, sizeof err), -1);
+    assert_non_null(strstr(err, "job: image size 32769x479"));
+    j = sample_job();
+    j.rs.aa_threshold = NAN;
+    assert_int_equal(proto_job_check(&j, err, sizeof err), -1);
+    assert_non_null(strstr(err, "aa_threshold nan"));
+    /* and a job that cannot be written is not sent */
+    proto_msg_t m;
+    frames_t fr;
+    proto_msg_init(&m, PROTO_SUBMIT);
+    m.jobspec = j;
+    assert_int_equal(proto_encode(&m, &fr), -1);
+}
+
 /* The role of a member key: worker keys are worker* and workers/ *,
  * everything else (and clients/ *) is a client key. */
 static void test_key_roles(void **state)
@@ -721,6 +1113,10 @@ int main(void)
         cmocka_unit_test(test_reject_json),
         cmocka_unit_test(test_truncations_and_fuzz),
         cmocka_unit_test(test_key_roles),
+        cmocka_unit_test(test_golden_bytes),
+        cmocka_unit_test(test_golden_decode),
+        cmocka_unit_test(test_refusals_name_the_field),
+        cmocka_unit_test(test_job_check),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -2,9 +2,12 @@
 #include "base/le.h"
 #include "farm/proto.h"
 
+#include <float.h>
 #include <inttypes.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -44,12 +47,6 @@ const char *proto_job_state_name(int state)
         return "?";
     return state_names[state];
 }
-
-/* The wire names of enums (kept here so the codec does not depend on the
- * renderer's parsers). */
-static const char *const aa_names[] = {"none", "whitted", "grid"};
-static const char *const accel_names[] = {"none", "sphere", "spheres", "bvh"};
-static const char *const debug_names[] = {"none", "cost", "normals"};
 
 static int name_index(const char *const *names, int n, const char *s)
 {
@@ -201,165 +198,277 @@ void proto_job_default(proto_job_t *j)
     j->bits = 8;
 }
 
-int proto_job_check(const proto_job_t *j, char *err, size_t errlen)
+/* ---- JSON field tables -----------------------------------------------------
+ *
+ * Each struct that travels as JSON has one table of its fields, in the
+ * order they are written: key, C type, offset, accepted range, and whether
+ * the field must be there. obj_put() writes a struct from its table,
+ * obj_get() reads one back and obj_check() holds a struct built in code
+ * to the same ranges; nothing else knows the JSON of a struct.
+ *
+ * Reading starts from the struct's defaults: an optional field that is
+ * absent keeps its value. Numbers must be finite, integers where the C
+ * type is one, and in [lo, hi]; strings must fit their array; enums are
+ * names from the enum's one table (render/settings.h, accel/accel.h).
+ * Writing is cJSON's, except F_EXACT. The ranges of the render settings
+ * are not here: proto_job_check() runs the renderer's validator on them. */
+
+enum ftype {
+    F_INT,      /* int: a JSON integer in [lo, hi] */
+    F_U32,      /* uint32_t: likewise */
+    F_U64,      /* uint64_t: likewise; hi at most 2^53, exact in a double */
+    F_REAL,     /* double in [lo, hi], written by cJSON (15 digits, 17 when needed) */
+    F_EXACT,    /* double in [lo, hi], written with 17 digits: survives bit for bit */
+    F_BOOL,     /* bool: true or false */
+    F_TEXT,     /* char[size]: a string of at most size - 1 bytes */
+    F_ENUM,     /* an enum (int-sized): a name from names; "" counts as absent */
+    F_COUNTERS, /* counters_t: an object of counters_names, each an optional F_U64 */
+    F_LIST,     /* pointer to an array of size-byte elements (count at count_off):
+                 * a JSON array of at most hi objects of sub; not written when NULL */
+};
+
+enum { F_REQUIRED = 1, F_OMIT_EMPTY = 2 /* F_TEXT: not written when "" */ };
+
+typedef struct enum_names {
+    const char *(*name)(int v);          /* "?" for a value without a name */
+    int (*parse)(const char *s, int *v); /* 0 / -1 */
+} enum_names_t;
+
+typedef struct table table_t;
+
+typedef struct field {
+    const char *key;
+    enum ftype type;
+    size_t off;                /* of the member */
+    size_t size;               /* F_TEXT: bytes of the array; F_LIST: of an element */
+    double lo, hi;             /* numbers: accepted range; F_LIST: hi = most elements */
+    int flags;                 /* F_REQUIRED, F_OMIT_EMPTY */
+    const enum_names_t *names; /* F_ENUM */
+    const table_t *sub;        /* F_LIST: the elements' table */
+    size_t count_off;          /* F_LIST: the size_t count of elements */
+} field_t;
+
+struct table {
+    const field_t *f;
+    size_t n;
+};
+
+#define JS_MAX_SAFE 9007199254740992.0 /* 2^53: larger integers are not exact in JSON */
+#define NUM(st, key, type, member, lo, hi, flags) \
+    {key, type, offsetof(st, member), 0, lo, hi, flags, NULL, NULL, 0}
+#define TEXT(st, key, member, flags) \
+    {key, F_TEXT, offsetof(st, member), sizeof(((st *)0)->member), 0, 0, flags, NULL, NULL, 0}
+#define BOOL(st, key, member, flags) \
+    {key, F_BOOL, offsetof(st, member), 0, 0, 0, flags, NULL, NULL, 0}
+#define ENUM(st, key, member, names, flags) \
+    {key, F_ENUM, offsetof(st, member), 0, 0, 0, flags, names, NULL, 0}
+#define COUNTERS(st, key, member) \
+    {key, F_COUNTERS, offsetof(st, member), 0, 0, 0, 0, NULL, NULL, 0}
+#define LIST(st, key, member, count, sub, max)                                                 \
+    {key, F_LIST, offsetof(st, member), sizeof(*((st *)0)->member), 0, max, 0, NULL, sub, \
+     offsetof(st, count)}
+#define TABLE(fields) {fields, sizeof fields / sizeof fields[0]}
+
+/* F_ENUM members are read and written as int. */
+_Static_assert(sizeof(enum aa_mode) == sizeof(int), "enum aa_mode is not int-sized");
+_Static_assert(sizeof(enum debug_view) == sizeof(int), "enum debug_view is not int-sized");
+_Static_assert(sizeof(enum accel_kind) == sizeof(int), "enum accel_kind is not int-sized");
+
+/* An F_ENUM's names from the enum's own table: tag_enum, through its
+ * typed name and parse functions. */
+#define ENUM_NAMES(tag, type, name_fn, parse_fn)                                              \
+    static const char *tag##_name(int v)                                                  \
+    {                                                                                         \
+        return name_fn((type)v);                                                              \
+    }                                                                                         \
+    static int tag##_parse(const char *s, int *v)                                         \
+    {                                                                                         \
+        type e;                                                                               \
+        if (parse_fn(s, &e) < 0)                                                              \
+            return -1;                                                                        \
+        *v = (int)e;                                                                          \
+        return 0;                                                                             \
+    }                                                                                         \
+    static const enum_names_t tag##_enum = {tag##_name, tag##_parse};
+
+ENUM_NAMES(aa, enum aa_mode, render_aa_mode_name, render_aa_mode_parse)
+ENUM_NAMES(debug, enum debug_view, render_debug_view_name, render_debug_view_parse)
+ENUM_NAMES(accel, enum accel_kind, accel_kind_name, accel_kind_parse)
+
+static int state_parse(const char *s, int *v)
 {
-    const render_settings_t *rs = &j->rs;
-    if (rs->width < 1 || rs->width > PROTO_MAX_SIDE || rs->height < 1 ||
-        rs->height > PROTO_MAX_SIDE ||
-        (uint64_t)rs->width * (uint64_t)rs->height > PROTO_MAX_PIXELS) {
-        seterr(err, errlen, "job: image size %dx%d out of range", rs->width, rs->height);
+    int i = name_index(state_names, JOB_CANCELLED + 1, s);
+    if (i < 0)
         return -1;
-    }
-    if ((int)rs->aa < AA_NONE || (int)rs->aa > AA_GRID) {
-        seterr(err, errlen, "job: bad aa mode");
-        return -1;
-    }
-    if (rs->aa_grid < 1 || rs->aa_grid > 16) {
-        seterr(err, errlen, "job: aa_grid %d out of 1..16", rs->aa_grid);
-        return -1;
-    }
-    if (!isfinite(rs->aa_threshold) || rs->aa_threshold < 0) {
-        seterr(err, errlen, "job: aa_threshold must be a finite number >= 0");
-        return -1;
-    }
-    if (rs->aa_depth < 0 || rs->aa_depth > 6) {
-        seterr(err, errlen, "job: aa_depth %d out of 0..6", rs->aa_depth);
-        return -1;
-    }
-    if (rs->max_depth < 1 || rs->max_depth > 64) {
-        seterr(err, errlen, "job: max_depth %d out of 1..64", rs->max_depth);
-        return -1;
-    }
-    if (!isfinite(rs->cutoff) || rs->cutoff < 0 || rs->cutoff > 1) {
-        seterr(err, errlen, "job: cutoff must be in [0, 1]");
-        return -1;
-    }
-    if (rs->tex_filter < -1 || rs->tex_filter > 1) {
-        seterr(err, errlen, "job: tex_filter %d out of -1..1", rs->tex_filter);
-        return -1;
-    }
-    if ((int)rs->debug < DEBUG_NONE || (int)rs->debug > DEBUG_NORMALS) {
-        seterr(err, errlen, "job: bad debug view");
-        return -1;
-    }
-    if ((int)j->accel < ACCEL_NONE || (int)j->accel > ACCEL_BVH) {
-        seterr(err, errlen, "job: bad accel kind");
-        return -1;
-    }
-    if (j->bits != 8 && j->bits != 16) {
-        seterr(err, errlen, "job: bits must be 8 or 16");
-        return -1;
-    }
-    if (j->band_rows < 0 || j->band_rows > rs->height) {
-        seterr(err, errlen, "job: band_rows %d out of 0..%d", j->band_rows, rs->height);
-        return -1;
-    }
-    if (j->priority < -1000 || j->priority > 1000) {
-        seterr(err, errlen, "job: priority %d out of -1000..1000", j->priority);
-        return -1;
-    }
-    size_t nt = strnlen(j->token, sizeof j->token);
-    if (nt > PROTO_TOKEN_LEN || strspn(j->token, "0123456789abcdef") != nt) {
-        seterr(err, errlen, "job: token must be at most %d lower-case hex digits",
-               PROTO_TOKEN_LEN);
-        return -1;
-    }
-    size_t n = strnlen(j->scene, sizeof j->scene);
-    if (n == 0 || n > PROTO_MAX_TEXT || j->scene[0] == '/' || strstr(j->scene, "..")) {
-        seterr(err, errlen, "job: bad scene name");
-        return -1;
-    }
+    *v = i;
     return 0;
 }
 
-/* ---- JSON helpers --------------------------------------------------------- */
+static const enum_names_t state_enum = {proto_job_state_name, state_parse};
 
-/* Integer field in [lo, hi]; absent: keeps *out when optional. */
-static int js_int(const cJSON *o, const char *key, long long lo, long long hi, bool optional,
-                  long long *out, char *err, size_t errlen)
+/* A job (TASK, SUBMIT, the master's journal). The render settings take any
+ * value of their type here; their limits are the renderer's, with the
+ * farm's size limits (proto_job_check). */
+static const field_t job_fields[] = {
+    NUM(proto_job_t, "width", F_INT, rs.width, INT_MIN, INT_MAX, F_REQUIRED),
+    NUM(proto_job_t, "height", F_INT, rs.height, INT_MIN, INT_MAX, F_REQUIRED),
+    ENUM(proto_job_t, "aa", rs.aa, &aa_enum, 0),
+    NUM(proto_job_t, "aa_grid", F_INT, rs.aa_grid, INT_MIN, INT_MAX, 0),
+    NUM(proto_job_t, "aa_threshold", F_EXACT, rs.aa_threshold, -DBL_MAX, DBL_MAX, 0),
+    NUM(proto_job_t, "aa_depth", F_INT, rs.aa_depth, INT_MIN, INT_MAX, 0),
+    NUM(proto_job_t, "max_depth", F_INT, rs.max_depth, INT_MIN, INT_MAX, 0),
+    NUM(proto_job_t, "cutoff", F_EXACT, rs.cutoff, -DBL_MAX, DBL_MAX, 0),
+    BOOL(proto_job_t, "spd", rs.spd, 0),
+    NUM(proto_job_t, "tex_filter", F_INT, rs.tex_filter, INT_MIN, INT_MAX, 0),
+    ENUM(proto_job_t, "debug", rs.debug, &debug_enum, 0),
+    ENUM(proto_job_t, "accel", accel, &accel_enum, 0),
+    NUM(proto_job_t, "bits", F_INT, bits, INT_MIN, INT_MAX, 0), /* 8 or 16: proto_job_check */
+    NUM(proto_job_t, "band_rows", F_INT, band_rows, INT_MIN, INT_MAX, 0), /* 0..height: ditto */
+    NUM(proto_job_t, "priority", F_INT, priority, -PROTO_MAX_PRIORITY, PROTO_MAX_PRIORITY, 0),
+    TEXT(proto_job_t, "scene", scene, F_REQUIRED),
+    TEXT(proto_job_t, "token", token, F_OMIT_EMPTY),
+};
+static const table_t job_table = TABLE(job_fields);
+
+static const field_t hello_fields[] = {
+    NUM(proto_hello_t, "threads", F_INT, threads, 1, PROTO_MAX_THREADS, F_REQUIRED),
+    /* absent: as many as threads (proto_decode) */
+    NUM(proto_hello_t, "credit", F_INT, credit, 1, PROTO_MAX_CREDIT, 0),
+    TEXT(proto_hello_t, "name", name, 0),
+};
+static const table_t hello_table = TABLE(hello_fields);
+
+static const field_t welcome_fields[] = {
+    NUM(proto_welcome_t, "heartbeat_ms", F_INT, heartbeat_ms, 10, 3600000, F_REQUIRED),
+    NUM(proto_welcome_t, "liveness", F_INT, liveness, 1, 1000, F_REQUIRED),
+    NUM(proto_welcome_t, "credit", F_INT, credit, 1, PROTO_MAX_CREDIT, F_REQUIRED),
+};
+static const table_t welcome_table = TABLE(welcome_fields);
+
+static const field_t status_fields[] = {
+    COUNTERS(proto_job_status_t, "counters", counters),
+    NUM(proto_job_status_t, "id", F_U64, id, 0, JS_MAX_SAFE, F_REQUIRED),
+    ENUM(proto_job_status_t, "state", state, &state_enum, F_REQUIRED),
+    NUM(proto_job_status_t, "width", F_INT, width, 0, PROTO_MAX_SIDE, F_REQUIRED),
+    NUM(proto_job_status_t, "height", F_INT, height, 0, PROTO_MAX_SIDE, F_REQUIRED),
+    NUM(proto_job_status_t, "priority", F_INT, priority, -PROTO_MAX_PRIORITY, PROTO_MAX_PRIORITY,
+        0),
+    NUM(proto_job_status_t, "bands_done", F_U32, bands_done, 0, UINT32_MAX, F_REQUIRED),
+    NUM(proto_job_status_t, "bands_total", F_U32, bands_total, 0, UINT32_MAX, F_REQUIRED),
+    NUM(proto_job_status_t, "rows_done", F_U32, rows_done, 0, PROTO_MAX_SIDE, F_REQUIRED),
+    NUM(proto_job_status_t, "elapsed_s", F_REAL, elapsed_s, 0, 1e12, 0),
+    NUM(proto_job_status_t, "render_s", F_REAL, render_s, 0, 1e12, 0),
+    TEXT(proto_job_status_t, "scene", scene, 0),
+    TEXT(proto_job_status_t, "error", error, 0),
+};
+static const table_t status_table = TABLE(status_fields);
+
+static const field_t worker_fields[] = {
+    NUM(proto_worker_info_t, "id", F_U64, id, 0, JS_MAX_SAFE, F_REQUIRED),
+    TEXT(proto_worker_info_t, "name", name, 0),
+    NUM(proto_worker_info_t, "threads", F_INT, threads, 0, PROTO_MAX_THREADS, F_REQUIRED),
+    NUM(proto_worker_info_t, "credit", F_INT, credit, 0, PROTO_MAX_CREDIT, F_REQUIRED),
+    NUM(proto_worker_info_t, "inflight", F_INT, inflight, 0, PROTO_MAX_CREDIT, F_REQUIRED),
+    NUM(proto_worker_info_t, "bands_done", F_U64, bands_done, 0, JS_MAX_SAFE, F_REQUIRED),
+    NUM(proto_worker_info_t, "last_seen_s", F_REAL, last_seen_s, 0, 1e12, 0),
+};
+static const table_t worker_table = TABLE(worker_fields);
+
+static const field_t reply_fields[] = {
+    BOOL(proto_reply_t, "ok", ok, F_REQUIRED),
+    TEXT(proto_reply_t, "error", error, 0),
+    NUM(proto_reply_t, "job", F_U64, job, 0, JS_MAX_SAFE, 0),
+    LIST(proto_reply_t, "jobs", jobs, njobs, &status_table, PROTO_MAX_JOBS_LISTED),
+    LIST(proto_reply_t, "workers", workers, nworkers, &worker_table, PROTO_MAX_JOBS_LISTED),
+};
+static const table_t reply_table = TABLE(reply_fields);
+
+/* Counter i of a counters_t (an array of COUNTERS_NFIELDS uint64_t). */
+static field_t counter_field(size_t i)
 {
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!v) {
-        if (optional)
-            return 0;
-        seterr(err, errlen, "%s: missing", key);
-        return -1;
-    }
-    if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble) || v->valuedouble != floor(v->valuedouble) ||
-        v->valuedouble < (double)lo || v->valuedouble > (double)hi) {
-        seterr(err, errlen, "%s: expected an integer in %lld..%lld", key, lo, hi);
-        return -1;
-    }
-    *out = (long long)v->valuedouble;
-    return 0;
+    field_t f = {counters_names[i], F_U64, i * sizeof(uint64_t), 0, 0, JS_MAX_SAFE, 0, NULL, NULL,
+                 0};
+    return f;
 }
 
-static int js_num(const cJSON *o, const char *key, double lo, double hi, double *out, char *err,
-                  size_t errlen)
+static bool is_real(const field_t *f)
 {
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!v)
-        return 0;
-    if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble) || v->valuedouble < lo ||
-        v->valuedouble > hi) {
-        seterr(err, errlen, "%s: expected a number in [%g, %g]", key, lo, hi);
-        return -1;
-    }
-    *out = v->valuedouble;
-    return 0;
+    return f->type == F_REAL || f->type == F_EXACT;
 }
 
-/* String field copied into out (size outlen); absent: keeps out. */
-static int js_str(const cJSON *o, const char *key, bool optional, char *out, size_t outlen,
-                  char *err, size_t errlen)
+static bool is_num(const field_t *f)
 {
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!v) {
-        if (optional)
-            return 0;
-        seterr(err, errlen, "%s: missing", key);
-        return -1;
-    }
-    if (!cJSON_IsString(v) || !v->valuestring || strlen(v->valuestring) >= outlen) {
-        seterr(err, errlen, "%s: expected a string of at most %zu bytes", key, outlen - 1);
-        return -1;
-    }
-    snprintf(out, outlen, "%s", v->valuestring);
-    return 0;
+    return f->type == F_INT || f->type == F_U32 || f->type == F_U64 || is_real(f);
 }
 
-static int js_enum(const cJSON *o, const char *key, const char *const *names, int n, int *out,
-                   char *err, size_t errlen)
+/* A number of an F_INT, F_U32, F_U64, F_REAL or F_EXACT member, as a double. */
+static double num_get(const field_t *f, const void *p)
 {
-    char buf[32];
-    buf[0] = 0;
-    if (js_str(o, key, true, buf, sizeof buf, err, errlen) < 0)
-        return -1;
-    if (!buf[0])
-        return 0;
-    int i = name_index(names, n, buf);
-    if (i < 0) {
-        seterr(err, errlen, "%s: unknown value \"%s\"", key, buf);
-        return -1;
+    switch (f->type) {
+    case F_INT: {
+        int v;
+        memcpy(&v, p, sizeof v);
+        return v;
     }
-    *out = i;
-    return 0;
+    case F_U32: {
+        uint32_t v;
+        memcpy(&v, p, sizeof v);
+        return v;
+    }
+    case F_U64: {
+        uint64_t v;
+        memcpy(&v, p, sizeof v);
+        return (double)v;
+    }
+    default: {
+        double v;
+        memcpy(&v, p, sizeof v);
+        return v;
+    }
+    }
 }
 
-static cJSON *js_parse(const uint8_t *data, size_t len, char *err, size_t errlen)
+/* Stores d (in the member's range) into a number member. */
+static void num_set(const field_t *f, void *p, double d)
 {
-    if (len == 0 || len > PROTO_MAX_JSON) {
-        seterr(err, errlen, "JSON payload of %zu bytes (1..%d allowed)", len, PROTO_MAX_JSON);
-        return NULL;
+    switch (f->type) {
+    case F_INT: {
+        int v = (int)d;
+        memcpy(p, &v, sizeof v);
+        break;
     }
-    cJSON *o = cJSON_ParseWithLength((const char *)data, len);
-    if (!o || !cJSON_IsObject(o)) {
-        cJSON_Delete(o);
-        seterr(err, errlen, "payload is not a JSON object");
-        return NULL;
+    case F_U32: {
+        uint32_t v = (uint32_t)d;
+        memcpy(p, &v, sizeof v);
+        break;
     }
-    return o;
+    case F_U64: {
+        uint64_t v = (uint64_t)d;
+        memcpy(p, &v, sizeof v);
+        break;
+    }
+    default:
+        memcpy(p, &d, sizeof d);
+        break;
+    }
 }
+
+/* "key 5000: must be -1000..1000", path in front (e.g. "jobs[2]."). */
+static void range_err(const field_t *f, const char *path, double v, char *err, size_t errlen)
+{
+    if (is_real(f))
+        seterr(err, errlen, "%s%s %g: must be a number in [%g, %g]", path, f->key, v, f->lo,
+               f->hi);
+    else
+        seterr(err, errlen, "%s%s %.17g: must be %.17g..%.17g", path, f->key, v, f->lo, f->hi);
+}
+
+static bool num_in_range(const field_t *f, double v)
+{
+    return v >= f->lo && v <= f->hi; /* false for NaN */
+}
+
+/* ---- writing --------------------------------------------------------------- */
 
 /* Adds a number; false on OOM. */
 static bool js_add_num(cJSON *o, const char *key, double v)
@@ -380,112 +489,92 @@ static bool js_add_exact(cJSON *o, const char *key, double v)
     return cJSON_AddRawToObject(o, key, buf) != NULL;
 }
 
-/* ---- job JSON ------------------------------------------------------------- */
+static cJSON *obj_new(const table_t *t, const void *base);
 
-static cJSON *job_to_cjson(const proto_job_t *j)
+/* Adds field f of the struct at base to o. false on OOM, or on a value
+ * that cannot be written (a non-finite F_EXACT, a text without its NUL). */
+static bool field_put(cJSON *o, const field_t *f, const void *base)
 {
-    const render_settings_t *rs = &j->rs;
+    const char *p = (const char *)base + f->off;
+    switch (f->type) {
+    case F_INT:
+    case F_U32:
+    case F_U64:
+    case F_REAL:
+        return js_add_num(o, f->key, num_get(f, p));
+    case F_EXACT:
+        return js_add_exact(o, f->key, num_get(f, p));
+    case F_BOOL: {
+        bool v;
+        memcpy(&v, p, sizeof v);
+        return cJSON_AddBoolToObject(o, f->key, v) != NULL;
+    }
+    case F_TEXT:
+        if (!memchr(p, 0, f->size))
+            return false;
+        if (!*p && (f->flags & F_OMIT_EMPTY))
+            return true;
+        return cJSON_AddStringToObject(o, f->key, p) != NULL;
+    case F_ENUM: {
+        int v;
+        memcpy(&v, p, sizeof v);
+        return cJSON_AddStringToObject(o, f->key, f->names->name(v)) != NULL;
+    }
+    case F_COUNTERS: {
+        cJSON *c = cJSON_CreateObject();
+        for (size_t i = 0; c && i < COUNTERS_NFIELDS; i++) {
+            field_t cf = counter_field(i);
+            if (!field_put(c, &cf, p)) {
+                cJSON_Delete(c);
+                c = NULL;
+            }
+        }
+        if (c && cJSON_AddItemToObject(o, f->key, c))
+            return true;
+        cJSON_Delete(c);
+        return false;
+    }
+    case F_LIST: {
+        const char *arr;
+        size_t n;
+        memcpy(&arr, p, sizeof arr);
+        memcpy(&n, (const char *)base + f->count_off, sizeof n);
+        if (!arr)
+            return true;
+        cJSON *a = cJSON_AddArrayToObject(o, f->key);
+        if (!a)
+            return false;
+        for (size_t i = 0; i < n; i++) {
+            cJSON *e = obj_new(f->sub, arr + i * f->size);
+            if (!e || !cJSON_AddItemToArray(a, e)) {
+                cJSON_Delete(e);
+                return false;
+            }
+        }
+        return true;
+    }
+    }
+    return false;
+}
+
+/* The struct at base as a JSON object, in its table's order; NULL on OOM
+ * (or a value field_put() cannot write). */
+static cJSON *obj_new(const table_t *t, const void *base)
+{
     cJSON *o = cJSON_CreateObject();
-    if (!o)
-        return NULL;
-    int aa = (int)rs->aa, accel = (int)j->accel, dbg = (int)rs->debug;
-    bool ok = js_add_num(o, "width", rs->width) && js_add_num(o, "height", rs->height) &&
-              cJSON_AddStringToObject(o, "aa", aa >= 0 && aa <= 2 ? aa_names[aa] : "?") &&
-              js_add_num(o, "aa_grid", rs->aa_grid) &&
-              js_add_exact(o, "aa_threshold", rs->aa_threshold) &&
-              js_add_num(o, "aa_depth", rs->aa_depth) && js_add_num(o, "max_depth", rs->max_depth) &&
-              js_add_exact(o, "cutoff", rs->cutoff) && cJSON_AddBoolToObject(o, "spd", rs->spd) &&
-              js_add_num(o, "tex_filter", rs->tex_filter) &&
-              cJSON_AddStringToObject(o, "debug", dbg >= 0 && dbg <= 2 ? debug_names[dbg] : "?") &&
-              cJSON_AddStringToObject(o, "accel",
-                                      accel >= 0 && accel <= 3 ? accel_names[accel] : "?") &&
-              js_add_num(o, "bits", j->bits) && js_add_num(o, "band_rows", j->band_rows) &&
-              js_add_num(o, "priority", j->priority) &&
-              cJSON_AddStringToObject(o, "scene", j->scene) &&
-              (!j->token[0] || cJSON_AddStringToObject(o, "token", j->token));
-    if (!ok) {
-        cJSON_Delete(o);
-        return NULL;
+    for (size_t i = 0; o && i < t->n; i++) {
+        if (!field_put(o, &t->f[i], base)) {
+            cJSON_Delete(o);
+            o = NULL;
+        }
     }
     return o;
 }
 
-static int job_from_cjson(const cJSON *o, proto_job_t *j, char *err, size_t errlen)
+/* The struct at base as JSON text (malloc'd, NUL-terminated), NULL on OOM. */
+static char *obj_text(const table_t *t, const void *base)
 {
-    proto_job_default(j);
-    render_settings_t *rs = &j->rs;
-    long long v;
-    char e[192];
-    e[0] = 0;
-    int aa = (int)rs->aa, accel = (int)j->accel, dbg = (int)rs->debug;
-    const cJSON *spd = cJSON_GetObjectItemCaseSensitive(o, "spd");
-    if (js_int(o, "width", 1, PROTO_MAX_SIDE, false, &v, e, sizeof e) < 0)
-        goto bad;
-    rs->width = (int)v;
-    if (js_int(o, "height", 1, PROTO_MAX_SIDE, false, &v, e, sizeof e) < 0)
-        goto bad;
-    rs->height = (int)v;
-    if (js_enum(o, "aa", aa_names, 3, &aa, e, sizeof e) < 0)
-        goto bad;
-    rs->aa = (enum aa_mode)aa;
-    v = rs->aa_grid;
-    if (js_int(o, "aa_grid", 1, 16, true, &v, e, sizeof e) < 0)
-        goto bad;
-    rs->aa_grid = (int)v;
-    if (js_num(o, "aa_threshold", 0, 1e30, &rs->aa_threshold, e, sizeof e) < 0)
-        goto bad;
-    v = rs->aa_depth;
-    if (js_int(o, "aa_depth", 0, 6, true, &v, e, sizeof e) < 0)
-        goto bad;
-    rs->aa_depth = (int)v;
-    v = rs->max_depth;
-    if (js_int(o, "max_depth", 1, 64, true, &v, e, sizeof e) < 0)
-        goto bad;
-    rs->max_depth = (int)v;
-    if (js_num(o, "cutoff", 0, 1, &rs->cutoff, e, sizeof e) < 0)
-        goto bad;
-    if (spd) {
-        if (!cJSON_IsBool(spd)) {
-            snprintf(e, sizeof e, "spd: expected true or false");
-            goto bad;
-        }
-        rs->spd = cJSON_IsTrue(spd);
-    }
-    v = rs->tex_filter;
-    if (js_int(o, "tex_filter", -1, 1, true, &v, e, sizeof e) < 0)
-        goto bad;
-    rs->tex_filter = (int)v;
-    if (js_enum(o, "debug", debug_names, 3, &dbg, e, sizeof e) < 0)
-        goto bad;
-    rs->debug = (enum debug_view)dbg;
-    if (js_enum(o, "accel", accel_names, 4, &accel, e, sizeof e) < 0)
-        goto bad;
-    j->accel = (enum accel_kind)accel;
-    v = j->bits;
-    if (js_int(o, "bits", 8, 16, true, &v, e, sizeof e) < 0)
-        goto bad;
-    j->bits = (int)v;
-    v = 0;
-    if (js_int(o, "band_rows", 0, PROTO_MAX_SIDE, true, &v, e, sizeof e) < 0)
-        goto bad;
-    j->band_rows = (int)v;
-    v = 0;
-    if (js_int(o, "priority", -1000, 1000, true, &v, e, sizeof e) < 0)
-        goto bad;
-    j->priority = (int)v;
-    if (js_str(o, "scene", false, j->scene, sizeof j->scene, e, sizeof e) < 0)
-        goto bad;
-    if (js_str(o, "token", true, j->token, sizeof j->token, e, sizeof e) < 0)
-        goto bad;
-    return proto_job_check(j, err, errlen);
-bad:
-    seterr(err, errlen, "job: %s", e);
-    return -1;
-}
-
-char *proto_job_to_json(const proto_job_t *j)
-{
-    cJSON *o = job_to_cjson(j);
+    cJSON *o = obj_new(t, base);
     if (!o)
         return NULL;
     char *s = cJSON_PrintUnformatted(o);
@@ -493,285 +582,250 @@ char *proto_job_to_json(const proto_job_t *j)
     return s;
 }
 
-int proto_job_from_json(const char *text, size_t len, proto_job_t *j, char *err, size_t errlen)
+/* ---- reading --------------------------------------------------------------- */
+
+static int obj_get(const cJSON *o, const table_t *t, void *base, const char *path, char *err,
+                   size_t errlen);
+
+/* Reads field f of o into the struct at base; messages start with
+ * path + key. 0 / -1 with err. */
+static int field_get(const cJSON *o, const field_t *f, void *base, const char *path, char *err,
+                     size_t errlen)
 {
-    cJSON *o = js_parse((const uint8_t *)text, len, err, errlen);
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, f->key);
+    char *p = (char *)base + f->off;
+    char sub[96];
+    if (v && f->type == F_ENUM && cJSON_IsString(v) && v->valuestring && !v->valuestring[0])
+        v = NULL; /* "" is no name: the default */
+    if (!v) {
+        if (!(f->flags & F_REQUIRED))
+            return 0;
+        seterr(err, errlen, "%s%s: missing", path, f->key);
+        return -1;
+    }
+    switch (f->type) {
+    case F_INT:
+    case F_U32:
+    case F_U64:
+    case F_REAL:
+    case F_EXACT: {
+        double d = v->valuedouble;
+        if (!cJSON_IsNumber(v) || !isfinite(d) || (!is_real(f) && d != floor(d))) {
+            seterr(err, errlen, "%s%s: expected %s", path, f->key,
+                   is_real(f) ? "a number" : "an integer");
+            return -1;
+        }
+        if (!num_in_range(f, d)) {
+            range_err(f, path, d, err, errlen);
+            return -1;
+        }
+        num_set(f, p, d);
+        return 0;
+    }
+    case F_BOOL: {
+        if (!cJSON_IsBool(v)) {
+            seterr(err, errlen, "%s%s: expected true or false", path, f->key);
+            return -1;
+        }
+        bool b = cJSON_IsTrue(v);
+        memcpy(p, &b, sizeof b);
+        return 0;
+    }
+    case F_TEXT:
+        if (!cJSON_IsString(v) || !v->valuestring || strlen(v->valuestring) >= f->size) {
+            seterr(err, errlen, "%s%s: expected a string of at most %zu bytes", path, f->key,
+                   f->size - 1);
+            return -1;
+        }
+        snprintf(p, f->size, "%s", v->valuestring);
+        return 0;
+    case F_ENUM: {
+        int e;
+        if (!cJSON_IsString(v) || !v->valuestring) {
+            seterr(err, errlen, "%s%s: expected a name", path, f->key);
+            return -1;
+        }
+        if (f->names->parse(v->valuestring, &e) < 0) {
+            seterr(err, errlen, "%s%s: unknown value \"%.40s\"", path, f->key, v->valuestring);
+            return -1;
+        }
+        memcpy(p, &e, sizeof e);
+        return 0;
+    }
+    case F_COUNTERS:
+        if (!cJSON_IsObject(v)) {
+            seterr(err, errlen, "%s%s: expected an object", path, f->key);
+            return -1;
+        }
+        snprintf(sub, sizeof sub, "%s%s.", path, f->key);
+        for (size_t i = 0; i < COUNTERS_NFIELDS; i++) {
+            field_t cf = counter_field(i);
+            if (field_get(v, &cf, p, sub, err, errlen) < 0)
+                return -1;
+        }
+        return 0;
+    case F_LIST: {
+        int n = cJSON_GetArraySize(v);
+        if (!cJSON_IsArray(v) || n < 0 || n > f->hi) {
+            seterr(err, errlen, "%s%s: expected an array of at most %.0f objects", path, f->key,
+                   f->hi);
+            return -1;
+        }
+        char *arr = calloc((size_t)n + 1, f->size);
+        if (!arr) {
+            seterr(err, errlen, "out of memory");
+            return -1;
+        }
+        memcpy(p, &arr, sizeof arr); /* owned by the struct from here on */
+        size_t count = 0;
+        const cJSON *it;
+        cJSON_ArrayForEach(it, v)
+        {
+            if (!cJSON_IsObject(it)) {
+                seterr(err, errlen, "%s%s[%zu]: expected an object", path, f->key, count);
+                return -1;
+            }
+            snprintf(sub, sizeof sub, "%s%s[%zu].", path, f->key, count);
+            if (obj_get(it, f->sub, arr + count * f->size, sub, err, errlen) < 0)
+                return -1;
+            count++;
+            memcpy((char *)base + f->count_off, &count, sizeof count);
+        }
+        return 0;
+    }
+    }
+    seterr(err, errlen, "%s%s: no such type", path, f->key);
+    return -1;
+}
+
+/* Reads every field of t from o into the struct at base (holding the
+ * defaults). 0 / -1 with err; F_LIST arrays are the struct's even then. */
+static int obj_get(const cJSON *o, const table_t *t, void *base, const char *path, char *err,
+                   size_t errlen)
+{
+    for (size_t i = 0; i < t->n; i++)
+        if (field_get(o, &t->f[i], base, path, err, errlen) < 0)
+            return -1;
+    return 0;
+}
+
+/* Holds the numbers of a struct built in code to t's ranges, as
+ * obj_get() does those it reads. 0 / -1 with err. */
+static int obj_check(const table_t *t, const void *base, char *err, size_t errlen)
+{
+    for (size_t i = 0; i < t->n; i++) {
+        const field_t *f = &t->f[i];
+        if (!is_num(f))
+            continue;
+        double v = num_get(f, (const char *)base + f->off);
+        if (!num_in_range(f, v)) {
+            range_err(f, "", v, err, errlen);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static cJSON *js_parse(const uint8_t *data, size_t len, char *err, size_t errlen)
+{
+    if (len == 0 || len > PROTO_MAX_JSON) {
+        seterr(err, errlen, "JSON payload of %zu bytes (1..%d allowed)", len, PROTO_MAX_JSON);
+        return NULL;
+    }
+    cJSON *o = cJSON_ParseWithLength((const char *)data, len);
+    if (!o || !cJSON_IsObject(o)) {
+        cJSON_Delete(o);
+        seterr(err, errlen, "payload is not a JSON object");
+        return NULL;
+    }
+    return o;
+}
+
+/* Parses a JSON payload into the struct at base with its table. 0 / -1
+ * with err. */
+static int js_get(const uint8_t *data, size_t len, const table_t *t, void *base, char *err,
+                  size_t errlen)
+{
+    cJSON *o = js_parse(data, len, err, errlen);
     if (!o)
         return -1;
-    int rc = job_from_cjson(o, j, err, errlen);
+    int rc = obj_get(o, t, base, "", err, errlen);
     cJSON_Delete(o);
     return rc;
 }
 
-/* ---- reply JSON ----------------------------------------------------------- */
+/* ---- jobs ------------------------------------------------------------------ */
 
-static cJSON *counters_to_cjson(const counters_t *c)
-{
-    uint64_t v[COUNTERS_NFIELDS];
-    memcpy(v, c, sizeof v);
-    cJSON *o = cJSON_CreateObject();
-    if (!o)
-        return NULL;
-    for (size_t i = 0; i < COUNTERS_NFIELDS; i++) {
-        if (!js_add_num(o, counters_names[i], (double)v[i])) {
-            cJSON_Delete(o);
-            return NULL;
-        }
-    }
-    return o;
-}
+/* What a farm job may ask for, on top of the renderer's own rules: the
+ * master holds the whole image as float RGB (12 bytes a pixel, 768 MiB at
+ * PROTO_MAX_PIXELS), and only the debug views with a name travel. */
+static const render_limits_t farm_limits = {PROTO_MAX_SIDE, PROTO_MAX_PIXELS, DEBUG_NORMALS,
+                                            "on a farm"};
 
-static int counters_from_cjson(const cJSON *o, counters_t *c, char *err, size_t errlen)
+int proto_job_check(const proto_job_t *j, char *err, size_t errlen)
 {
-    uint64_t v[COUNTERS_NFIELDS];
-    memset(v, 0, sizeof v);
-    if (o) {
-        if (!cJSON_IsObject(o)) {
-            seterr(err, errlen, "counters: expected an object");
-            return -1;
-        }
-        for (size_t i = 0; i < COUNTERS_NFIELDS; i++) {
-            long long x = 0;
-            if (js_int(o, counters_names[i], 0, 9007199254740992LL, true, &x, err, errlen) < 0)
-                return -1;
-            v[i] = (uint64_t)x;
-        }
+    char e[224];
+    size_t nt = strnlen(j->token, sizeof j->token);
+    size_t ns = strnlen(j->scene, sizeof j->scene);
+    if (render_settings_check(&j->rs, &farm_limits, e, sizeof e) < 0 ||
+        obj_check(&job_table, j, e, sizeof e) < 0)
+        goto bad;
+    if ((unsigned)j->accel > ACCEL_BVH) {
+        snprintf(e, sizeof e, "accel %s: a farm job takes none, sphere, spheres or bvh",
+                 accel_kind_name(j->accel));
+        goto bad;
     }
-    memcpy(c, v, sizeof v);
-    return 0;
-}
-
-static cJSON *status_to_cjson(const proto_job_status_t *s)
-{
-    cJSON *o = cJSON_CreateObject();
-    if (!o)
-        return NULL;
-    cJSON *c = counters_to_cjson(&s->counters);
-    bool ok = c && cJSON_AddItemToObject(o, "counters", c);
-    if (!ok)
-        cJSON_Delete(c);
-    ok = ok && js_add_num(o, "id", (double)s->id) &&
-         cJSON_AddStringToObject(o, "state", proto_job_state_name(s->state)) &&
-         js_add_num(o, "width", s->width) && js_add_num(o, "height", s->height) &&
-         js_add_num(o, "priority", s->priority) && js_add_num(o, "bands_done", s->bands_done) &&
-         js_add_num(o, "bands_total", s->bands_total) && js_add_num(o, "rows_done", s->rows_done) &&
-         js_add_num(o, "elapsed_s", s->elapsed_s) && js_add_num(o, "render_s", s->render_s) &&
-         cJSON_AddStringToObject(o, "scene", s->scene) &&
-         cJSON_AddStringToObject(o, "error", s->error);
-    if (!ok) {
-        cJSON_Delete(o);
-        return NULL;
+    if (j->bits != 8 && j->bits != 16) {
+        snprintf(e, sizeof e, "bits %d: must be 8 or 16", j->bits);
+        goto bad;
     }
-    return o;
-}
-
-static int status_from_cjson(const cJSON *o, proto_job_status_t *s, char *err, size_t errlen)
-{
-    memset(s, 0, sizeof *s);
-    if (!cJSON_IsObject(o)) {
-        seterr(err, errlen, "jobs[]: expected objects");
-        return -1;
+    if (j->band_rows < 0 || j->band_rows > j->rs.height) {
+        snprintf(e, sizeof e, "band_rows %d: must be 0..%d (the height)", j->band_rows,
+                 j->rs.height);
+        goto bad;
     }
-    long long v;
-    char state[32] = "";
-    if (js_int(o, "id", 0, 9007199254740992LL, false, &v, err, errlen) < 0)
-        return -1;
-    s->id = (uint64_t)v;
-    if (js_str(o, "state", false, state, sizeof state, err, errlen) < 0)
-        return -1;
-    s->state = name_index(state_names, JOB_CANCELLED + 1, state);
-    if (s->state < 0) {
-        seterr(err, errlen, "state: unknown value");
-        return -1;
+    if (nt > PROTO_TOKEN_LEN || strspn(j->token, "0123456789abcdef") != nt) {
+        snprintf(e, sizeof e, "token: must be at most %d lower-case hex digits", PROTO_TOKEN_LEN);
+        goto bad;
     }
-    if (js_int(o, "width", 0, PROTO_MAX_SIDE, false, &v, err, errlen) < 0)
-        return -1;
-    s->width = (int)v;
-    if (js_int(o, "height", 0, PROTO_MAX_SIDE, false, &v, err, errlen) < 0)
-        return -1;
-    s->height = (int)v;
-    v = 0;
-    if (js_int(o, "priority", -1000, 1000, true, &v, err, errlen) < 0)
-        return -1;
-    s->priority = (int)v;
-    if (js_int(o, "bands_done", 0, UINT32_MAX, false, &v, err, errlen) < 0)
-        return -1;
-    s->bands_done = (uint32_t)v;
-    if (js_int(o, "bands_total", 0, UINT32_MAX, false, &v, err, errlen) < 0)
-        return -1;
-    s->bands_total = (uint32_t)v;
-    if (js_int(o, "rows_done", 0, PROTO_MAX_SIDE, false, &v, err, errlen) < 0)
-        return -1;
-    s->rows_done = (uint32_t)v;
-    if (js_num(o, "elapsed_s", 0, 1e12, &s->elapsed_s, err, errlen) < 0 ||
-        js_num(o, "render_s", 0, 1e12, &s->render_s, err, errlen) < 0)
-        return -1;
-    if (js_str(o, "scene", true, s->scene, sizeof s->scene, err, errlen) < 0 ||
-        js_str(o, "error", true, s->error, sizeof s->error, err, errlen) < 0)
-        return -1;
-    return counters_from_cjson(cJSON_GetObjectItemCaseSensitive(o, "counters"), &s->counters,
-                               err, errlen);
-}
-
-static cJSON *worker_to_cjson(const proto_worker_info_t *w)
-{
-    cJSON *o = cJSON_CreateObject();
-    if (!o)
-        return NULL;
-    bool ok = js_add_num(o, "id", (double)w->id) && cJSON_AddStringToObject(o, "name", w->name) &&
-              js_add_num(o, "threads", w->threads) && js_add_num(o, "credit", w->credit) &&
-              js_add_num(o, "inflight", w->inflight) &&
-              js_add_num(o, "bands_done", (double)w->bands_done) &&
-              js_add_num(o, "last_seen_s", w->last_seen_s);
-    if (!ok) {
-        cJSON_Delete(o);
-        return NULL;
-    }
-    return o;
-}
-
-static int worker_from_cjson(const cJSON *o, proto_worker_info_t *w, char *err, size_t errlen)
-{
-    memset(w, 0, sizeof *w);
-    if (!cJSON_IsObject(o)) {
-        seterr(err, errlen, "workers[]: expected objects");
-        return -1;
-    }
-    long long v;
-    if (js_int(o, "id", 0, 9007199254740992LL, false, &v, err, errlen) < 0)
-        return -1;
-    w->id = (uint64_t)v;
-    if (js_str(o, "name", true, w->name, sizeof w->name, err, errlen) < 0)
-        return -1;
-    if (js_int(o, "threads", 0, PROTO_MAX_THREADS, false, &v, err, errlen) < 0)
-        return -1;
-    w->threads = (int)v;
-    if (js_int(o, "credit", 0, PROTO_MAX_CREDIT, false, &v, err, errlen) < 0)
-        return -1;
-    w->credit = (int)v;
-    if (js_int(o, "inflight", 0, PROTO_MAX_CREDIT, false, &v, err, errlen) < 0)
-        return -1;
-    w->inflight = (int)v;
-    if (js_int(o, "bands_done", 0, 9007199254740992LL, false, &v, err, errlen) < 0)
-        return -1;
-    w->bands_done = (uint64_t)v;
-    return js_num(o, "last_seen_s", 0, 1e12, &w->last_seen_s, err, errlen);
-}
-
-static cJSON *reply_to_cjson(const proto_reply_t *r)
-{
-    cJSON *o = cJSON_CreateObject();
-    if (!o)
-        return NULL;
-    if (!cJSON_AddBoolToObject(o, "ok", r->ok) || !cJSON_AddStringToObject(o, "error", r->error) ||
-        !js_add_num(o, "job", (double)r->job))
-        goto oom;
-    if (r->jobs) {
-        cJSON *a = cJSON_AddArrayToObject(o, "jobs");
-        if (!a)
-            goto oom;
-        for (size_t i = 0; i < r->njobs; i++) {
-            cJSON *s = status_to_cjson(&r->jobs[i]);
-            if (!s || !cJSON_AddItemToArray(a, s)) {
-                cJSON_Delete(s);
-                goto oom;
-            }
-        }
-    }
-    if (r->workers) {
-        cJSON *a = cJSON_AddArrayToObject(o, "workers");
-        if (!a)
-            goto oom;
-        for (size_t i = 0; i < r->nworkers; i++) {
-            cJSON *s = worker_to_cjson(&r->workers[i]);
-            if (!s || !cJSON_AddItemToArray(a, s)) {
-                cJSON_Delete(s);
-                goto oom;
-            }
-        }
-    }
-    return o;
-oom:
-    cJSON_Delete(o);
-    return NULL;
-}
-
-/* The optional list at key of a reply: *arr NULL when absent, else an
- * array of *n <= PROTO_MAX_JOBS_LISTED items. */
-static int js_list(const cJSON *o, const char *key, const cJSON **arr, int *n, char *err,
-                   size_t errlen)
-{
-    *arr = cJSON_GetObjectItemCaseSensitive(o, key);
-    *n = 0;
-    if (!*arr)
-        return 0;
-    *n = cJSON_GetArraySize(*arr);
-    if (!cJSON_IsArray(*arr) || *n < 0 || *n > PROTO_MAX_JOBS_LISTED) {
-        seterr(err, errlen, "reply: %s: expected an array of at most %d", key,
-               PROTO_MAX_JOBS_LISTED);
-        return -1;
+    if (ns == 0 || ns > PROTO_MAX_TEXT || j->scene[0] == '/' || strstr(j->scene, "..")) {
+        snprintf(e, sizeof e, "scene: must be a name of 1..%d bytes in the bundle, not absolute, "
+                 "without \"..\"", PROTO_MAX_TEXT);
+        goto bad;
     }
     return 0;
+bad:
+    seterr(err, errlen, "job: %s", e);
+    return -1;
 }
 
-static int reply_from_cjson(const cJSON *o, proto_reply_t *r, char *err, size_t errlen)
+static int job_get(const uint8_t *data, size_t len, proto_job_t *j, char *err, size_t errlen)
 {
-    const cJSON *ok = cJSON_GetObjectItemCaseSensitive(o, "ok");
-    if (!cJSON_IsBool(ok)) {
-        seterr(err, errlen, "reply: ok: expected true or false");
+    char e[224];
+    proto_job_default(j);
+    if (js_get(data, len, &job_table, j, e, sizeof e) < 0) {
+        seterr(err, errlen, "job: %s", e);
         return -1;
     }
-    r->ok = cJSON_IsTrue(ok);
-    if (js_str(o, "error", true, r->error, sizeof r->error, err, errlen) < 0)
-        return -1;
-    long long v = 0;
-    if (js_int(o, "job", 0, 9007199254740992LL, true, &v, err, errlen) < 0)
-        return -1;
-    r->job = (uint64_t)v;
-    const cJSON *jobs, *ws, *it;
-    int n;
-    if (js_list(o, "jobs", &jobs, &n, err, errlen) < 0)
-        return -1;
-    if (jobs) {
-        r->jobs = calloc((size_t)n + 1, sizeof *r->jobs);
-        if (!r->jobs) {
-            seterr(err, errlen, "out of memory");
-            return -1;
-        }
-        cJSON_ArrayForEach(it, jobs)
-        {
-            if (status_from_cjson(it, &r->jobs[r->njobs], err, errlen) < 0)
-                return -1;
-            r->njobs++;
-        }
-    }
-    if (js_list(o, "workers", &ws, &n, err, errlen) < 0)
-        return -1;
-    if (ws) {
-        r->workers = calloc((size_t)n + 1, sizeof *r->workers);
-        if (!r->workers) {
-            seterr(err, errlen, "out of memory");
-            return -1;
-        }
-        cJSON_ArrayForEach(it, ws)
-        {
-            if (worker_from_cjson(it, &r->workers[r->nworkers], err, errlen) < 0)
-                return -1;
-            r->nworkers++;
-        }
-    }
-    return 0;
+    return proto_job_check(j, err, errlen);
+}
+
+char *proto_job_to_json(const proto_job_t *j)
+{
+    return obj_text(&job_table, j);
+}
+
+int proto_job_from_json(const char *text, size_t len, proto_job_t *j, char *err, size_t errlen)
+{
+    return job_get((const uint8_t *)text, len, j, err, errlen);
 }
 
 /* ---- encode --------------------------------------------------------------- */
 
-/* Appends a cJSON object as text (frees o). */
-static int add_json(frames_t *fr, cJSON *o)
+/* Appends the struct at base as a JSON frame. */
+static int add_json(frames_t *fr, const table_t *t, const void *base)
 {
-    if (!o)
-        return -1;
-    char *s = cJSON_PrintUnformatted(o);
-    cJSON_Delete(o);
+    char *s = obj_text(t, base);
     if (!s)
         return -1;
     size_t n = strlen(s);
@@ -795,30 +849,14 @@ int proto_encode(const proto_msg_t *m, frames_t *fr)
     if (frames_add(fr, PROTO_HEADER, PROTO_HEADER_LEN) < 0 || frames_add(fr, &cmd, 1) < 0)
         goto fail;
     switch (m->cmd) {
-    case PROTO_HELLO: {
-        cJSON *o = cJSON_CreateObject();
-        if (o && !(js_add_num(o, "threads", m->hello.threads) &&
-                   js_add_num(o, "credit", m->hello.credit) &&
-                   cJSON_AddStringToObject(o, "name", m->hello.name))) {
-            cJSON_Delete(o);
-            o = NULL;
-        }
-        if (add_json(fr, o) < 0)
+    case PROTO_HELLO:
+        if (add_json(fr, &hello_table, &m->hello) < 0)
             goto fail;
         break;
-    }
-    case PROTO_WELCOME: {
-        cJSON *o = cJSON_CreateObject();
-        if (o && !(js_add_num(o, "heartbeat_ms", m->welcome.heartbeat_ms) &&
-                   js_add_num(o, "liveness", m->welcome.liveness) &&
-                   js_add_num(o, "credit", m->welcome.credit))) {
-            cJSON_Delete(o);
-            o = NULL;
-        }
-        if (add_json(fr, o) < 0)
+    case PROTO_WELCOME:
+        if (add_json(fr, &welcome_table, &m->welcome) < 0)
             goto fail;
         break;
-    }
     case PROTO_W_HEARTBEAT:
     case PROTO_M_HEARTBEAT:
     case PROTO_BYE:
@@ -839,7 +877,8 @@ int proto_encode(const proto_msg_t *m, frames_t *fr)
         put_u32(b + 12, m->y0);
         put_u32(b + 16, m->y1);
         if (frames_add(fr, b, PROTO_TASK_HEAD_LEN) < 0 ||
-            frames_add(fr, m->hash, PROTO_HASH_LEN) < 0 || add_json(fr, job_to_cjson(&m->jobspec)) < 0)
+            frames_add(fr, m->hash, PROTO_HASH_LEN) < 0 ||
+            add_json(fr, &job_table, &m->jobspec) < 0)
             goto fail;
         break;
     case PROTO_RESULT: {
@@ -875,7 +914,7 @@ int proto_encode(const proto_msg_t *m, frames_t *fr)
             goto fail;
         break;
     case PROTO_SUBMIT:
-        if (add_json(fr, job_to_cjson(&m->jobspec)) < 0 ||
+        if (add_json(fr, &job_table, &m->jobspec) < 0 ||
             frames_add(fr, m->hash, PROTO_HASH_LEN) < 0 ||
             frames_add_ref(fr, m->blob, m->blob_len) < 0)
             goto fail;
@@ -892,7 +931,7 @@ int proto_encode(const proto_msg_t *m, frames_t *fr)
             goto fail;
         break;
     case PROTO_REPLY:
-        if (add_json(fr, reply_to_cjson(&m->reply)) < 0)
+        if (add_json(fr, &reply_table, &m->reply) < 0)
             goto fail;
         if (m->blob && frames_add_ref(fr, m->blob, m->blob_len) < 0)
             goto fail;
@@ -972,40 +1011,22 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
     m->cmd = fr->f[1].data[0];
     const char *name = proto_cmd_name(m->cmd);
     const frame_t *p = &fr->f[2]; /* first payload frame (valid when n > 2) */
-    cJSON *o = NULL;
-    char e[200];
+    char e[256];
     e[0] = 0;
-    long long v;
     switch (m->cmd) {
     case PROTO_HELLO:
         if (need_frames(fr, 3, false, name, err, errlen) < 0)
             return PROTO_EBAD;
-        if (!(o = js_parse(p->data, p->len, e, sizeof e)))
+        if (js_get(p->data, p->len, &hello_table, &m->hello, e, sizeof e) < 0)
             goto bad;
-        if (js_int(o, "threads", 1, PROTO_MAX_THREADS, false, &v, e, sizeof e) < 0)
-            goto bad;
-        m->hello.threads = (int)v;
-        v = m->hello.threads;
-        if (js_int(o, "credit", 1, PROTO_MAX_CREDIT, true, &v, e, sizeof e) < 0)
-            goto bad;
-        m->hello.credit = (int)v;
-        if (js_str(o, "name", true, m->hello.name, sizeof m->hello.name, e, sizeof e) < 0)
-            goto bad;
+        if (m->hello.credit == 0) /* absent (a credit read is >= 1) */
+            m->hello.credit = m->hello.threads;
         break;
     case PROTO_WELCOME:
         if (need_frames(fr, 3, false, name, err, errlen) < 0)
             return PROTO_EBAD;
-        if (!(o = js_parse(p->data, p->len, e, sizeof e)))
+        if (js_get(p->data, p->len, &welcome_table, &m->welcome, e, sizeof e) < 0)
             goto bad;
-        if (js_int(o, "heartbeat_ms", 10, 3600000, false, &v, e, sizeof e) < 0)
-            goto bad;
-        m->welcome.heartbeat_ms = (int)v;
-        if (js_int(o, "liveness", 1, 1000, false, &v, e, sizeof e) < 0)
-            goto bad;
-        m->welcome.liveness = (int)v;
-        if (js_int(o, "credit", 1, PROTO_MAX_CREDIT, false, &v, e, sizeof e) < 0)
-            goto bad;
-        m->welcome.credit = (int)v;
         break;
     case PROTO_W_HEARTBEAT:
     case PROTO_M_HEARTBEAT:
@@ -1038,9 +1059,7 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
         m->y0 = get_u32(p->data + 12);
         m->y1 = get_u32(p->data + 16);
         memcpy(m->hash, fr->f[3].data, PROTO_HASH_LEN);
-        if (!(o = js_parse(fr->f[4].data, fr->f[4].len, e, sizeof e)))
-            goto bad;
-        if (job_from_cjson(o, &m->jobspec, e, sizeof e) < 0)
+        if (job_get(fr->f[4].data, fr->f[4].len, &m->jobspec, e, sizeof e) < 0)
             goto bad;
         if (m->y0 >= m->y1 || m->y1 > (uint32_t)m->jobspec.rs.height) {
             snprintf(e, sizeof e, "rows %u..%u outside the image", m->y0, m->y1);
@@ -1104,9 +1123,7 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
         if (need_frames(fr, 5, false, name, err, errlen) < 0 ||
             need_len(&fr->f[3], PROTO_HASH_LEN, "hash", err, errlen) < 0)
             return PROTO_EBAD;
-        if (!(o = js_parse(p->data, p->len, e, sizeof e)))
-            goto bad;
-        if (job_from_cjson(o, &m->jobspec, e, sizeof e) < 0)
+        if (job_get(p->data, p->len, &m->jobspec, e, sizeof e) < 0)
             goto bad;
         memcpy(m->hash, fr->f[3].data, PROTO_HASH_LEN);
         m->blob = fr->f[4].data;
@@ -1138,9 +1155,7 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
     case PROTO_REPLY:
         if (need_frames(fr, 3, true, name, err, errlen) < 0)
             return PROTO_EBAD;
-        if (!(o = js_parse(p->data, p->len, e, sizeof e)))
-            goto bad;
-        if (reply_from_cjson(o, &m->reply, e, sizeof e) < 0) {
+        if (js_get(p->data, p->len, &reply_table, &m->reply, e, sizeof e) < 0) {
             proto_msg_release(m);
             goto bad;
         }
@@ -1158,10 +1173,8 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
         seterr(err, errlen, "unknown command 0x%02x", (unsigned)m->cmd);
         return PROTO_EBAD;
     }
-    cJSON_Delete(o);
     return PROTO_OK;
 bad:
-    cJSON_Delete(o);
     seterr(err, errlen, "%s: %s", name, e);
     return PROTO_EBAD;
 }

@@ -25,6 +25,10 @@
  *
  * proto_decode() validates everything - frame count, sizes, ranges of every
  * number, JSON types - before a field is used; it never asserts on input.
+ * Every JSON payload struct (job, hello, welcome, reply with its job
+ * statuses and worker infos) has one table of fields in proto.c that both
+ * writes and reads it; a job's render settings are then held to the
+ * renderer's one validator (render/settings.h) with the farm's limits.
  * Decoded messages point into the frames (blob, pixels): keep the frames
  * alive while using them.
  */
@@ -50,11 +54,14 @@
 #define PROTO_MAX_TEXT 255                /* reason strings, names */
 #define PROTO_TOKEN_LEN 32                /* hex digits of a SUBMIT's token */
 #define PROTO_MAX_MSG (512u * 1024 * 1024) /* ZMQ_MAXMSGSIZE default, bytes */
+/* A farm job's image, tighter than an in-process render's (render/settings.h):
+ * the master holds the whole image as float RGB, 12 bytes a pixel. */
 #define PROTO_MAX_SIDE 32768              /* image width / height */
-#define PROTO_MAX_PIXELS (1u << 26)       /* width * height (64 Mpixel) */
+#define PROTO_MAX_PIXELS (1u << 26)       /* width * height (64 Mpixel, 768 MiB of floats) */
 #define PROTO_MAX_THREADS 1024            /* threads a worker may announce */
 #define PROTO_MAX_CREDIT 4096             /* bands a worker may hold */
 #define PROTO_MAX_JOBS_LISTED 1024        /* entries in a STATUS reply */
+#define PROTO_MAX_PRIORITY 1000           /* a job's priority: -1000..1000 */
 
 /* ---- commands ------------------------------------------------------------
  *
@@ -253,10 +260,16 @@ enum { PROTO_OK = 0, PROTO_EBAD = -1, PROTO_EVERSION = -2 };
 int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen);
 
 /* Encodes m into fr (initialised here). Blobs are referenced, not copied:
- * m->blob must outlive fr. 0 / -1 (OOM or a field out of range). */
+ * m->blob must outlive fr. 0 / -1 (OOM, an unknown command, a JSON payload
+ * over PROTO_MAX_JSON, or a value JSON cannot carry: a render setting's
+ * double that is not finite, a text without its NUL). */
 int proto_encode(const proto_msg_t *m, frames_t *fr);
 
-/* Validates a job's fields (ranges, sizes); 0 / -1 with err. */
+/* Validates a job: its render settings with render_settings_check() and
+ * the farm's limits (PROTO_MAX_SIDE, PROTO_MAX_PIXELS, the named debug
+ * views), then the farm's own rules: a bit-identical accel (not embree),
+ * bits 8 or 16, band_rows 0..height, priority, token and scene name.
+ * 0 / -1 with err ("job: FIELD VALUE: the limit"). */
 int proto_job_check(const proto_job_t *j, char *err, size_t errlen);
 
 /* Float pixels to / from the wire (little-endian float32). n floats. */

@@ -29,10 +29,11 @@
 enum aa_mode { AA_NONE = 0, AA_WHITTED = 1, AA_GRID = 2 };
 /* Debug views. DEBUG_COST: channel 0 = bounding + primitive tests of the
  * pixel's centre ray tree. DEBUG_NORMALS: the shading normal of the first
- * hit as a colour, (n + 1) / 2, through the usual sampler. DEBUG_SAMPLES: the normal image, but channel
- * 0 of every pixel holds the number of radiance samples spent on it
- * (corner samples count 1 per pixel: each is shared by four pixels); it
- * has no name: `rayfarm bench` sets it, no user option or farm job can. */
+ * hit as a colour, (n + 1) / 2, through the usual sampler. DEBUG_SAMPLES:
+ * the normal image, but channel 0 of every pixel holds the number of
+ * radiance samples spent on it (corner samples count 1 per pixel: each is
+ * shared by four pixels); it has no name: `rayfarm bench` sets it, no user
+ * option or farm job can. */
 enum debug_view { DEBUG_NONE = 0, DEBUG_COST = 1, DEBUG_NORMALS = 2, DEBUG_SAMPLES = 3 };
 
 /* ---- limits ----------------------------------------------------------------
