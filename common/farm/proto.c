@@ -1,4 +1,5 @@
 /* proto.c - encode and validating decode of RAYFARM01 messages. See proto.h. */
+#include "base/err.h"
 #include "base/le.h"
 #include "farm/proto.h"
 
@@ -6,7 +7,6 @@
 #include <inttypes.h>
 #include <limits.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -54,16 +54,6 @@ static int name_index(const char *const *names, int n, const char *s)
         if (strcmp(names[i], s) == 0)
             return i;
     return -1;
-}
-
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
 }
 
 /* ---- frames --------------------------------------------------------------- */
@@ -457,10 +447,10 @@ static void num_set(const field_t *f, void *p, double d)
 static void range_err(const field_t *f, const char *path, double v, char *err, size_t errlen)
 {
     if (is_real(f))
-        seterr(err, errlen, "%s%s %g: must be a number in [%g, %g]", path, f->key, v, f->lo,
+        err_set(err, errlen, "%s%s %g: must be a number in [%g, %g]", path, f->key, v, f->lo,
                f->hi);
     else
-        seterr(err, errlen, "%s%s %.17g: must be %.17g..%.17g", path, f->key, v, f->lo, f->hi);
+        err_set(err, errlen, "%s%s %.17g: must be %.17g..%.17g", path, f->key, v, f->lo, f->hi);
 }
 
 static bool num_in_range(const field_t *f, double v)
@@ -600,7 +590,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     if (!v) {
         if (!(f->flags & F_REQUIRED))
             return 0;
-        seterr(err, errlen, "%s%s: missing", path, f->key);
+        err_set(err, errlen, "%s%s: missing", path, f->key);
         return -1;
     }
     switch (f->type) {
@@ -611,7 +601,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     case F_EXACT: {
         double d = v->valuedouble;
         if (!cJSON_IsNumber(v) || !isfinite(d) || (!is_real(f) && d != floor(d))) {
-            seterr(err, errlen, "%s%s: expected %s", path, f->key,
+            err_set(err, errlen, "%s%s: expected %s", path, f->key,
                    is_real(f) ? "a number" : "an integer");
             return -1;
         }
@@ -624,7 +614,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     }
     case F_BOOL: {
         if (!cJSON_IsBool(v)) {
-            seterr(err, errlen, "%s%s: expected true or false", path, f->key);
+            err_set(err, errlen, "%s%s: expected true or false", path, f->key);
             return -1;
         }
         bool b = cJSON_IsTrue(v);
@@ -633,7 +623,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     }
     case F_TEXT:
         if (!cJSON_IsString(v) || !v->valuestring || strlen(v->valuestring) >= f->size) {
-            seterr(err, errlen, "%s%s: expected a string of at most %zu bytes", path, f->key,
+            err_set(err, errlen, "%s%s: expected a string of at most %zu bytes", path, f->key,
                    f->size - 1);
             return -1;
         }
@@ -642,11 +632,11 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     case F_ENUM: {
         int e;
         if (!cJSON_IsString(v) || !v->valuestring) {
-            seterr(err, errlen, "%s%s: expected a name", path, f->key);
+            err_set(err, errlen, "%s%s: expected a name", path, f->key);
             return -1;
         }
         if (f->names->parse(v->valuestring, &e) < 0) {
-            seterr(err, errlen, "%s%s: unknown value \"%.40s\"", path, f->key, v->valuestring);
+            err_set(err, errlen, "%s%s: unknown value \"%.40s\"", path, f->key, v->valuestring);
             return -1;
         }
         memcpy(p, &e, sizeof e);
@@ -654,7 +644,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     }
     case F_COUNTERS:
         if (!cJSON_IsObject(v)) {
-            seterr(err, errlen, "%s%s: expected an object", path, f->key);
+            err_set(err, errlen, "%s%s: expected an object", path, f->key);
             return -1;
         }
         snprintf(sub, sizeof sub, "%s%s.", path, f->key);
@@ -667,13 +657,13 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
     case F_LIST: {
         int n = cJSON_GetArraySize(v);
         if (!cJSON_IsArray(v) || n < 0 || n > f->hi) {
-            seterr(err, errlen, "%s%s: expected an array of at most %.0f objects", path, f->key,
+            err_set(err, errlen, "%s%s: expected an array of at most %.0f objects", path, f->key,
                    f->hi);
             return -1;
         }
         char *arr = calloc((size_t)n + 1, f->size);
         if (!arr) {
-            seterr(err, errlen, "out of memory");
+            err_set(err, errlen, "out of memory");
             return -1;
         }
         memcpy(p, &arr, sizeof arr); /* owned by the struct from here on */
@@ -682,7 +672,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
         cJSON_ArrayForEach(it, v)
         {
             if (!cJSON_IsObject(it)) {
-                seterr(err, errlen, "%s%s[%zu]: expected an object", path, f->key, count);
+                err_set(err, errlen, "%s%s[%zu]: expected an object", path, f->key, count);
                 return -1;
             }
             snprintf(sub, sizeof sub, "%s%s[%zu].", path, f->key, count);
@@ -694,7 +684,7 @@ static int field_get(const cJSON *o, const field_t *f, void *base, const char *p
         return 0;
     }
     }
-    seterr(err, errlen, "%s%s: no such type", path, f->key);
+    err_set(err, errlen, "%s%s: no such type", path, f->key);
     return -1;
 }
 
@@ -729,13 +719,13 @@ static int obj_check(const table_t *t, const void *base, char *err, size_t errle
 static cJSON *js_parse(const uint8_t *data, size_t len, char *err, size_t errlen)
 {
     if (len == 0 || len > PROTO_MAX_JSON) {
-        seterr(err, errlen, "JSON payload of %zu bytes (1..%d allowed)", len, PROTO_MAX_JSON);
+        err_set(err, errlen, "JSON payload of %zu bytes (1..%d allowed)", len, PROTO_MAX_JSON);
         return NULL;
     }
     cJSON *o = cJSON_ParseWithLength((const char *)data, len);
     if (!o || !cJSON_IsObject(o)) {
         cJSON_Delete(o);
-        seterr(err, errlen, "payload is not a JSON object");
+        err_set(err, errlen, "payload is not a JSON object");
         return NULL;
     }
     return o;
@@ -795,7 +785,7 @@ int proto_job_check(const proto_job_t *j, char *err, size_t errlen)
     }
     return 0;
 bad:
-    seterr(err, errlen, "job: %s", e);
+    err_set(err, errlen, "job: %s", e);
     return -1;
 }
 
@@ -804,7 +794,7 @@ static int job_get(const uint8_t *data, size_t len, proto_job_t *j, char *err, s
     char e[224];
     proto_job_default(j);
     if (js_get(data, len, &job_table, j, e, sizeof e) < 0) {
-        seterr(err, errlen, "job: %s", e);
+        err_set(err, errlen, "job: %s", e);
         return -1;
     }
     return proto_job_check(j, err, errlen);
@@ -968,7 +958,7 @@ static int need_frames(const frames_t *fr, int want, bool opt_last, const char *
 {
     if (fr->n == want || (opt_last && fr->n == want + 1))
         return 0;
-    seterr(err, errlen, "%s: %d frames, expected %d", name, fr->n, want);
+    err_set(err, errlen, "%s: %d frames, expected %d", name, fr->n, want);
     return -1;
 }
 
@@ -976,7 +966,7 @@ static int need_len(const frame_t *f, size_t want, const char *what, char *err, 
 {
     if (f->len == want)
         return 0;
-    seterr(err, errlen, "%s: %zu bytes, expected %zu", what, f->len, want);
+    err_set(err, errlen, "%s: %zu bytes, expected %zu", what, f->len, want);
     return -1;
 }
 
@@ -984,7 +974,7 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
 {
     proto_msg_init(m, 0);
     if (fr->n < 2) {
-        seterr(err, errlen, "message of %d frames", fr->n);
+        err_set(err, errlen, "message of %d frames", fr->n);
         return PROTO_EBAD;
     }
     const frame_t *h = &fr->f[0];
@@ -993,7 +983,7 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
         if (h->len >= idlen && h->len <= 32 && memcmp(h->data, PROTO_ID, idlen) == 0) {
             char peer[40];
             get_text(peer, sizeof peer, h);
-            seterr(err, errlen, "protocol version mismatch: peer speaks %s, this is %s", peer,
+            err_set(err, errlen, "protocol version mismatch: peer speaks %s, this is %s", peer,
                    PROTO_HEADER);
             if (fr->n >= 3 && fr->f[1].len == 1 && fr->f[1].data[0] == PROTO_ERROR) {
                 m->cmd = PROTO_ERROR;
@@ -1001,11 +991,11 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
             }
             return PROTO_EVERSION;
         }
-        seterr(err, errlen, "not a RAYFARM message");
+        err_set(err, errlen, "not a RAYFARM message");
         return PROTO_EBAD;
     }
     if (fr->f[1].len != 1) {
-        seterr(err, errlen, "command frame of %zu bytes", fr->f[1].len);
+        err_set(err, errlen, "command frame of %zu bytes", fr->f[1].len);
         return PROTO_EBAD;
     }
     m->cmd = fr->f[1].data[0];
@@ -1170,11 +1160,11 @@ int proto_decode(const frames_t *fr, proto_msg_t *m, char *err, size_t errlen)
         get_text(m->text, sizeof m->text, p);
         break;
     default:
-        seterr(err, errlen, "unknown command 0x%02x", (unsigned)m->cmd);
+        err_set(err, errlen, "unknown command 0x%02x", (unsigned)m->cmd);
         return PROTO_EBAD;
     }
     return PROTO_OK;
 bad:
-    seterr(err, errlen, "%s: %s", name, e);
+    err_set(err, errlen, "%s: %s", name, e);
     return PROTO_EBAD;
 }

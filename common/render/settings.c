@@ -5,25 +5,15 @@
 #include "render/settings.h"
 
 #include <limits.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/err.h"
 #include "scene/texture.h"
 
 const render_limits_t render_limits_local = {
     RENDER_MAX_SIDE, (uint64_t)RENDER_MAX_SIDE * RENDER_MAX_SIDE, DEBUG_SAMPLES, NULL};
-
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (!err || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
 
 void render_settings_default(render_settings_t *rs)
 {
@@ -73,14 +63,14 @@ static int check_range(const render_settings_t *rs, const struct range *r, char 
         memcpy(&v, p, sizeof v);
         if (v >= r->lo && v <= r->hi) /* false for NaN */
             return 0;
-        seterr(err, errlen, "%s %g: must be a number in [%g, %g]", r->name, v, r->lo, r->hi);
+        err_set(err, errlen, "%s %g: must be a number in [%g, %g]", r->name, v, r->lo, r->hi);
         return -1;
     }
     int v;
     memcpy(&v, p, sizeof v);
     if (v >= r->lo && v <= r->hi)
         return 0;
-    seterr(err, errlen, "%s %d: must be %d..%d", r->name, v, (int)r->lo, (int)r->hi);
+    err_set(err, errlen, "%s %d: must be %d..%d", r->name, v, (int)r->lo, (int)r->hi);
     return -1;
 }
 
@@ -97,20 +87,20 @@ int render_settings_check_field(const render_settings_t *rs, enum render_field f
         if (lim->max_pixels < (uint64_t)lim->max_side * (uint64_t)lim->max_side)
             snprintf(px, sizeof px, ", and at most %llu pixels",
                      (unsigned long long)lim->max_pixels);
-        seterr(err, errlen, "image size %dx%d: at least 1 and at most %d per side%s%s%s", w, h,
+        err_set(err, errlen, "image size %dx%d: at least 1 and at most %d per side%s%s%s", w, h,
                lim->max_side, px, lim->scope ? " " : "", lim->scope ? lim->scope : "");
         return -1;
     }
     case RENDER_F_AA:
         if ((int)rs->aa >= AA_NONE && (int)rs->aa <= AA_GRID)
             return 0;
-        seterr(err, errlen, "aa mode %d: must be %d..%d (none, whitted, grid)", (int)rs->aa,
+        err_set(err, errlen, "aa mode %d: must be %d..%d (none, whitted, grid)", (int)rs->aa,
                AA_NONE, AA_GRID);
         return -1;
     case RENDER_F_DEBUG:
         if ((int)rs->debug >= DEBUG_NONE && (int)rs->debug <= (int)lim->max_debug)
             return 0;
-        seterr(err, errlen, "debug view %d: must be %d..%d%s%s", (int)rs->debug, DEBUG_NONE,
+        err_set(err, errlen, "debug view %d: must be %d..%d%s%s", (int)rs->debug, DEBUG_NONE,
                (int)lim->max_debug, lim->scope ? " " : "", lim->scope ? lim->scope : "");
         return -1;
     case RENDER_F_AA_GRID:
@@ -123,7 +113,7 @@ int render_settings_check_field(const render_settings_t *rs, enum render_field f
     case RENDER_NFIELDS:
         break;
     }
-    seterr(err, errlen, "render settings: no field %d", (int)f);
+    err_set(err, errlen, "render settings: no field %d", (int)f);
     return -1;
 }
 
