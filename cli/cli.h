@@ -11,16 +11,16 @@
 int cmd_render(int argc, char **argv);   /* cli/cmd_render.c */
 int cmd_bench(int argc, char **argv);    /* cli/cmd_bench.c: bench extents|accuracy */
 int bench_rays(int argc, char **argv);   /* cli/bench_rays.c: bench rays (argv[0] = "rays") */
-int cmd_submit(int argc, char **argv);   /* cli/cmd_farm.c */
-int cmd_status(int argc, char **argv);   /* cli/cmd_farm.c */
-int cmd_wait(int argc, char **argv);     /* cli/cmd_farm.c */
-int cmd_cancel(int argc, char **argv);   /* cli/cmd_farm.c */
-int cmd_workers(int argc, char **argv);  /* cli/cmd_farm.c */
-int cmd_keygen(int argc, char **argv);   /* cli/cmd_farm.c */
+int cmd_submit(int argc, char **argv);   /* cli/cmd_submit.c: submit a scene to a master */
+int cmd_wait(int argc, char **argv);     /* cli/cmd_wait.c: wait for a job, fetch its PNG */
+int cmd_status(int argc, char **argv);   /* cli/cmd_status.c: the jobs of a master */
+int cmd_cancel(int argc, char **argv);   /* cli/cmd_status.c */
+int cmd_workers(int argc, char **argv);  /* cli/cmd_status.c: the workers of a master */
+int cmd_keygen(int argc, char **argv);   /* cli/cmd_keygen.c: CURVE key pairs */
 int cmd_export(int argc, char **argv);   /* cli/cmd_export.c: scene as POV-Ray SDL */
 
 /* Runs `render --workers N`: a local master and N worker processes through
- * the farm code; defined in cli/cmd_farm.c. opts are the render options
+ * the farm code; defined in cli/local_farm.c. opts are the render options
  * already parsed by cmd_render (see cli/render_opts.h). */
 struct render_opts;
 int farm_render_local(const struct render_opts *o);

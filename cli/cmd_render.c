@@ -3,7 +3,7 @@
  *
  * In-process: load, commit, render_image() on N threads, write the PNG.
  * With --workers N the same job goes through a local farm instead
- * (farm_render_local, cli/cmd_farm.c).
+ * (farm_render_local, cli/local_farm.c).
  */
 #include <stdio.h>
 #include <stdlib.h>

@@ -1,0 +1,147 @@
+/*
+ * cmd_submit.c - `rayfarm submit --master EP SCENE -o OUT.png [options]`:
+ * load the scene here (which validates it and collects every file it
+ * reads), submit it with those files to a running master, wait for the
+ * PNG. submit_run() is the same for the local farm of `render --workers`.
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "farm_cli.h"
+
+int submit_run(const submit_opts_t *so)
+{
+    const render_opts_t *o = so->o;
+    char err[1024];
+    render_times_t t = {0};
+    if (cli_check_writable(o->out) < 0 || cli_check_writable(so->preview) < 0 ||
+        cli_check_writable(o->stats_json) < 0)
+        return 1;
+    assets_t assets;
+    /* Load here with a recording reader: validates the scene and collects
+     * every file it reads into the bundle. */
+    scene_t *s = render_opts_load_scene(o->scene, o->accel, NULL, 1, &assets, &t, err, sizeof err);
+    if (!s) {
+        assets_release(&assets);
+        fprintf(stderr, "rayfarm: %s\n", err);
+        return 1;
+    }
+    int status = 1;
+    client_t cl;
+    proto_job_t j;
+    proto_job_default(&j);
+    j.rs = o->rs;
+    if (render_settings_resolve(&j.rs, s, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm: %s\n", err);
+        goto out_scene;
+    }
+    j.accel = o->accel;
+    j.bits = o->bits;
+    j.band_rows = o->band_rows > j.rs.height ? j.rs.height : o->band_rows;
+    j.priority = so->priority;
+    if (assets.nitems == 0 || snprintf(j.scene, sizeof j.scene, "%s", assets.items[0].name) >=
+                                  (int)sizeof j.scene) {
+        fprintf(stderr, "rayfarm: %s: scene name too long\n", o->scene);
+        goto out_scene;
+    }
+    if (cli_open(&cl, so->endpoint, so->keys_dir, so->no_keys, so->timeout_s) < 0)
+        goto out_scene;
+    uint64_t id;
+    if (client_submit(&cl, &j, &assets, &id, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm: %s\n", err);
+        goto out_client;
+    }
+    if (so->detach) {
+        printf("%llu\n", (unsigned long long)id);
+        fflush(stdout);
+        status = 0;
+        goto out_client;
+    }
+    if (!o->quiet)
+        fprintf(stderr, "rayfarm: job %llu submitted to %s (%zu files, %dx%d)\n",
+                (unsigned long long)id, so->endpoint, assets.nitems, j.rs.width, j.rs.height);
+    cli_wait_t w = {o->out, so->preview, o->stats_json, s, t, o->quiet, so->alive, so->alive_ctx};
+    status = cli_wait_job(&cl, id, &w);
+out_client:
+    client_close(&cl);
+out_scene:
+    scene_destroy(&s);
+    assets_release(&assets);
+    return status;
+}
+
+static void submit_usage(FILE *f)
+{
+    fprintf(f,
+            "usage: rayfarm submit --master ENDPOINT SCENE -o OUT.png [options]\n\n"
+            "farm options:\n"
+            "  --master ENDPOINT      the master (or $RAYFARM_MASTER)\n"
+            "  --detach               print the job id and return at once\n"
+            "  --preview FILE         keep a partial PNG updated while bands arrive\n"
+            "  --priority N           higher runs first (-1000..1000, default 0)\n"
+            "  --timeout SEC          give up when the master does not answer (30)\n"
+            "  --keys DIR             CURVE keys (or $RAYFARM_KEYS once it holds master.pub)\n\n"
+            "render options:\n%s",
+            render_opts_usage);
+}
+
+int cmd_submit(int argc, char **argv)
+{
+    render_opts_t o;
+    render_opts_default(&o);
+    submit_opts_t so = {&o, cli_default_master(), NULL, false, NULL, false, 0, CLIENT_TIMEOUT_S,
+                        NULL, NULL};
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        bool has = i + 1 < argc;
+        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+            submit_usage(stdout);
+            return 0;
+        } else if (strcmp(a, "--master") == 0 && has) {
+            so.endpoint = argv[++i];
+        } else if (strcmp(a, "--keys") == 0 && has) {
+            so.keys_dir = argv[++i];
+        } else if (strcmp(a, "--detach") == 0) {
+            so.detach = true;
+        } else if (strcmp(a, "--preview") == 0 && has) {
+            so.preview = argv[++i];
+        } else if (strcmp(a, "--timeout") == 0 && has) {
+            if (cli_parse_timeout(argv[++i], &so.timeout_s) < 0)
+                return 2;
+        } else if (strcmp(a, "--priority") == 0 && has) {
+            char *end;
+            long v = strtol(argv[++i], &end, 10);
+            if (*end || v < -1000 || v > 1000) {
+                fprintf(stderr, "rayfarm: --priority: expected -1000..1000\n");
+                return 2;
+            }
+            so.priority = (int)v;
+        } else {
+            int r = render_opts_parse_one(&o, argc, argv, &i);
+            if (r < 0)
+                return 2;
+            if (r == 1)
+                continue;
+            if (a[0] == '-' || o.scene) {
+                fprintf(stderr, "rayfarm submit: unexpected argument '%s'\n", a);
+                submit_usage(stderr);
+                return 2;
+            }
+            o.scene = a;
+        }
+    }
+    if (!so.endpoint || !o.scene || (!o.out && !so.detach)) {
+        fprintf(stderr, "rayfarm submit: --master ENDPOINT, a SCENE and -o OUT.png are required\n");
+        submit_usage(stderr);
+        return 2;
+    }
+    if (so.detach && (so.preview || o.stats_json)) {
+        fprintf(stderr, "rayfarm submit: --detach does not wait: use rayfarm wait for "
+                        "--preview and --stats-json\n");
+        return 2;
+    }
+    cli_catch_signals();
+    return submit_run(&so);
+}

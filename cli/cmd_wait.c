@@ -1,0 +1,156 @@
+/*
+ * cmd_wait.c - `rayfarm wait --master EP JOB -o OUT.png`, and the wait
+ * with a progress bar that `submit` and `render --workers N` end with
+ * (cli_wait_job, farm_cli.h).
+ *
+ * Progress is polled with STATUS (client_wait); the PNG is fetched with
+ * FETCH and written atomically.
+ */
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "base/stats.h"
+#include "cli.h"
+#include "farm_cli.h"
+#include "render/report.h"
+
+/* ---- progress ------------------------------------------------------------- */
+
+typedef struct progress {
+    bool quiet, tty;
+    double last_print;
+    uint32_t last_rows;
+    int last_state;
+} progress_t;
+
+/* client_wait_t.progress: a bar on a terminal, else a line now and then. */
+static void progress_show(void *ctx, const proto_job_status_t *s, bool final)
+{
+    progress_t *p = ctx;
+    if (p->quiet)
+        return;
+    double now = stats_now();
+    if (!final && s->rows_done == p->last_rows && s->state == p->last_state &&
+        now - p->last_print < 5.0)
+        return;
+    if (!final && !p->tty && now - p->last_print < 1.0 && s->state == p->last_state)
+        return;
+    p->last_print = now;
+    p->last_rows = s->rows_done;
+    p->last_state = s->state;
+    int pct = s->height ? (int)(100.0 * s->rows_done / s->height) : 0;
+    double rps = s->elapsed_s > 0 ? (double)counters_rays(&s->counters) / s->elapsed_s : 0;
+    char eta[32] = "-";
+    if (s->rows_done > 0 && s->rows_done < (uint32_t)s->height)
+        snprintf(eta, sizeof eta, "%.1f s",
+                 s->elapsed_s * (s->height - s->rows_done) / s->rows_done);
+    if (p->tty) {
+        int bar = pct / 4;
+        fprintf(stderr, "\rjob %llu [%-25.*s] %3d%%  bands %u/%u  %.2f Mrays/s  ETA %s   ",
+                (unsigned long long)s->id, bar, "#########################", pct, s->bands_done,
+                s->bands_total, rps / 1e6, eta);
+        if (final)
+            fputc('\n', stderr);
+    } else {
+        fprintf(stderr, "job %llu: %s %d%%, bands %u/%u, %.2f Mrays/s, ETA %s\n",
+                (unsigned long long)s->id, proto_job_state_name(s->state), pct, s->bands_done,
+                s->bands_total, rps / 1e6, eta);
+    }
+    fflush(stderr);
+}
+
+/* ---- waiting for a job ---------------------------------------------------- */
+
+int cli_wait_job(client_t *cl, uint64_t id, const cli_wait_t *w)
+{
+    progress_t p = {w->quiet, isatty(2) != 0, 0, UINT32_MAX, -1};
+    client_wait_t cw = {w->out, w->preview, progress_show, &p, w->alive, w->alive_ctx};
+    proto_job_status_t st;
+    char err[1024];
+    if (client_wait(cl, id, &cw, &st, err, sizeof err) < 0) {
+        if (cli_interrupted) {
+            if (!w->quiet && p.tty)
+                fputc('\n', stderr);
+            fprintf(stderr, "rayfarm: interrupted; job %llu keeps running on the master "
+                            "(rayfarm wait %llu -o FILE)\n",
+                    (unsigned long long)id, (unsigned long long)id);
+            return 130;
+        }
+        fprintf(stderr, "rayfarm: %s\n", err);
+        return 1;
+    }
+    render_times_t times = w->times;
+    times.render_s = st.elapsed_s;
+    if (w->stats_json && report_write_json(w->stats_json, st.width, st.height, &st.counters,
+                                           &times, w->scene, NULL, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm: %s\n", err);
+        return 1;
+    }
+    if (!w->quiet)
+        report_line(stderr, st.width, st.height, &st.counters, &times);
+    return 0;
+}
+
+/* ---- rayfarm wait ----------------------------------------------------------- */
+
+int cmd_wait(int argc, char **argv)
+{
+    const char *ep = cli_default_master(), *job = NULL, *out = NULL, *preview = NULL,
+               *stats = NULL, *keys_dir = NULL;
+    double timeout = CLIENT_TIMEOUT_S;
+    bool quiet = false;
+    const char *usage = "rayfarm wait --master ENDPOINT JOB -o OUT.png [--preview FILE] "
+                        "[--stats-json FILE] [-q]";
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        bool has = i + 1 < argc;
+        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+            printf("usage: %s\n", usage);
+            return 0;
+        } else if (strcmp(a, "--master") == 0 && has) {
+            ep = argv[++i];
+        } else if ((strcmp(a, "-o") == 0 || strcmp(a, "--output") == 0) && has) {
+            out = argv[++i];
+        } else if (strcmp(a, "--preview") == 0 && has) {
+            preview = argv[++i];
+        } else if (strcmp(a, "--stats-json") == 0 && has) {
+            stats = argv[++i];
+        } else if (strcmp(a, "--keys") == 0 && has) {
+            keys_dir = argv[++i];
+        } else if (strcmp(a, "--timeout") == 0 && has) {
+            if (cli_parse_timeout(argv[++i], &timeout) < 0)
+                return 2;
+        } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
+            quiet = true;
+        } else if (a[0] != '-' && !job) {
+            job = a;
+        } else {
+            fprintf(stderr, "rayfarm wait: unexpected argument '%s'\nusage: %s\n", a, usage);
+            return 2;
+        }
+    }
+    uint64_t id;
+    if (!ep || !job || !out) {
+        fprintf(stderr, "usage: %s\n", usage);
+        return 2;
+    }
+    if (cli_parse_job_id(job, &id) < 0)
+        return 2;
+    if (cli_check_writable(out) < 0 || cli_check_writable(preview) < 0 ||
+        cli_check_writable(stats) < 0)
+        return 1;
+    cli_catch_signals();
+    client_t cl;
+    if (cli_open(&cl, ep, keys_dir, false, timeout) < 0)
+        return 1;
+    cli_wait_t w;
+    memset(&w, 0, sizeof w);
+    w.out = out;
+    w.preview = preview;
+    w.stats_json = stats;
+    w.quiet = quiet;
+    int status = cli_wait_job(&cl, id, &w);
+    client_close(&cl);
+    return status;
+}
