@@ -10,47 +10,55 @@
 #include "cli.h"
 #include "farm_cli.h"
 
-typedef struct simple_args {
-    const char *endpoint;          /* --master */
-    double timeout_s;              /* --timeout */
-    const char *keys_dir;          /* --keys */
-    const char *pos;               /* the positional argument, or NULL */
-} simple_args_t;
+enum { NO_JOB, JOB_OPTIONAL, JOB_REQUIRED };
 
-/* Parses [--master EP] [--timeout S] [--keys DIR] and up to one
- * positional argument. 0; 1 after --help; -1 on a usage error (printed). */
-static int parse_simple(int argc, char **argv, const char *usage, simple_args_t *sa,
-                        bool pos_required)
+/* The start of each command: parses [--master EP] [--timeout S]
+ * [--keys DIR] and the job id `job` asks for (into *id, 0 when none is
+ * given), catches signals and opens *cl. -1 when the command goes on with
+ * *cl open; else the exit status to return at once (0 after --help, 1 no
+ * client, 2 a usage error, printed). */
+static int start(int argc, char **argv, const char *usage, int job, uint64_t *id, client_t *cl)
 {
-    sa->endpoint = cli_default_master();
-    sa->timeout_s = CLIENT_TIMEOUT_S;
-    sa->keys_dir = NULL;
-    sa->pos = NULL;
+    const char *endpoint = cli_default_master(), *keys_dir = NULL, *pos = NULL;
+    double timeout_s = CLIENT_TIMEOUT_S;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
             printf("usage: %s\n", usage);
-            return 1;
+            return 0;
         } else if (strcmp(a, "--master") == 0 && i + 1 < argc) {
-            sa->endpoint = argv[++i];
+            endpoint = argv[++i];
         } else if (strcmp(a, "--timeout") == 0 && i + 1 < argc) {
-            if (cli_parse_timeout(argv[++i], &sa->timeout_s) < 0)
-                return -1;
+            if (cli_parse_timeout(argv[++i], &timeout_s) < 0)
+                return 2;
         } else if (strcmp(a, "--keys") == 0 && i + 1 < argc) {
-            sa->keys_dir = argv[++i];
-        } else if (a[0] != '-' && !sa->pos) {
-            sa->pos = a;
+            keys_dir = argv[++i];
+        } else if (a[0] != '-' && !pos && job != NO_JOB) {
+            pos = a;
         } else {
             fprintf(stderr, "rayfarm %s: unexpected argument '%s'\nusage: %s\n", argv[0], a,
                     usage);
-            return -1;
+            return 2;
         }
     }
-    if (!sa->endpoint || (pos_required && !sa->pos)) {
+    if (!endpoint || (job == JOB_REQUIRED && !pos)) {
         fprintf(stderr, "usage: %s\n", usage);
-        return -1;
+        return 2;
     }
-    return 0;
+    *id = 0;
+    if (pos && cli_parse_job_id(pos, id) < 0)
+        return 2;
+    cli_catch_signals();
+    return cli_open(cl, endpoint, keys_dir, false, timeout_s) < 0 ? 1 : -1;
+}
+
+/* The end of each command: rc of its request (err when it failed). */
+static int finish(client_t *cl, int rc, const char *err)
+{
+    if (rc < 0)
+        fprintf(stderr, "rayfarm: %s\n", err);
+    client_close(cl);
+    return rc < 0 ? 1 : 0;
 }
 
 static void print_jobs(const proto_job_status_t *jobs, size_t n)
@@ -72,95 +80,61 @@ static void print_jobs(const proto_job_status_t *jobs, size_t n)
 
 int cmd_status(int argc, char **argv)
 {
-    simple_args_t sa;
-    int p = parse_simple(argc, argv, "rayfarm status --master ENDPOINT [JOB]", &sa, false);
-    if (p != 0)
-        return p > 0 ? 0 : 2;
-    uint64_t id = 0;
-    if (sa.pos && cli_parse_job_id(sa.pos, &id) < 0)
-        return 2;
-    cli_catch_signals();
     client_t cl;
-    if (cli_open(&cl, sa.endpoint, sa.keys_dir, false, sa.timeout_s) < 0)
-        return 1;
+    uint64_t id;
+    int rc = start(argc, argv, "rayfarm status --master ENDPOINT [JOB]", JOB_OPTIONAL, &id, &cl);
+    if (rc >= 0)
+        return rc;
     char err[1024];
-    int status = 1;
-    if (sa.pos) {
+    if (id) {
         proto_job_status_t st;
-        if (client_status(&cl, id, &st, err, sizeof err) == 0) {
+        rc = client_status(&cl, id, &st, err, sizeof err);
+        if (rc == 0)
             print_jobs(&st, 1);
-            status = 0;
-        }
     } else {
         proto_job_status_t *jobs;
         size_t n;
-        if (client_jobs(&cl, &jobs, &n, err, sizeof err) == 0) {
+        rc = client_jobs(&cl, &jobs, &n, err, sizeof err);
+        if (rc == 0)
             print_jobs(jobs, n);
-            free(jobs);
-            status = 0;
-        }
+        free(jobs);
     }
-    if (status != 0)
-        fprintf(stderr, "rayfarm: %s\n", err);
-    client_close(&cl);
-    return status;
+    return finish(&cl, rc, err);
 }
 
 int cmd_cancel(int argc, char **argv)
 {
-    simple_args_t sa;
-    int p = parse_simple(argc, argv, "rayfarm cancel --master ENDPOINT JOB", &sa, true);
-    if (p != 0)
-        return p > 0 ? 0 : 2;
-    uint64_t id;
-    if (cli_parse_job_id(sa.pos, &id) < 0)
-        return 2;
-    cli_catch_signals();
     client_t cl;
-    if (cli_open(&cl, sa.endpoint, sa.keys_dir, false, sa.timeout_s) < 0)
-        return 1;
+    uint64_t id;
+    int rc = start(argc, argv, "rayfarm cancel --master ENDPOINT JOB", JOB_REQUIRED, &id, &cl);
+    if (rc >= 0)
+        return rc;
     char err[1024];
-    int status = 1;
-    if (client_cancel(&cl, id, err, sizeof err) == 0) {
+    rc = client_cancel(&cl, id, err, sizeof err);
+    if (rc == 0)
         printf("job %llu cancelled\n", (unsigned long long)id);
-        status = 0;
-    } else {
-        fprintf(stderr, "rayfarm: %s\n", err);
-    }
-    client_close(&cl);
-    return status;
+    return finish(&cl, rc, err);
 }
 
 int cmd_workers(int argc, char **argv)
 {
-    simple_args_t sa;
-    int p = parse_simple(argc, argv, "rayfarm workers --master ENDPOINT", &sa, false);
-    if (p != 0)
-        return p > 0 ? 0 : 2;
-    if (sa.pos) {
-        fprintf(stderr, "usage: rayfarm workers --master ENDPOINT\n");
-        return 2;
-    }
-    cli_catch_signals();
     client_t cl;
-    if (cli_open(&cl, sa.endpoint, sa.keys_dir, false, sa.timeout_s) < 0)
-        return 1;
+    uint64_t id;
+    int rc = start(argc, argv, "rayfarm workers --master ENDPOINT", NO_JOB, &id, &cl);
+    if (rc >= 0)
+        return rc;
     char err[1024];
     proto_worker_info_t *ws;
     size_t n;
-    int status = 1;
-    if (client_workers(&cl, &ws, &n, err, sizeof err) == 0) {
+    rc = client_workers(&cl, &ws, &n, err, sizeof err);
+    if (rc == 0) {
         printf("%-6s %-32s %7s %8s %10s %10s\n", "ID", "NAME", "THREADS", "INFLIGHT", "BANDS",
                "LAST_SEEN");
         for (size_t i = 0; i < n; i++)
             printf("%-6llu %-32s %7d %8d %10llu %9.1fs\n", (unsigned long long)ws[i].id,
                    ws[i].name, ws[i].threads, ws[i].inflight,
                    (unsigned long long)ws[i].bands_done, ws[i].last_seen_s);
-        free(ws);
-        status = 0;
-    } else {
-        fprintf(stderr, "rayfarm: %s\n", err);
     }
-    client_close(&cl);
-    return status;
+    free(ws);
+    return finish(&cl, rc, err);
 }

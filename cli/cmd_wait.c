@@ -144,12 +144,7 @@ int cmd_wait(int argc, char **argv)
     client_t cl;
     if (cli_open(&cl, ep, keys_dir, false, timeout) < 0)
         return 1;
-    cli_wait_t w;
-    memset(&w, 0, sizeof w);
-    w.out = out;
-    w.preview = preview;
-    w.stats_json = stats;
-    w.quiet = quiet;
+    cli_wait_t w = {.out = out, .preview = preview, .stats_json = stats, .quiet = quiet};
     int status = cli_wait_job(&cl, id, &w);
     client_close(&cl);
     return status;

@@ -257,15 +257,11 @@ int client_jobs(client_t *cl, proto_job_status_t **jobs, size_t *njobs, char *er
 {
     proto_msg_t rep;
     frames_t fr;
-    *jobs = NULL;
-    *njobs = 0;
     int rc = call_ok(cl, PROTO_STATUS, 0, "status", &rep, &fr, err, errlen);
-    if (rc == 0 && rep.reply.njobs > 0) {
-        *jobs = rep.reply.jobs; /* taken over from the reply */
-        *njobs = rep.reply.njobs;
+    *jobs = rc == 0 ? rep.reply.jobs : NULL; /* taken over from the reply */
+    *njobs = rc == 0 ? rep.reply.njobs : 0;
+    if (rc == 0)
         rep.reply.jobs = NULL;
-        rep.reply.njobs = 0;
-    }
     client_reply_release(&rep, &fr);
     return rc;
 }
@@ -275,15 +271,11 @@ int client_workers(client_t *cl, proto_worker_info_t **workers, size_t *nworkers
 {
     proto_msg_t rep;
     frames_t fr;
-    *workers = NULL;
-    *nworkers = 0;
     int rc = call_ok(cl, PROTO_WORKERS, 0, "workers", &rep, &fr, err, errlen);
-    if (rc == 0 && rep.reply.nworkers > 0) {
-        *workers = rep.reply.workers; /* taken over from the reply */
-        *nworkers = rep.reply.nworkers;
+    *workers = rc == 0 ? rep.reply.workers : NULL; /* taken over from the reply */
+    *nworkers = rc == 0 ? rep.reply.nworkers : 0;
+    if (rc == 0)
         rep.reply.workers = NULL;
-        rep.reply.nworkers = 0;
-    }
     client_reply_release(&rep, &fr);
     return rc;
 }

@@ -107,8 +107,8 @@ int client_submit(client_t *cl, const proto_job_t *job, const assets_t *files, u
 int client_status(client_t *cl, uint64_t id, proto_job_status_t *st, char *err, size_t errlen);
 
 /* Every job the master lists (at most PROTO_MAX_JOBS_LISTED): a malloc'd
- * array in *jobs (the caller frees it; NULL when there are none), their
- * number in *njobs. */
+ * array in *jobs for the caller to free() (NULL on failure, and may be
+ * NULL when there are none), their number in *njobs. */
 int client_jobs(client_t *cl, proto_job_status_t **jobs, size_t *njobs, char *err,
                 size_t errlen);
 
@@ -123,8 +123,9 @@ int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
 /* Cancels job id (its queued and running bands are dropped). */
 int client_cancel(client_t *cl, uint64_t id, char *err, size_t errlen);
 
-/* The workers connected to the master: a malloc'd array in *workers (the
- * caller frees it; NULL when there are none), their number in *nworkers. */
+/* The workers connected to the master: a malloc'd array in *workers for
+ * the caller to free() (NULL on failure, and may be NULL when there are
+ * none), their number in *nworkers. */
 int client_workers(client_t *cl, proto_worker_info_t **workers, size_t *nworkers, char *err,
                    size_t errlen);
 
