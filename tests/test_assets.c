@@ -13,18 +13,12 @@
 
 #include "load/assets.h"
 
+#include "support/files.h"
+
 /* A fresh directory under /tmp with a file "a.txt" and "sub/b.txt". */
 typedef struct fixture {
     char dir[64];
 } fixture_t;
-
-static void write_file(const char *path, const char *text)
-{
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    assert_int_equal(fwrite(text, 1, strlen(text), f), strlen(text));
-    assert_int_equal(fclose(f), 0);
-}
 
 static int setup(void **state)
 {
@@ -36,12 +30,12 @@ static int setup(void **state)
         return -1;
     char p[128];
     snprintf(p, sizeof p, "%s/a.txt", fx->dir);
-    write_file(p, "alpha");
+    write_file(p, "alpha", 5);
     snprintf(p, sizeof p, "%s/sub", fx->dir);
     if (mkdir(p, 0700) != 0)
         return -1;
     snprintf(p, sizeof p, "%s/sub/b.txt", fx->dir);
-    write_file(p, "bravo!");
+    write_file(p, "bravo!", 6);
     *state = fx;
     return 0;
 }

@@ -31,16 +31,18 @@
 
 #include <dirent.h>
 #include <errno.h>
-#include <fcntl.h>
 #include <signal.h>
 #include <stdbool.h>
 #include <stdio.h>
-#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
-#include <time.h>
 #include <unistd.h>
 #include <yaml.h>
+
+#include "support/farm.h"
+#include "support/files.h"
+#include "support/proc.h"
+#include "support/skip.h"
 
 #define DOCKERFILE "docker/Dockerfile"
 #define COMPOSE "docker/compose.yaml"
@@ -54,29 +56,6 @@
 #define DEADLINE_S 60
 
 /* ---- small helpers ----------------------------------------------------------- */
-
-static char *slurp(const char *path)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        fail_msg("%s: %s", path, strerror(errno));
-    char *buf = NULL;
-    size_t len = 0, cap = 0;
-    for (;;) {
-        if (len + 4096 + 1 > cap) {
-            cap = (cap + 4096) * 2;
-            buf = realloc(buf, cap);
-            assert_non_null(buf);
-        }
-        size_t n = fread(buf + len, 1, 4096, f);
-        len += n;
-        if (n == 0)
-            break;
-    }
-    fclose(f);
-    buf[len] = '\0';
-    return buf;
-}
 
 static bool starts_with(const char *s, const char *p)
 {
@@ -137,7 +116,7 @@ typedef struct ydocs {
 static void ydocs_load(ydocs_t *ds, const char *path)
 {
     memset(ds, 0, sizeof *ds);
-    ds->text = slurp(path);
+    ds->text = slurp_or_fail(path, NULL);
     yaml_parser_t p;
     assert_int_equal(yaml_parser_initialize(&p), 1);
     yaml_parser_set_input_string(&p, (const unsigned char *)ds->text, strlen(ds->text));
@@ -321,7 +300,7 @@ typedef struct dockerfile {
 static void dockerfile_parse(dockerfile_t *df, const char *path)
 {
     memset(df, 0, sizeof *df);
-    char *text = slurp(path);
+    char *text = slurp_or_fail(path, NULL);
     int lineno = 0;
     char *save = NULL;
     char *cur = NULL; /* instruction being continued */
@@ -435,7 +414,7 @@ static void test_dockerfile(void **state)
 {
     (void)state;
     /* The README's install and build commands are these two. */
-    char *readme = slurp(README);
+    char *readme = slurp_or_fail(README, NULL);
     assert_non_null(strstr(readme, "make deps"));
     assert_non_null(strstr(readme, "`make`"));
     free(readme);
@@ -453,7 +432,7 @@ static void test_dockerfile(void **state)
     /* The build stage copies every source directory the Makefile compiles
      * (each "$(wildcard DIR/...)" outside tests/), so `make` there builds
      * what it builds in the repository. */
-    char *mk = slurp("Makefile");
+    char *mk = slurp_or_fail("Makefile", NULL);
     int ndirs = 0;
     for (const char *p = strstr(mk, "$(wildcard "); p; p = strstr(p + 1, "$(wildcard ")) {
         const char *d = p + strlen("$(wildcard ");
@@ -896,7 +875,7 @@ static const char *unit_get(const char *text, const char *sect, const char *key,
 
 static void check_unit(const char *path, const char *prog)
 {
-    char *t = slurp(path);
+    char *t = slurp_or_fail(path, NULL);
     char v[512];
     assert_non_null(unit_get(t, "Unit", "Description", v, sizeof v));
     if (!unit_get(t, "Service", "ExecStart", v, sizeof v) || !strstr(v, prog))
@@ -922,7 +901,7 @@ static void test_scripts(void **state)
     check_unit(UNIT_WORKER, "rayfarm-worker");
 
     /* The EnvironmentFile example: KEY=VALUE lines, the variables the farm reads. */
-    char *env = slurp(ENV_EXAMPLE);
+    char *env = slurp_or_fail(ENV_EXAMPLE, NULL);
     const char *want[] = {"RAYFARM_MASTER=", "RAYFARM_THREADS=", "RAYFARM_BIND="};
     for (size_t i = 0; i < sizeof want / sizeof *want; i++) {
         bool ok = false;
@@ -942,7 +921,7 @@ static void test_scripts(void **state)
     free(env);
 
     /* Slurm: one task (worker) per node, started with srun. */
-    char *sb = slurp(SLURM_SCRIPT);
+    char *sb = slurp_or_fail(SLURM_SCRIPT, NULL);
     assert_non_null(strstr(sb, "#SBATCH --ntasks-per-node=1"));
     assert_non_null(strstr(sb, "srun"));
     assert_non_null(strstr(sb, "rayfarm-worker"));
@@ -963,42 +942,6 @@ static void test_scripts(void **state)
 
 static char tmpdir[512];
 static pid_t master_pid;
-
-static void sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL);
-}
-
-/* Workers listed by `rayfarm workers`, -1 when the call failed. */
-static int count_workers(const char *bin, const char *ep)
-{
-    char cmd[2048];
-    snprintf(cmd, sizeof cmd, "'%s/rayfarm' workers --master '%s' --timeout 5 2>/dev/null", bin,
-             ep);
-    FILE *p = popen(cmd, "r");
-    if (!p)
-        return -1;
-    char line[512];
-    int n = 0;
-    while (fgets(line, sizeof line, p))
-        n++;
-    int st = pclose(p);
-    if (st != 0)
-        return -1;
-    return n - 1; /* header */
-}
-
-static int wait_workers(const char *bin, const char *ep, int want)
-{
-    for (int i = 0; i < DEADLINE_S * 10; i++) {
-        int n = count_workers(bin, ep);
-        if (n == want)
-            return n;
-        sleep_ms(100);
-    }
-    return count_workers(bin, ep);
-}
 
 static int ssh_teardown(void **state)
 {
@@ -1035,10 +978,8 @@ static void test_ssh_script(void **state)
         fail_msg("getcwd: %s", strerror(errno));
     char path[1200];
     snprintf(path, sizeof path, "%s/rayfarm-worker", bin);
-    if (access(path, X_OK) != 0) {
-        print_message("%s not built: skipped\n", path);
-        skip();
-    }
+    if (access(path, X_OK) != 0)
+        skip_test("%s not built", path);
     const char *tmp = getenv("TMPDIR");
     snprintf(tmpdir, sizeof tmpdir, "%s/rf-deploy-XXXXXX", tmp && *tmp ? tmp : "/tmp");
     assert_non_null(mkdtemp(tmpdir));
@@ -1055,36 +996,13 @@ static void test_ssh_script(void **state)
     fclose(f);
 
     /* A master on loopback, on a port the kernel picks. */
-    char epfile[700], ep[256] = "";
+    char epfile[700], ep[256] = "", mbin[1200];
     snprintf(epfile, sizeof epfile, "%s/endpoint", tmpdir);
-    pid_t parent = getpid();
-    master_pid = fork();
-    assert_true(master_pid >= 0);
-    if (master_pid == 0) {
-        prctl(PR_SET_PDEATHSIG, SIGKILL);
-        if (getppid() != parent)
-            _exit(127);
-        char mbin[1200];
-        snprintf(mbin, sizeof mbin, "%s/rayfarm-master", bin);
-        int fd = open("/dev/null", O_WRONLY);
-        if (fd >= 0) {
-            dup2(fd, 1);
-            dup2(fd, 2);
-        }
-        execl(mbin, mbin, "--bind", "tcp://127.0.0.1:*", "--endpoint-file", epfile, "-q",
-              (char *)NULL);
-        _exit(127);
-    }
-    for (int i = 0; i < DEADLINE_S * 10 && !ep[0]; i++) {
-        FILE *e = fopen(epfile, "r");
-        if (e) {
-            if (fgets(ep, sizeof ep, e))
-                ep[strcspn(ep, "\r\n")] = '\0';
-            fclose(e);
-        }
-        if (!ep[0])
-            sleep_ms(100);
-    }
+    snprintf(mbin, sizeof mbin, "%s/rayfarm-master", bin);
+    const char *margv[] = {mbin, "--bind", "tcp://127.0.0.1:*", "--endpoint-file", epfile, "-q",
+                           NULL};
+    master_pid = proc_spawn(margv, "/dev/null", "/dev/null", SIGKILL);
+    wait_endpoint(epfile, master_pid, DEADLINE_S, ep, sizeof ep);
     assert_true(endpoint_port(ep, NULL, 0) > 0);
 
     char cmd[4096];
@@ -1099,7 +1017,7 @@ static void test_ssh_script(void **state)
              "--master '%s' hostA hostB 2>/dev/null",
              common, fake, bin, keys, ep);
     assert_int_equal(sh(cmd), 0);
-    assert_int_equal(wait_workers(bin, ep, 2), 2);
+    assert_int_equal(wait_workers(NULL, ep, 2, DEADLINE_S), 2);
     /* the worker on hostA got its settings through the environment */
     char check[2048];
     snprintf(check, sizeof check,
@@ -1112,7 +1030,7 @@ static void test_ssh_script(void **state)
     /* starting again leaves the running workers alone */
     assert_int_equal(sh(cmd), 0);
     sleep_ms(300);
-    assert_int_equal(count_workers(bin, ep), 2);
+    assert_int_equal(count_workers(NULL, ep, 5), 2);
     /* status: both run; an unknown host does not (status 1) */
     snprintf(cmd, sizeof cmd, "%s 'sh %s' --status hostA hostB", common, fake);
     assert_int_equal(sh(cmd), 0);
@@ -1127,7 +1045,7 @@ static void test_ssh_script(void **state)
     fclose(f);
     snprintf(cmd, sizeof cmd, "%s 'sh %s' --stop --hosts '%s'", common, fake, hosts);
     assert_int_equal(sh(cmd), 0);
-    assert_int_equal(wait_workers(bin, ep, 0), 0);
+    assert_int_equal(wait_workers(NULL, ep, 0, DEADLINE_S), 0);
     /* a missing worker binary is reported as a failure of that host */
     snprintf(cmd, sizeof cmd, "%s 'sh %s' --bin '%s/none' --master '%s' hostA >/dev/null 2>&1", common,
              fake, tmpdir, ep);
@@ -1144,5 +1062,5 @@ int main(void)
         cmocka_unit_test(test_scripts),
         cmocka_unit_test_teardown(test_ssh_script, ssh_teardown),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return tests_status(cmocka_run_group_tests(tests, NULL, NULL), TESTS_COUNT(tests));
 }

@@ -24,21 +24,24 @@
 #include <pthread.h>
 #include <sys/socket.h>
 #include <errno.h>
-#include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
-#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "base/stats.h"
 #include "farm/bundle.h"
+#include "farm/client.h"
 #include "farm/net.h"
 #include "farm/proto.h"
 #include "load/assets.h"
 #include "render/image.h"
+
+#include "support/farm.h"
+#include "support/files.h"
+#include "support/proc.h"
+#include "support/skip.h"
 
 #define SCENE "scenes/seed.json"
 #define MAX_PIDS 32
@@ -67,92 +70,60 @@ static const char *bin(const char *name)
     return buf[k];
 }
 
-static void sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL);
-}
-
 /* ---- processes ------------------------------------------------------------ */
 
-/* Starts argv with stdout to out_path (or the log) and stderr to the log. */
+/* Starts argv with stdout to out_path (or the log) and stderr to the log
+ * log-N.txt of the test's directory, N its index in f->pids. */
 static pid_t spawn(farm_t *f, const char *const *argv, const char *out_path)
 {
     assert_true(f->npids < MAX_PIDS);
     char log[512];
     snprintf(log, sizeof log, "%s/log-%d.txt", f->dir, f->npids);
-    pid_t parent = getpid();
-    pid_t pid = fork();
-    assert_true(pid >= 0);
-    if (pid == 0) {
-        prctl(PR_SET_PDEATHSIG, SIGKILL);
-        if (getppid() != parent)
-            _exit(127);
-        int fd = open(log, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        int fo = out_path ? open(out_path, O_WRONLY | O_CREAT | O_TRUNC, 0644) : fd;
-        if (fd >= 0) {
-            dup2(fo, 1);
-            dup2(fd, 2);
-        }
-        /* RAYFARM_VALGRIND=1 (make valgrind): masters and workers run
-         * under valgrind; an error or a leak makes them exit 99. */
-        const char *vg = getenv("RAYFARM_VALGRIND");
-        const char *base = strrchr(argv[0], '/');
-        base = base ? base + 1 : argv[0];
-        if (vg && strcmp(vg, "1") == 0 &&
-            (strcmp(base, "rayfarm-master") == 0 || strcmp(base, "rayfarm-worker") == 0)) {
-            /* Heartbeats 10 x longer: a process 20-50 times slower would
-             * miss them and be dropped again and again. --fair-sched: the
-             * main thread must not starve behind the render threads. */
-            const char *vargv[40] = {"valgrind", "-q", "--error-exitcode=99", "--leak-check=full",
-                                     "--errors-for-leak-kinds=definite", "--show-leak-kinds=definite",
-                                     "--fair-sched=yes"};
-            int k = 7;
-            static char hb[16];
-            for (int i = 0; argv[i] && k < 39; i++) {
-                vargv[k++] = argv[i];
-                if (strcmp(argv[i], "--heartbeat") == 0 && argv[i + 1]) {
-                    snprintf(hb, sizeof hb, "%ld", 10 * strtol(argv[i + 1], NULL, 10));
-                    vargv[k++] = hb;
-                    i++;
-                }
+    /* RAYFARM_VALGRIND=1 (make valgrind): masters and workers run under
+     * valgrind; an error or a leak makes them exit 99. */
+    const char *vg = getenv("RAYFARM_VALGRIND");
+    const char *base = strrchr(argv[0], '/');
+    base = base ? base + 1 : argv[0];
+    const char *vargv[40] = {"valgrind", "-q", "--error-exitcode=99", "--leak-check=full",
+                             "--errors-for-leak-kinds=definite", "--show-leak-kinds=definite",
+                             "--fair-sched=yes"};
+    char hb[16];
+    if (vg && strcmp(vg, "1") == 0 &&
+        (strcmp(base, "rayfarm-master") == 0 || strcmp(base, "rayfarm-worker") == 0)) {
+        /* Heartbeats 10 x longer: a process 20-50 times slower would
+         * miss them and be dropped again and again. --fair-sched: the
+         * main thread must not starve behind the render threads. */
+        int k = 7;
+        for (int i = 0; argv[i] && k < 39; i++) {
+            vargv[k++] = argv[i];
+            if (strcmp(argv[i], "--heartbeat") == 0 && argv[i + 1]) {
+                snprintf(hb, sizeof hb, "%ld", 10 * strtol(argv[i + 1], NULL, 10));
+                vargv[k++] = hb;
+                i++;
             }
-            vargv[k] = NULL;
-            execvp("valgrind", (char *const *)vargv);
-            _exit(127);
         }
-        execv(argv[0], (char *const *)argv);
-        _exit(127);
+        vargv[k] = NULL;
+        argv = vargv;
     }
+    pid_t pid = proc_spawn(argv, out_path ? out_path : log, log, SIGKILL);
     f->pids[f->npids++] = pid;
     return pid;
+}
+
+/* pid has been reaped: teardown must not wait for it. */
+static void forget(farm_t *f, pid_t pid)
+{
+    for (int i = 0; i < f->npids; i++)
+        if (f->pids[i] == pid)
+            f->pids[i] = 0;
 }
 
 /* Waits for pid up to timeout_s; its exit status, or -1 (killed: timeout). */
 static int reap(farm_t *f, pid_t pid, double timeout_s)
 {
-    double deadline = stats_now() + timeout_s;
-    int st = 0;
-    for (;;) {
-        pid_t r = waitpid(pid, &st, WNOHANG);
-        if (r == pid)
-            break;
-        if (r < 0)
-            return -1;
-        if (stats_now() > deadline) {
-            kill(pid, SIGKILL);
-            waitpid(pid, &st, 0);
-            st = -1;
-            break;
-        }
-        sleep_ms(10);
-    }
-    for (int i = 0; i < f->npids; i++)
-        if (f->pids[i] == pid)
-            f->pids[i] = 0;
-    if (st == -1)
-        return -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    int st = proc_reap(pid, timeout_s);
+    forget(f, pid);
+    return st;
 }
 
 static int run(farm_t *f, const char *const *argv, const char *out_path, double timeout_s)
@@ -179,27 +150,6 @@ static void kill_all(farm_t *f)
     f->npids = 0;
 }
 
-static void rm_dir(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return;
-    struct dirent *e;
-    char p[1024];
-    while ((e = readdir(d))) {
-        if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
-            continue;
-        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
-        struct stat sb;
-        if (lstat(p, &sb) == 0 && S_ISDIR(sb.st_mode))
-            rm_dir(p);
-        else
-            unlink(p);
-    }
-    closedir(d);
-    rmdir(dir);
-}
-
 static char *path_in(const farm_t *f, const char *name)
 {
     static char buf[8][600];
@@ -209,30 +159,10 @@ static char *path_in(const farm_t *f, const char *name)
     return buf[k];
 }
 
-static uint8_t *slurp(const char *path, size_t *len)
-{
-    FILE *fp = fopen(path, "rb");
-    if (!fp)
-        return NULL;
-    fseek(fp, 0, SEEK_END);
-    long n = ftell(fp);
-    fseek(fp, 0, SEEK_SET);
-    uint8_t *b = malloc((size_t)n + 1);
-    if (b && fread(b, 1, (size_t)n, fp) != (size_t)n) {
-        free(b);
-        b = NULL;
-    }
-    if (b)
-        b[n] = 0;
-    fclose(fp);
-    *len = (size_t)n;
-    return b;
-}
-
 static void assert_same_file(const char *a, const char *b)
 {
     size_t la, lb;
-    uint8_t *da = slurp(a, &la), *db = slurp(b, &lb);
+    char *da = slurp(a, &la), *db = slurp(b, &lb);
     assert_non_null(da);
     assert_non_null(db);
     assert_true(la > 8);
@@ -270,10 +200,9 @@ static int logs_clean(const farm_t *f)
         char p[600];
         snprintf(p, sizeof p, "%s/log-%d.txt", f->dir, i);
         size_t len;
-        uint8_t *b = slurp(p, &len);
-        if (!b)
+        char *t = slurp(p, &len);
+        if (!t)
             continue;
-        const char *t = (const char *)b;
         /* valgrind -q prints nothing but its reports, as "==PID== ..." */
         bool vg = false;
         for (const char *l = t; l && *l; l = strchr(l, '\n') ? strchr(l, '\n') + 1 : NULL)
@@ -283,7 +212,7 @@ static int logs_clean(const farm_t *f)
             fprintf(stderr, "sanitizer report in %s:\n%s\n", p, t);
             bad = 1;
         }
-        free(b);
+        free(t);
     }
     return bad;
 }
@@ -294,7 +223,7 @@ static char *log_text(const farm_t *f, int idx)
     char p[600];
     size_t len;
     snprintf(p, sizeof p, "%s/log-%d.txt", f->dir, idx);
-    char *t = (char *)slurp(p, &len);
+    char *t = slurp(p, &len);
     assert_non_null(t);
     return t;
 }
@@ -307,7 +236,7 @@ static void wait_log(const farm_t *f, int idx, const char *text)
     snprintf(p, sizeof p, "%s/log-%d.txt", f->dir, idx);
     for (;;) {
         size_t len;
-        char *t = (char *)slurp(p, &len); /* NULL until the child opened it */
+        char *t = slurp(p, &len); /* NULL until the child opened it */
         bool found = t && strstr(t, text) != NULL;
         free(t);
         if (found)
@@ -352,12 +281,11 @@ static int teardown(void **state)
     kill_all(f);
     int bad = logs_clean(f);
     net_destroy_bounded(&f->net);
-    rm_dir(f->dir);
+    remove_tree(f->dir);
     free(f);
     return bad ? -1 : 0;
 }
 
-static void wait_endpoint(farm_t *f, const char *epfile);
 static int start_master_args(farm_t *f, const char *const *extra);
 
 static void start_master_full(farm_t *f, const char *bind, const char *heartbeat,
@@ -378,28 +306,7 @@ static void start_master_full(farm_t *f, const char *bind, const char *heartbeat
     }
     argv[n] = NULL;
     f->master = spawn(f, argv, NULL);
-    wait_endpoint(f, epfile);
-}
-
-/* Waits for the master just spawned to write its endpoint line to epfile
- * and keeps it in f->ep. */
-static void wait_endpoint(farm_t *f, const char *epfile)
-{
-    double deadline = stats_now() + DEADLINE_S;
-    for (;;) {
-        size_t len;
-        uint8_t *b = slurp(epfile, &len);
-        if (b && len > 6 && b[len - 1] == '\n') {
-            b[len - 1] = 0;
-            snprintf(f->ep, sizeof f->ep, "%s", (char *)b);
-            free(b);
-            return;
-        }
-        free(b);
-        assert_true(waitpid(f->master, NULL, WNOHANG) == 0); /* still running */
-        assert_true(stats_now() < deadline);
-        sleep_ms(20);
-    }
+    wait_endpoint(epfile, f->master, DEADLINE_S, f->ep, sizeof f->ep);
 }
 
 static void start_master_at(farm_t *f, const char *bind, const char *heartbeat,
@@ -419,30 +326,32 @@ static pid_t start_worker(farm_t *f, const char *threads)
     return spawn(f, argv, NULL);
 }
 
-/* One request over a fresh DEALER; 0 with the reply decoded, else -1. */
+/* A client (common/farm/client.h) of the master at f->ep, on the test's
+ * context, in clear. */
+static void client_of(farm_t *f, client_t *cl)
+{
+    client_opts_t o = {f->ep, DEADLINE_S, NULL, true, f->net, NULL};
+    char err[1024];
+    if (client_open(cl, &o, err, sizeof err) < 0)
+        fail_msg("%s", err);
+}
+
+/* One request (client_call_frames) on a fresh connection: 0 with the
+ * REPLY decoded, else -1 (after an ERROR, *rep holds it). The caller
+ * releases rep and fr. */
 static int request(farm_t *f, const frames_t *req, frames_t *fr, proto_msg_t *rep)
 {
-    char err[256];
-    net_sock_t *s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err);
-    assert_non_null(s);
-    int rc = -1;
-    frames_init(fr);
-    proto_msg_init(rep, 0);
-    if (net_send(s, req) == 0) {
-        net_pollitem_t it = {s, -1, false};
-        double deadline = stats_now() + DEADLINE_S;
-        while (stats_now() < deadline) {
-            if (net_poll(&it, 1, 100) > 0 && net_recv(s, fr, false) == 0) {
-                int d = proto_decode(fr, rep, err, sizeof err);
-                rc = d == PROTO_OK ? 0 : -1;
-                break;
-            }
-        }
-    }
-    net_sock_destroy(&s);
+    client_t cl;
+    client_of(f, &cl);
+    char err[1024];
+    int rc = client_call_frames(&cl, req, rep, fr, err, sizeof err);
+    client_close(&cl);
+    if (rc < 0)
+        print_message("request: %s\n", err);
     return rc;
 }
 
+/* The same for a message to encode. */
 static int call(farm_t *f, const proto_msg_t *req, frames_t *fr, proto_msg_t *rep)
 {
     frames_t out;
@@ -454,52 +363,45 @@ static int call(farm_t *f, const proto_msg_t *req, frames_t *fr, proto_msg_t *re
 
 static void job_status(farm_t *f, uint64_t id, proto_job_status_t *st)
 {
-    proto_msg_t req, rep;
-    frames_t fr;
-    proto_msg_init(&req, PROTO_STATUS);
-    req.job = id;
-    req.has_job = true;
-    assert_int_equal(call(f, &req, &fr, &rep), 0);
-    assert_int_equal(rep.cmd, PROTO_REPLY);
-    assert_true(rep.reply.ok);
-    assert_int_equal(rep.reply.njobs, 1);
-    *st = rep.reply.jobs[0];
-    proto_msg_release(&rep);
-    frames_release(&fr);
+    client_t cl;
+    client_of(f, &cl);
+    char err[1024];
+    int rc = client_status(&cl, id, st, err, sizeof err);
+    client_close(&cl);
+    if (rc < 0)
+        fail_msg("%s", err);
 }
 
 /* Bands done by the worker whose name ends in ":PID"; -1 if not listed. */
 static long worker_bands(farm_t *f, pid_t pid, int *nworkers)
 {
-    proto_msg_t req, rep;
-    frames_t fr;
-    proto_msg_init(&req, PROTO_WORKERS);
-    assert_int_equal(call(f, &req, &fr, &rep), 0);
-    assert_true(rep.reply.ok);
+    client_t cl;
+    client_of(f, &cl);
+    char err[1024];
+    proto_worker_info_t *w;
+    size_t n;
+    int rc = client_workers(&cl, &w, &n, err, sizeof err);
+    client_close(&cl);
+    if (rc < 0)
+        fail_msg("%s", err);
     char tail[32];
     snprintf(tail, sizeof tail, ":%ld", (long)pid);
     long bands = -1;
-    for (size_t i = 0; i < rep.reply.nworkers; i++) {
-        const char *n = rep.reply.workers[i].name;
-        size_t ln = strlen(n), lt = strlen(tail);
-        if (ln >= lt && strcmp(n + ln - lt, tail) == 0)
-            bands = (long)rep.reply.workers[i].bands_done;
+    for (size_t i = 0; i < n; i++) {
+        size_t ln = strlen(w[i].name), lt = strlen(tail);
+        if (ln >= lt && strcmp(w[i].name + ln - lt, tail) == 0)
+            bands = (long)w[i].bands_done;
     }
+    free(w);
     if (nworkers)
-        *nworkers = (int)rep.reply.nworkers;
-    proto_msg_release(&rep);
-    frames_release(&fr);
+        *nworkers = (int)n;
     return bands;
 }
 
-static void wait_workers(farm_t *f, int n)
+/* Polls until the master lists n workers (support/farm.h). */
+static void await_workers(farm_t *f, int n)
 {
-    double deadline = stats_now() + DEADLINE_S;
-    int have = 0;
-    while (worker_bands(f, 0, &have), have < n) {
-        assert_true(stats_now() < deadline);
-        sleep_ms(20);
-    }
+    assert_int_equal(wait_workers(f->net, f->ep, n, DEADLINE_S), n);
 }
 
 /* Reference image: `rayfarm render --threads 1` with opts. */
@@ -529,9 +431,9 @@ static uint64_t submit_scene(farm_t *f, const char *scene, const char *const *op
     char *out = path_in(f, "jobid");
     assert_int_equal(run(f, argv, out, DEADLINE_S), 0);
     size_t len;
-    uint8_t *b = slurp(out, &len);
+    char *b = slurp(out, &len);
     assert_non_null(b);
-    uint64_t id = strtoull((char *)b, NULL, 10);
+    uint64_t id = strtoull(b, NULL, 10);
     free(b);
     assert_true(id > 0);
     return id;
@@ -582,7 +484,7 @@ static void test_submit_identical(void **state)
     assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
     assert_same_file(path_in(f, "ref.png"), path_in(f, "preview.png"));
     size_t len;
-    char *js = (char *)slurp(path_in(f, "stats.json"), &len);
+    char *js = slurp(path_in(f, "stats.json"), &len);
     assert_non_null(js);
     assert_non_null(strstr(js, "\"counters\""));
     assert_non_null(strstr(js, "\"width\": 240"));
@@ -592,7 +494,7 @@ static void test_submit_identical(void **state)
     assert_int_equal(run(f, wargv, path_in(f, "workers.txt"), DEADLINE_S), 0);
     const char *sargv[] = {bin("rayfarm"), "status", "--master", f->ep, NULL};
     assert_int_equal(run(f, sargv, path_in(f, "status.txt"), DEADLINE_S), 0);
-    char *st = (char *)slurp(path_in(f, "status.txt"), &len);
+    char *st = slurp(path_in(f, "status.txt"), &len);
     assert_non_null(st);
     assert_non_null(strstr(st, "done"));
     free(st);
@@ -609,7 +511,7 @@ static void test_worker_killed(void **state)
     start_master(f, "100", NULL);
     pid_t a = start_worker(f, "1");
     start_worker(f, "1");
-    wait_workers(f, 2);
+    await_workers(f, 2);
     const char *opts[] = {"--size", "240x180", "--aa", "grid:3", "--band-rows", "3", NULL};
     uint64_t id = submit_detached(f, opts);
     proto_job_status_t st;
@@ -642,7 +544,7 @@ static void test_worker_joins(void **state)
     farm_t *f = *state;
     start_master(f, "200", NULL);
     start_worker(f, "1");
-    wait_workers(f, 1);
+    await_workers(f, 1);
     /* A long job: it is cancelled once the newcomer has done a band. */
     const char *opts[] = {"--aa", "grid:6", "--band-rows", "2", NULL};
     uint64_t id = submit_detached(f, opts);
@@ -650,15 +552,18 @@ static void test_worker_joins(void **state)
     wait_bands(f, id, 1, &st);
     assert_int_equal(st.state, JOB_RUNNING);
     /* A partial image: the first band is in, the last row still black. */
-    proto_msg_t req, rep;
-    frames_t fr;
-    proto_msg_init(&req, PROTO_FETCH);
-    req.job = id;
-    req.flags = PROTO_FETCH_PARTIAL;
-    assert_int_equal(call(f, &req, &fr, &rep), 0);
-    assert_true(rep.reply.ok);
-    char err[256];
-    image_t *img = image_decode_png(rep.blob, rep.blob_len, err, sizeof err);
+    client_t cl;
+    client_of(f, &cl);
+    char err[1024];
+    int rc = client_fetch(&cl, id, true, path_in(f, "partial.png"), NULL, err, sizeof err);
+    client_close(&cl);
+    if (rc != 0)
+        fail_msg("partial fetch: %s", rc < 0 ? err : "no image");
+    size_t len;
+    uint8_t *png = (uint8_t *)slurp(path_in(f, "partial.png"), &len);
+    assert_non_null(png);
+    image_t *img = image_decode_png(png, len, err, sizeof err);
+    free(png);
     assert_non_null(img);
     assert_int_equal(img->w, 640);
     assert_int_equal(img->h, 480);
@@ -670,8 +575,6 @@ static void test_worker_joins(void **state)
     assert_true(some > 0);
     assert_true(last == 0);
     image_destroy(&img);
-    proto_msg_release(&rep);
-    frames_release(&fr);
     pid_t b = start_worker(f, "1");
     double deadline = stats_now() + DEADLINE_S;
     while (worker_bands(f, b, NULL) < 1) {
@@ -757,7 +660,7 @@ static void test_version_mismatch(void **state)
     frames_add(&req, &cmd, 1);
     frames_add(&req, hello, strlen(hello));
     proto_msg_t rep;
-    assert_int_equal(request(f, &req, &fr, &rep), 0);
+    assert_int_equal(request(f, &req, &fr, &rep), -1); /* the client's "refused" */
     frames_release(&req);
     assert_int_equal(rep.cmd, PROTO_ERROR);
     assert_non_null(strstr(rep.text, "version mismatch"));
@@ -804,7 +707,7 @@ static void test_version_mismatch(void **state)
     size_t len;
     char log[64];
     snprintf(log, sizeof log, "log-%d.txt", log_index);
-    char *text = (char *)slurp(path_in(f, log), &len);
+    char *text = slurp(path_in(f, log), &len);
     assert_non_null(text);
     assert_non_null(strstr(text, "version mismatch"));
     free(text);
@@ -861,19 +764,6 @@ static int children_of(pid_t pid, pid_t *out, int max)
         if (rp && sscanf(rp + 1, " %c %d", &st, &ppid) == 2 && ppid == pid)
             out[n++] = (pid_t)atoi(e->d_name);
     }
-    closedir(d);
-    return n;
-}
-
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return -1;
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)))
-        n += strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0;
     closedir(d);
     return n;
 }
@@ -1117,9 +1007,7 @@ static void test_endgame_copies(void **state)
         assert_true(stats_now() < deadline);
         sleep_ms(50);
     }
-    for (int i = 0; i < f->npids; i++)
-        if (f->pids[i] == w)
-            f->pids[i] = 0;
+    forget(f, w);
     assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
     reference(f, path_in(f, "ref.png"), opts);
     assert_same_file(path_in(f, "ref.png"), path_in(f, "farm.png"));
@@ -1187,14 +1075,13 @@ static void test_requeued_then_late(void **state)
         assert_true(stats_now() < deadline);
         sleep_ms(50);
     }
-    for (int i = 0; i < f->npids; i++)
-        if (f->pids[i] == w)
-            f->pids[i] = 0;
+    forget(f, w);
     assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
     net_sock_destroy(&f2);
     reference(f, path_in(f, "ref.png"), opts);
     size_t la, lb;
-    uint8_t *a = slurp(path_in(f, "ref.png"), &la), *b = slurp(path_in(f, "farm.png"), &lb);
+    uint8_t *a = (uint8_t *)slurp(path_in(f, "ref.png"), &la);
+    uint8_t *b = (uint8_t *)slurp(path_in(f, "farm.png"), &lb);
     char err[256];
     image_t *ia = image_decode_png(a, la, err, sizeof err);
     image_t *ib = image_decode_png(b, lb, err, sizeof err);
@@ -1229,14 +1116,14 @@ static void test_master_restart(void **state)
     const char *argv[] = {bin("rayfarm-worker"), "--master", f->ep, "--threads", "1",
                           "--heartbeat", "200", NULL};
     pid_t w = spawn(f, argv, NULL);
-    wait_workers(f, 1);
+    await_workers(f, 1);
     kill(f->master, SIGKILL);
     assert_true(reap(f, f->master, 10) >= 0);
     char ep[256];
     snprintf(ep, sizeof ep, "%s", f->ep);
     start_master_at(f, ep, "200", NULL);
     assert_string_equal(ep, f->ep);
-    wait_workers(f, 1);
+    await_workers(f, 1);
     const char *opts[] = {"--size", "120x90", NULL};
     uint64_t id = submit_detached(f, opts);
     wait_cli(f, id, path_in(f, "farm.png"));
@@ -1257,7 +1144,7 @@ static uint32_t journal_rows(const char *state_dir, uint64_t id, uint32_t width,
     char p[700];
     snprintf(p, sizeof p, "%s/jobs/%llu/bands", state_dir, (unsigned long long)id);
     size_t len;
-    uint8_t *b = slurp(p, &len);
+    uint8_t *b = (uint8_t *)slurp(p, &len);
     assert_non_null(b);
     uint8_t *seen = calloc(height, 1);
     assert_non_null(seen);
@@ -1380,7 +1267,7 @@ static void test_idle_liveness(void **state)
     const char *extra[] = {"--heartbeat", "150", "--liveness", "6", NULL};
     start_master_args(f, extra);
     start_worker(f, "1");
-    wait_workers(f, 1);
+    await_workers(f, 1);
     proto_msg_t req, rep;
     frames_t fr;
     proto_msg_init(&req, PROTO_WORKERS);
@@ -1419,12 +1306,12 @@ static uint64_t only_worker_id(farm_t *f)
 static void test_encode_heartbeats(void **state)
 {
     farm_t *f = *state;
-    if (deadline_scale > 1) /* under valgrind a 200 ms window means nothing */
-        skip();
+    if (deadline_scale > 1)
+        skip_test("under valgrind a window of 200 ms means nothing");
     const char *extra[] = {"--heartbeat", "100", "--liveness", "2", NULL};
     start_master_args(f, extra);
     start_worker(f, "2");
-    wait_workers(f, 1);
+    await_workers(f, 1);
     uint64_t before = only_worker_id(f);
     /* cheap to trace (a plane, a sphere, one light), not cheap to
      * compress (16 bits, shading gradients, a fine checkerboard) */
@@ -1445,11 +1332,25 @@ static void test_encode_heartbeats(void **state)
                           path_in(f, "big.png"), "--size", "4000x3000", "--16bit", NULL};
     assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
     size_t len;
-    uint8_t *png = slurp(path_in(f, "big.png"), &len);
+    char *png = slurp(path_in(f, "big.png"), &len);
     assert_non_null(png);
     assert_true(len > 100000);
     free(png);
     assert_true(only_worker_id(f) == before);
+}
+
+/* A copy of keys/master.pub into dir (a directory of strangers). */
+static void copy_master_pub(const char *keys, const char *dir)
+{
+    char src[700], dst[700];
+    assert_true(mkdir(dir, 0700) == 0 || errno == EEXIST);
+    snprintf(src, sizeof src, "%s/master.pub", keys);
+    snprintf(dst, sizeof dst, "%s/master.pub", dir);
+    size_t kl;
+    char *k = slurp(src, &kl);
+    assert_non_null(k);
+    write_file(dst, k, kl);
+    free(k);
 }
 
 /* (12) CURVE: with --keys the farm works for members and refuses anyone
@@ -1481,18 +1382,7 @@ static void test_curve(void **state)
     const char *plain[] = {bin("rayfarm"), "status", "--master", f->ep, "--timeout", "2", NULL};
     assert_int_equal(run(f, plain, NULL, DEADLINE_S), 1);
     /* With the master's public key but a member key it does not know. */
-    assert_int_equal(mkdir(other, 0700), 0);
-    char src[700], dst[700];
-    snprintf(src, sizeof src, "%s/master.pub", keys);
-    snprintf(dst, sizeof dst, "%s/master.pub", other);
-    size_t kl;
-    uint8_t *k = slurp(src, &kl);
-    assert_non_null(k);
-    FILE *fp = fopen(dst, "wb");
-    assert_non_null(fp);
-    assert_int_equal(fwrite(k, 1, kl, fp), kl);
-    fclose(fp);
-    free(k);
+    copy_master_pub(keys, other);
     const char *kg2[] = {bin("rayfarm"), "keygen", other, "client", NULL};
     assert_int_equal(run(f, kg2, NULL, DEADLINE_S), 0);
     const char *intruder[] = {bin("rayfarm"), "status", "--master", f->ep, "--timeout", "2",
@@ -1641,25 +1531,8 @@ static int start_master_args(farm_t *f, const char *const *extra)
     argv[n] = NULL;
     int idx = f->npids;
     f->master = spawn(f, argv, NULL);
-    wait_endpoint(f, epfile);
+    wait_endpoint(epfile, f->master, DEADLINE_S, f->ep, sizeof f->ep);
     return idx;
-}
-
-/* A copy of keys/master.pub into dir (a directory of strangers). */
-static void copy_master_pub(const char *keys, const char *dir)
-{
-    char src[700], dst[700];
-    assert_true(mkdir(dir, 0700) == 0 || errno == EEXIST);
-    snprintf(src, sizeof src, "%s/master.pub", keys);
-    snprintf(dst, sizeof dst, "%s/master.pub", dir);
-    size_t kl;
-    uint8_t *k = slurp(src, &kl);
-    assert_non_null(k);
-    FILE *fp = fopen(dst, "wb");
-    assert_non_null(fp);
-    assert_int_equal(fwrite(k, 1, kl, fp), kl);
-    fclose(fp);
-    free(k);
 }
 
 /* (14) CURVE roles: clients and workers are listed separately. A worker
@@ -1725,7 +1598,7 @@ static void test_curve_roles(void **state)
     const char *wl[] = {bin("rayfarm"), "workers", "--master", f->ep, "--keys", keys, NULL};
     assert_int_equal(run(f, wl, path_in(f, "workers.txt"), DEADLINE_S), 0);
     size_t len;
-    char *w = (char *)slurp(path_in(f, "workers.txt"), &len);
+    char *w = slurp(path_in(f, "workers.txt"), &len);
     assert_non_null(w);
     int lines = 0;
     for (char *c = w; *c; c++)
@@ -1880,9 +1753,7 @@ static void test_bad_worker(void **state)
         }
         assert_true(stats_now() < deadline);
     }
-    for (int i = 0; i < f->npids; i++)
-        if (f->pids[i] == w)
-            f->pids[i] = 0;
+    forget(f, w);
     net_sock_destroy(&fake);
     assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
     reference(f, path_in(f, "ref.png"), opts);
@@ -2176,5 +2047,5 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_garbage_wire, setup, teardown),
         cmocka_unit_test_setup_teardown(test_worker_garbage, setup, teardown),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return tests_status(cmocka_run_group_tests(tests, NULL, NULL), TESTS_COUNT(tests));
 }

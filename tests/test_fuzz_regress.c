@@ -24,6 +24,8 @@
 
 #include <cmocka.h>
 
+#include "support/files.h"
+
 #define FUZZ_NO_MAIN
 #include "fuzz/fuzz_common.c"
 #include "fuzz/fuzz_bundle.c"
@@ -38,28 +40,6 @@ typedef int (*entry_fn)(const uint8_t *data, size_t len, char *err, size_t errle
 typedef struct tally {
     int files, accepted, refused;
 } tally_t;
-
-static uint8_t *slurp(const char *path, size_t *len)
-{
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    uint8_t *buf = NULL;
-    size_t n = 0, cap = 0;
-    for (;;) {
-        if (n == cap) {
-            cap = cap ? cap * 2 : 4096;
-            buf = realloc(buf, cap);
-            assert_non_null(buf);
-        }
-        size_t got = fread(buf + n, 1, cap - n, f);
-        n += got;
-        if (got == 0)
-            break;
-    }
-    fclose(f);
-    *len = n;
-    return buf;
-}
 
 static int cmp_str(const void *a, const void *b)
 {
@@ -93,7 +73,7 @@ static void replay_dir(const char *dir, entry_fn fn, bool crashes, tally_t *t)
         struct stat st;
         if (stat(path, &st) == 0 && S_ISREG(st.st_mode)) {
             size_t len;
-            uint8_t *data = slurp(path, &len);
+            uint8_t *data = (uint8_t *)slurp_or_fail(path, &len);
             char err[1024];
             err[0] = 0;
             int rc = fn(data, len, err, sizeof err);

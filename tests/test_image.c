@@ -1,6 +1,5 @@
 /* test_image.c - framebuffer, PNG encode/decode round trips, atomic write,
  * heat map. */
-#include <dirent.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -18,19 +17,7 @@
 #include "load/assets.h"
 #include "render/image.h"
 
-/* Number of entries in dir other than "." and "..". */
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    assert_non_null(d);
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)) != NULL)
-        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
-            n++;
-    closedir(d);
-    return n;
-}
+#include "support/files.h"
 
 static image_t *round_trip(const image_t *img, int bits)
 {

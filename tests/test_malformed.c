@@ -19,14 +19,14 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <dirent.h>
-#include <fcntl.h>
 #include <sys/stat.h>
-#include <sys/types.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmocka.h>
+
+#include "support/files.h"
+#include "support/png.h"
+#include "support/proc.h"
 
 /* ---- rows ------------------------------------------------------------------ */
 
@@ -223,111 +223,21 @@ static const row_t rows[] = {
 
 /* ---- PNG bytes ------------------------------------------------------------- */
 
-static uint32_t crc32_png(const uint8_t *p, size_t n)
-{
-    uint32_t c = 0xffffffffu;
-    for (size_t i = 0; i < n; i++) {
-        c ^= p[i];
-        for (int k = 0; k < 8; k++)
-            c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1)));
-    }
-    return c ^ 0xffffffffu;
-}
-
-static size_t put_be32(uint8_t *p, uint32_t v)
-{
-    p[0] = (uint8_t)(v >> 24);
-    p[1] = (uint8_t)(v >> 16);
-    p[2] = (uint8_t)(v >> 8);
-    p[3] = (uint8_t)v;
-    return 4;
-}
-
-/* Chunk (type + data) at p; returns its size. */
-static size_t put_chunk(uint8_t *p, const char *type, const uint8_t *data, uint32_t n)
-{
-    size_t o = put_be32(p, n);
-    memcpy(p + o, type, 4);
-    if (n)
-        memcpy(p + o + 4, data, n);
-    o += 4 + n;
-    o += put_be32(p + o, crc32_png(p + 4, 4 + (size_t)n));
-    return o;
-}
-
 /* Signature + IHDR (w x h RGB8) [+ an IDAT]; bad_crc flips the IHDR CRC. */
-static size_t make_png(uint8_t *p, uint32_t w, uint32_t h, int bad_crc, int idat)
+static png_buf_t make_png(uint32_t w, uint32_t h, int bad_crc, int idat)
 {
-    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    memcpy(p, sig, 8);
-    uint8_t ihdr[13];
-    put_be32(ihdr, w);
-    put_be32(ihdr + 4, h);
-    ihdr[8] = 8;  /* bit depth */
-    ihdr[9] = 2;  /* RGB */
-    ihdr[10] = ihdr[11] = ihdr[12] = 0;
-    size_t o = 8 + put_chunk(p + 8, "IHDR", ihdr, 13);
+    png_buf_t b = {0};
+    png_start(&b, w, h, 8, 2, 0);
     if (bad_crc)
-        p[o - 1] ^= 1;
+        b.p[b.n - 1] ^= 1;
     if (idat) {
         static const uint8_t z[] = {0x78, 0x9c, 0x63, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01};
-        o += put_chunk(p + o, "IDAT", z, sizeof z);
+        png_chunk(&b, "IDAT", z, sizeof z);
     }
-    return o;
+    return b;
 }
 
 /* ---- running one row --------------------------------------------------------- */
-
-static void write_bytes(const char *path, const void *data, size_t len)
-{
-    FILE *f = fopen(path, "wb");
-    assert_non_null(f);
-    if (len)
-        assert_int_equal(fwrite(data, 1, len, f), len);
-    assert_int_equal(fclose(f), 0);
-}
-
-static char *read_text(const char *path)
-{
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    static char buf[8192];
-    size_t n = fread(buf, 1, sizeof buf - 1, f);
-    buf[n] = 0;
-    fclose(f);
-    return buf;
-}
-
-/* Number of directory entries besides . and .. */
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    assert_non_null(d);
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)))
-        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0)
-            n++;
-    closedir(d);
-    return n;
-}
-
-static void remove_tree(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return;
-    struct dirent *e;
-    char path[1024];
-    while ((e = readdir(d))) {
-        if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
-            continue;
-        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
-        unlink(path);
-    }
-    closedir(d);
-    rmdir(dir);
-}
 
 static void run_row(const char *bin, const char *top, size_t i)
 {
@@ -340,13 +250,13 @@ static void run_row(const char *bin, const char *top, size_t i)
         const file_spec_t *f = &r->files[k];
         snprintf(path, sizeof path, "%s/%s", dir, f->name);
         if (f->kind == TEXT) {
-            write_bytes(path, f->text, f->len ? f->len : strlen(f->text));
+            write_file(path, f->text, f->len ? f->len : strlen(f->text));
         } else {
-            uint8_t png[128];
-            size_t n = f->kind == PNG_BAD_CRC     ? make_png(png, 2, 2, 1, 1)
-                       : f->kind == PNG_TRUNCATED ? make_png(png, 2, 2, 0, 0)
-                                                  : make_png(png, 100000, 100000, 0, 1);
-            write_bytes(path, png, n);
+            png_buf_t png = f->kind == PNG_BAD_CRC     ? make_png(2, 2, 1, 1)
+                            : f->kind == PNG_TRUNCATED ? make_png(2, 2, 0, 0)
+                                                       : make_png(100000, 100000, 0, 1);
+            write_file(path, png.p, png.n);
+            free(png.p);
         }
         nfiles++;
     }
@@ -354,9 +264,9 @@ static void run_row(const char *bin, const char *top, size_t i)
     snprintf(out, sizeof out, "%s/out.png", dir);
     snprintf(errpath, sizeof errpath, "%s/row%02zu.err", top, i);
 
-    char *argv[12];
+    const char *argv[12];
     int n = 0;
-    argv[n++] = (char *)bin;
+    argv[n++] = bin;
     argv[n++] = "render";
     argv[n++] = path;
     if (!r->no_out) {
@@ -365,28 +275,16 @@ static void run_row(const char *bin, const char *top, size_t i)
     }
     argv[n++] = "-q";
     for (int k = 0; k < 3 && r->args[k]; k++)
-        argv[n++] = (char *)r->args[k];
+        argv[n++] = r->args[k];
     argv[n] = NULL;
 
-    fflush(NULL);
-    pid_t pid = fork();
-    assert_true(pid >= 0);
-    if (pid == 0) {
-        int fd = open(errpath, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-        int nul = open("/dev/null", O_RDWR);
-        if (fd < 0 || nul < 0 || dup2(fd, 2) < 0 || dup2(nul, 1) < 0 || dup2(nul, 0) < 0)
-            _exit(127);
-        execv(bin, argv);
-        _exit(127);
-    }
-    int st;
-    assert_int_equal(waitpid(pid, &st, 0), pid);
-    const char *err = read_text(errpath);
-    if (!WIFEXITED(st) || WEXITSTATUS(st) != r->status || !strstr(err, r->expect))
+    int st = proc_reap(proc_spawn(argv, "/dev/null", errpath, 0), -1);
+    char *err = slurp_or_fail(errpath, NULL);
+    if (st != r->status || !strstr(err, r->expect))
         fail_msg("row %zu (%s %s): status %d%s, expected %d and \"%s\"; stderr:\n%s", i,
-                 r->files[0].name, r->args[0] ? r->args[0] : "",
-                 WIFEXITED(st) ? WEXITSTATUS(st) : -1, WIFSIGNALED(st) ? " (killed by a signal)" : "",
-                 r->status, r->expect, err);
+                 r->files[0].name, r->args[0] ? r->args[0] : "", st,
+                 st > 128 ? " (killed by a signal)" : "", r->status, r->expect, err);
+    free(err);
     /* nothing written: no output, no temporary file */
     struct stat sb;
     assert_int_not_equal(stat(out, &sb), 0);

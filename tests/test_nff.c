@@ -18,6 +18,8 @@
 #include "base/stats.h"
 #include "load/scene_load.h"
 
+#include "support/files.h"
+
 /* ---- helpers ------------------------------------------------------------ */
 
 static scene_t *load_lim(const char *text, const load_limits_t *lim, char *err, size_t errlen)
@@ -34,31 +36,6 @@ static scene_t *load_ok(const char *text)
         fail_msg("unexpected error: %s", err);
     assert_string_equal(err, "");
     return s;
-}
-
-static char *read_file(const char *path, size_t *len)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return NULL;
-    size_t cap = 1 << 16, n = 0;
-    char *buf = malloc(cap);
-    size_t got;
-    while (buf && (got = fread(buf + n, 1, cap - n, f)) > 0) {
-        n += got;
-        if (n == cap) {
-            char *b = realloc(buf, cap * 2);
-            if (!b) {
-                free(buf);
-                buf = NULL;
-            }
-            buf = b;
-            cap *= 2;
-        }
-    }
-    fclose(f);
-    *len = n;
-    return buf;
 }
 
 static double tri_area(const scene_t *s, uint32_t i)
@@ -536,7 +513,7 @@ static scene_t *load_spd(const char *file)
     char path[256], err[256] = "";
     snprintf(path, sizeof path, "../shared/spd/%s", file);
     size_t len = 0;
-    char *text = read_file(path, &len);
+    char *text = slurp(path, &len);
     if (!text)
         fail_msg("cannot read %s (tests run from the repository root)", path);
     double t0 = stats_now();

@@ -1,6 +1,7 @@
 /* test_texture.c - checker parity, texel centres, wrapping and seams,
  * filters, and PNG decoding of every colour type (PNGs built byte by byte
- * here, with stored deflate blocks, so each layout is exactly known). */
+ * by tests/support/png.h, with stored deflate blocks, so each layout is
+ * exactly known). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -14,138 +15,36 @@
 
 #include <cmocka.h>
 
+#include "support/png.h"
 #include "support/rng.h"
 
 #include "render/image.h"
 #include "scene/texture.h"
 
-/* ---- a tiny PNG writer (stored deflate, no compression) ----------------- */
-
-typedef struct buf {
-    uint8_t *p;
-    size_t n, cap;
-} buf_t;
-
-static void put(buf_t *b, const void *data, size_t n)
-{
-    if (b->n + n > b->cap) {
-        b->cap = (b->n + n) * 2 + 64;
-        b->p = realloc(b->p, b->cap);
-        assert_non_null(b->p);
-    }
-    memcpy(b->p + b->n, data, n);
-    b->n += n;
-}
-
-static void put32(buf_t *b, uint32_t v)
-{
-    uint8_t x[4] = {(uint8_t)(v >> 24), (uint8_t)(v >> 16), (uint8_t)(v >> 8), (uint8_t)v};
-    put(b, x, 4);
-}
-
-static uint32_t crc32_of(const uint8_t *p, size_t n)
-{
-    uint32_t c = 0xffffffffu;
-    for (size_t i = 0; i < n; i++) {
-        c ^= p[i];
-        for (int k = 0; k < 8; k++)
-            c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
-    }
-    return c ^ 0xffffffffu;
-}
-
-static void chunk(buf_t *b, const char *type, const uint8_t *data, size_t n)
-{
-    put32(b, (uint32_t)n);
-    size_t start = b->n;
-    put(b, type, 4);
-    if (n)
-        put(b, data, n);
-    put32(b, crc32_of(b->p + start, n + 4));
-}
-
-/* zlib stream of stored blocks */
-static void zlib_stored(buf_t *z, const uint8_t *raw, size_t n)
-{
-    const uint8_t hdr[2] = {0x78, 0x01};
-    put(z, hdr, 2);
-    size_t off = 0;
-    do {
-        size_t k = n - off > 65535 ? 65535 : n - off;
-        uint8_t bh[5] = {(uint8_t)(off + k == n), (uint8_t)k, (uint8_t)(k >> 8),
-                         (uint8_t)~k, (uint8_t)(~k >> 8)};
-        put(z, bh, 5);
-        put(z, raw + off, k);
-        off += k;
-    } while (off < n);
-    uint32_t a = 1, s = 0;
-    for (size_t i = 0; i < n; i++) {
-        a = (a + raw[i]) % 65521;
-        s = (s + a) % 65521;
-    }
-    put32(z, (s << 16) | a);
-}
-
-/* PNG of w x h with the given colour type and depth; rows are packed
- * scanlines (without filter bytes), rowbytes each. */
-static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, size_t rowbytes,
-                      const uint8_t *plte, int npal, const uint8_t *trns, int ntrns)
-{
-    buf_t b = {0}, raw = {0}, z = {0};
-    const uint8_t sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-    put(&b, sig, 8);
-    uint8_t ihdr[13] = {(uint8_t)(w >> 24), (uint8_t)(w >> 16), (uint8_t)(w >> 8), (uint8_t)w,
-                        (uint8_t)(h >> 24), (uint8_t)(h >> 16), (uint8_t)(h >> 8), (uint8_t)h,
-                        (uint8_t)depth,     (uint8_t)ctype,     0,                  0,
-                        0};
-    chunk(&b, "IHDR", ihdr, 13);
-    if (npal)
-        chunk(&b, "PLTE", plte, (size_t)npal * 3);
-    if (ntrns)
-        chunk(&b, "tRNS", trns, (size_t)ntrns);
-    for (int y = 0; y < h; y++) {
-        const uint8_t f = 0;
-        put(&raw, &f, 1);
-        put(&raw, rows + (size_t)y * rowbytes, rowbytes);
-    }
-    zlib_stored(&z, raw.p, raw.n);
-    chunk(&b, "IDAT", z.p, z.n);
-    chunk(&b, "IEND", NULL, 0);
-    free(raw.p);
-    free(z.p);
-    return b;
-}
-
 /* Adam7-interlaced 8-bit RGB PNG of w x h from packed rgb (w * 3 bytes a
  * row): each of the 7 passes is a reduced image with its own scanlines. */
-static buf_t make_png_adam7(int w, int h, const uint8_t *rgb)
+static png_buf_t make_png_adam7(int w, int h, const uint8_t *rgb)
 {
     static const int x0[7] = {0, 4, 0, 2, 0, 1, 0}, dx[7] = {8, 8, 4, 4, 2, 2, 1};
     static const int y0[7] = {0, 0, 4, 0, 2, 0, 1}, dy[7] = {8, 8, 8, 4, 4, 2, 2};
-    buf_t b = {0}, raw = {0}, z = {0};
-    const uint8_t sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-    put(&b, sig, 8);
-    uint8_t ihdr[13] = {0, 0, 0, (uint8_t)w, 0, 0, 0, (uint8_t)h, 8, 2, 0, 0, 1};
-    chunk(&b, "IHDR", ihdr, 13);
+    png_buf_t b = {0}, raw = {0};
+    png_start(&b, (uint32_t)w, (uint32_t)h, 8, 2, 1);
     for (int p = 0; p < 7; p++) {
         if (x0[p] >= w || y0[p] >= h)
             continue; /* empty pass: no scanlines at all */
         for (int y = y0[p]; y < h; y += dy[p]) {
             const uint8_t f = 0;
-            put(&raw, &f, 1);
+            png_put(&raw, &f, 1);
             for (int x = x0[p]; x < w; x += dx[p])
-                put(&raw, rgb + ((size_t)y * w + x) * 3, 3);
+                png_put(&raw, rgb + ((size_t)y * w + x) * 3, 3);
         }
     }
-    zlib_stored(&z, raw.p, raw.n);
-    chunk(&b, "IDAT", z.p, z.n);
-    chunk(&b, "IEND", NULL, 0);
+    png_finish(&b, raw.p, raw.n);
     free(raw.p);
-    free(z.p);
     return b;
 }
 
-static texture_t *decode(buf_t b)
+static texture_t *decode(png_buf_t b)
 {
     char err[256] = "";
     texture_t *t = texture_new_png("t.png", b.p, b.n, 0, err, sizeof err);
@@ -165,7 +64,7 @@ static void expect_texel(const texture_t *t, int i, int j, double r, double g, d
 }
 
 /* An image texture of w x h with distinct pseudo-random texels. */
-static texture_t *make_tex(int w, int h, unsigned seed)
+static texture_t *make_tex(int w, int h, uint64_t seed)
 {
     texture_t *t = calloc(1, sizeof *t);
     assert_non_null(t);
@@ -177,8 +76,7 @@ static texture_t *make_tex(int w, int h, unsigned seed)
     t->texels = malloc(sizeof(float) * 3 * (size_t)w * (size_t)h);
     assert_non_null(t->texels);
     for (int i = 0; i < w * h * 3; i++) {
-        seed = seed * 1103515245u + 12345u;
-        t->texels[i] = (float)((seed >> 8) % 1000) / 999.0f;
+        t->texels[i] = (float)(rng_next(&seed) % 1000) / 999.0f;
     }
     return t;
 }
@@ -243,7 +141,7 @@ static void test_texel_centres_exact(void **state)
     static const int sizes[][2] = {{1, 1}, {3, 5}, {7, 49}, {49, 3}, {64, 64}, {100, 1}, {13, 97}};
     for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) {
         int w = sizes[k][0], h = sizes[k][1];
-        texture_t *t = make_tex(w, h, (unsigned)k + 1);
+        texture_t *t = make_tex(w, h, k + 1);
         for (int j = 0; j < h; j++) {
             for (int i = 0; i < w; i++) {
                 double u = (i + 0.5) / w, v = (j + 0.5) / h;
@@ -367,7 +265,7 @@ static void test_png_rgb8_rgba8(void **state)
 {
     (void)state;
     const uint8_t rgb[2 * 3 * 2] = {255, 0, 0, 0, 128, 7, 1, 2, 3, 250, 251, 252};
-    texture_t *t = decode(make_png(2, 2, 2, 8, rgb, 6, NULL, 0, NULL, 0));
+    texture_t *t = decode(png_make(2, 2, 2, 8, rgb, 6, NULL, 0, NULL, 0));
     assert_int_equal(t->w, 2);
     assert_int_equal(t->h, 2);
     expect_texel(t, 0, 0, 1, 0, 0);
@@ -380,7 +278,7 @@ static void test_png_rgb8_rgba8(void **state)
     texture_destroy(&t);
 
     const uint8_t rgba[2 * 4] = {10, 20, 30, 0, 40, 50, 60, 255};
-    t = decode(make_png(2, 1, 6, 8, rgba, 8, NULL, 0, NULL, 0));
+    t = decode(png_make(2, 1, 6, 8, rgba, 8, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 10 / 255.0, 20 / 255.0, 30 / 255.0); /* alpha dropped, not applied */
     expect_texel(t, 1, 0, 40 / 255.0, 50 / 255.0, 60 / 255.0);
     texture_destroy(&t);
@@ -391,7 +289,7 @@ static void test_png_16bit(void **state)
     (void)state;
     /* RGB16: 0x1234 0xfffe 0x0001 | 0x8000 0x00ff 0xff00 */
     const uint8_t rgb[12] = {0x12, 0x34, 0xff, 0xfe, 0x00, 0x01, 0x80, 0x00, 0x00, 0xff, 0xff, 0x00};
-    texture_t *t = decode(make_png(2, 1, 2, 16, rgb, 12, NULL, 0, NULL, 0));
+    texture_t *t = decode(png_make(2, 1, 2, 16, rgb, 12, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0x1234 / 65535.0, 0xfffe / 65535.0, 1 / 65535.0);
     expect_texel(t, 1, 0, 0x8000 / 65535.0, 0xff / 65535.0, 0xff00 / 65535.0);
     /* 16-bit precision kept: 0x1234 and 0x1200 (what 8 bits would keep) differ */
@@ -399,16 +297,16 @@ static void test_png_16bit(void **state)
     texture_destroy(&t);
     /* RGBA16 and gray16 and gray-alpha 16 */
     const uint8_t rgba[8] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x00, 0x00};
-    t = decode(make_png(1, 1, 6, 16, rgba, 8, NULL, 0, NULL, 0));
+    t = decode(png_make(1, 1, 6, 16, rgba, 8, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0x0102 / 65535.0, 0x0304 / 65535.0, 0x0506 / 65535.0);
     texture_destroy(&t);
     const uint8_t g16[4] = {0xab, 0xcd, 0x00, 0x10};
-    t = decode(make_png(2, 1, 0, 16, g16, 4, NULL, 0, NULL, 0));
+    t = decode(png_make(2, 1, 0, 16, g16, 4, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0xabcd / 65535.0, 0xabcd / 65535.0, 0xabcd / 65535.0);
     expect_texel(t, 1, 0, 0x10 / 65535.0, 0x10 / 65535.0, 0x10 / 65535.0);
     texture_destroy(&t);
     const uint8_t ga16[4] = {0x40, 0x01, 0xff, 0xff};
-    t = decode(make_png(1, 1, 4, 16, ga16, 4, NULL, 0, NULL, 0));
+    t = decode(png_make(1, 1, 4, 16, ga16, 4, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0x4001 / 65535.0, 0x4001 / 65535.0, 0x4001 / 65535.0);
     texture_destroy(&t);
 }
@@ -418,34 +316,34 @@ static void test_png_gray_depths(void **state)
     (void)state;
     /* 1, 2, 4 bits: 8 pixels in one row; 8 bits; gray-alpha 8 */
     const uint8_t g1[1] = {0xa5}; /* 1010 0101 */
-    texture_t *t = decode(make_png(8, 1, 0, 1, g1, 1, NULL, 0, NULL, 0));
+    texture_t *t = decode(png_make(8, 1, 0, 1, g1, 1, NULL, 0, NULL, 0));
     const int bits1[8] = {1, 0, 1, 0, 0, 1, 0, 1};
     for (int i = 0; i < 8; i++)
         expect_texel(t, i, 0, bits1[i], bits1[i], bits1[i]);
     texture_destroy(&t);
 
     const uint8_t g2[2] = {0x1b, 0xe4}; /* 0 1 2 3 | 3 2 1 0 */
-    t = decode(make_png(8, 1, 0, 2, g2, 2, NULL, 0, NULL, 0));
+    t = decode(png_make(8, 1, 0, 2, g2, 2, NULL, 0, NULL, 0));
     const int lv2[8] = {0, 1, 2, 3, 3, 2, 1, 0};
     for (int i = 0; i < 8; i++)
         expect_texel(t, i, 0, lv2[i] * 85 / 255.0, lv2[i] * 85 / 255.0, lv2[i] * 85 / 255.0);
     texture_destroy(&t);
 
     const uint8_t g4[2] = {0x0f, 0x7a}; /* 0 15 7 10 */
-    t = decode(make_png(4, 1, 0, 4, g4, 2, NULL, 0, NULL, 0));
+    t = decode(png_make(4, 1, 0, 4, g4, 2, NULL, 0, NULL, 0));
     const int lv4[4] = {0, 15, 7, 10};
     for (int i = 0; i < 4; i++)
         expect_texel(t, i, 0, lv4[i] * 17 / 255.0, lv4[i] * 17 / 255.0, lv4[i] * 17 / 255.0);
     texture_destroy(&t);
 
     const uint8_t g8[3] = {0, 77, 255};
-    t = decode(make_png(3, 1, 0, 8, g8, 3, NULL, 0, NULL, 0));
+    t = decode(png_make(3, 1, 0, 8, g8, 3, NULL, 0, NULL, 0));
     expect_texel(t, 1, 0, 77 / 255.0, 77 / 255.0, 77 / 255.0);
     expect_texel(t, 2, 0, 1, 1, 1);
     texture_destroy(&t);
 
     const uint8_t ga8[4] = {200, 0, 100, 255};
-    t = decode(make_png(2, 1, 4, 8, ga8, 4, NULL, 0, NULL, 0));
+    t = decode(png_make(2, 1, 4, 8, ga8, 4, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 200 / 255.0, 200 / 255.0, 200 / 255.0);
     expect_texel(t, 1, 0, 100 / 255.0, 100 / 255.0, 100 / 255.0);
     texture_destroy(&t);
@@ -458,27 +356,27 @@ static void test_png_palette(void **state)
     const uint8_t trns[2] = {0, 128}; /* transparency is dropped like alpha */
     /* 8-bit indices */
     const uint8_t i8[4] = {3, 2, 1, 0};
-    texture_t *t = decode(make_png(4, 1, 3, 8, i8, 4, plte, 4, trns, 2));
+    texture_t *t = decode(png_make(4, 1, 3, 8, i8, 4, plte, 4, trns, 2));
     expect_texel(t, 0, 0, 9 / 255.0, 99 / 255.0, 199 / 255.0);
     expect_texel(t, 1, 0, 0, 0, 1);
     expect_texel(t, 3, 0, 1, 0, 0);
     texture_destroy(&t);
     /* 2-bit indices: 0 1 2 3 */
     const uint8_t i2[1] = {0x1b};
-    t = decode(make_png(4, 1, 3, 2, i2, 1, plte, 4, NULL, 0));
+    t = decode(png_make(4, 1, 3, 2, i2, 1, plte, 4, NULL, 0));
     expect_texel(t, 1, 0, 0, 1, 0);
     expect_texel(t, 3, 0, 9 / 255.0, 99 / 255.0, 199 / 255.0);
     texture_destroy(&t);
     /* 1-bit, 2 rows of 3 pixels: 101 / 010 */
     const uint8_t i1[2] = {0xa0, 0x40};
-    t = decode(make_png(3, 2, 3, 1, i1, 1, plte, 2, NULL, 0));
+    t = decode(png_make(3, 2, 3, 1, i1, 1, plte, 2, NULL, 0));
     expect_texel(t, 0, 0, 0, 1, 0);
     expect_texel(t, 1, 0, 1, 0, 0);
     expect_texel(t, 1, 1, 0, 1, 0);
     texture_destroy(&t);
     /* 4-bit */
     const uint8_t i4[1] = {0x30};
-    t = decode(make_png(2, 1, 3, 4, i4, 1, plte, 4, NULL, 0));
+    t = decode(png_make(2, 1, 3, 4, i4, 1, plte, 4, NULL, 0));
     expect_texel(t, 0, 0, 9 / 255.0, 99 / 255.0, 199 / 255.0);
     expect_texel(t, 1, 0, 1, 0, 0);
     texture_destroy(&t);
@@ -529,7 +427,7 @@ static void test_png_corrupt(void **state)
 {
     (void)state;
     const uint8_t rgb[3 * 3 * 2] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18};
-    buf_t good = make_png(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0);
+    png_buf_t good = png_make(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0);
     char err[256];
     texture_t *t = texture_new_png("ok.png", good.p, good.n, 0, err, sizeof err);
     assert_non_null(t);
@@ -557,13 +455,13 @@ static void test_png_corrupt(void **state)
     }
     free(bad);
     /* bad colour type / depth combination in IHDR (CRC recomputed) */
-    buf_t odd = make_png(3, 2, 2, 4, rgb, 9, NULL, 0, NULL, 0);
+    png_buf_t odd = png_make(3, 2, 2, 4, rgb, 9, NULL, 0, NULL, 0);
     assert_null(texture_new_png("odd.png", odd.p, odd.n, 0, err, sizeof err));
     assert_non_null(strstr(err, "odd.png: invalid PNG"));
     free(odd.p);
     /* palette image without PLTE */
     const uint8_t idx[2] = {0, 1};
-    buf_t nopal = make_png(2, 1, 3, 8, idx, 2, NULL, 0, NULL, 0);
+    png_buf_t nopal = png_make(2, 1, 3, 8, idx, 2, NULL, 0, NULL, 0);
     assert_null(texture_new_png("nopal.png", nopal.p, nopal.n, 0, err, sizeof err));
     free(nopal.p);
     /* too many texels for the limit */
