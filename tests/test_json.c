@@ -20,6 +20,8 @@
 #include "render/image.h"
 #include "scene/texture.h"
 
+#include "support/rng.h"
+
 /* ---- helpers ------------------------------------------------------------ */
 
 /* A bundle with a 4x2 PNG texture and a one-triangle OBJ. */
@@ -395,7 +397,8 @@ static void test_syntax_errors(void **state)
 
 /* Truncations and random byte changes of a scene using every feature:
  * never a crash (the sanitizer build runs this too), and every failure is
- * one message naming the file. */
+ * one message (one line) naming the file. The changes reach both paths:
+ * some scenes still load (and are destroyed), some are refused. */
 static void test_mutations_never_crash(void **state)
 {
     (void)state;
@@ -412,15 +415,13 @@ static void test_mutations_never_crash(void **state)
         assert_true(strncmp(err, "t.json", 6) == 0);
     }
     static const char repl[] = "{}[],:\"0-9e.x \n\\tfn";
-    uint32_t seed = 12345;
+    uint64_t seed = 12345;
     for (int iter = 0; iter < 3000; iter++) {
         memcpy(buf, every_type, n + 1);
         int edits = 1 + iter % 3;
         for (int k = 0; k < edits; k++) {
-            seed = seed * 1664525u + 1013904223u;
-            size_t pos = (seed >> 8) % n;
-            seed = seed * 1664525u + 1013904223u;
-            buf[pos] = repl[(seed >> 8) % (sizeof repl - 1)];
+            size_t pos = rng_next(&seed) % n;
+            buf[pos] = repl[rng_next(&seed) % (sizeof repl - 1)];
         }
         char err[512] = "";
         scene_t *s = scene_load_json("t.json", buf, n, &a, NULL, err, sizeof err);
@@ -431,9 +432,11 @@ static void test_mutations_never_crash(void **state)
             failed++;
             assert_true(strncmp(err, "t.json", 6) == 0);
             assert_non_null(strchr(err, ':'));
+            assert_null(strchr(err, '\n'));
         }
     }
-    assert_int_equal(loaded + failed, 3000);
+    print_message("%d of 3000 changed scenes loaded, %d refused\n", loaded, failed);
+    assert_true(loaded > 0); /* the changes are not all fatal: the load path ran */
     assert_true(failed > 0); /* the mutations did hit something */
     assets_release(&a);
     free(buf);
