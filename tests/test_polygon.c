@@ -13,6 +13,8 @@
 #include "base/xform.h"
 #include "scene/polygon.h"
 
+#include "support/rng.h"
+
 #define PI 3.14159265358979323846
 
 static double tri_area(vec3 a, vec3 b, vec3 c) { return 0.5 * v3_len(v3_cross(v3_sub(b, a), v3_sub(c, a))); }
@@ -285,12 +287,12 @@ static void test_tilted_far(void **state)
 static void test_random_star_shaped(void **state)
 {
     (void)state;
-    uint64_t x = 0x9e3779b97f4a7c15u;
+    uint64_t seed = 0x9e3779b97f4a7c15u;
     vec3 p[200];
     for (int round = 0; round < 200; round++) {
         int n = 3 + round % 150;
         for (int i = 0; i < n; i++) {
-            x = x * 6364136223846793005u + 1442695040888963407u;
+            uint64_t x = rng_next(&seed);
             double r = 0.1 + (double)(x >> 11) / 9007199254740992.0;
             double ang = 2 * PI * (i + 0.5 * (double)((x >> 3) & 0xff) / 256.0) / n;
             p[i] = v3(r * cos(ang), r * sin(ang), 0);
@@ -354,14 +356,14 @@ static int untangle(vec3 *p, int n)
 static void test_random_simple(void **state)
 {
     (void)state;
-    uint64_t x = 88172645463325252u;
+    uint64_t seed = 88172645463325252u;
     int tested = 0, with_collinear = 0;
     for (int round = 0; round < 20000; round++) {
         vec3 p[20];
-        x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+        uint64_t x = rng_next(&seed);
         int n = 3 + (int)(x % 14), g = 3 + (int)((x >> 8) % 6);
         for (int i = 0; i < n; i++) {
-            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+            x = rng_next(&seed);
             p[i] = v3((double)((x >> 3) % (uint64_t)g), (double)((x >> 23) % (uint64_t)g), 0);
         }
         if (!untangle(p, n) || !(v3_len(polygon_area_vector(p, n)) > 0))
@@ -375,6 +377,7 @@ static void test_random_simple(void **state)
         check_poly(p, n, 0, 1);
     }
     /* the generator must really produce what the test is about */
+    print_message("%d simple polygons, %d with collinear vertices\n", tested, with_collinear);
     assert_true(tested > 1000);
     assert_true(with_collinear > 100);
 }

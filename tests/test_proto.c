@@ -15,6 +15,8 @@
 #include "farm/net.h"
 #include "farm/proto.h"
 
+#include "support/rng.h"
+
 /* Encodes m, decodes it into out; returns the decode status. fr keeps the
  * frames alive for blobs in out (release both). */
 static int roundtrip(const proto_msg_t *m, frames_t *fr, proto_msg_t *out)
@@ -655,29 +657,26 @@ static void test_truncations_and_fuzz(void **state)
     }
 
     /* Random frames, some with a valid header and command. */
-    uint32_t seed = 12345;
+    uint64_t seed = 12345;
     uint8_t buf[PROTO_MAX_FRAMES + 1][300];
     for (int iter = 0; iter < 20000; iter++) {
         frames_t fr;
         frames_init(&fr);
-        seed = seed * 1664525u + 1013904223u;
-        int n = (int)(seed >> 28) % (PROTO_MAX_FRAMES + 1);
+        int n = (int)(rng_next(&seed) % (PROTO_MAX_FRAMES + 1));
         for (int i = 0; i < n; i++) {
-            seed = seed * 1664525u + 1013904223u;
-            size_t len = (seed >> 16) % 300;
-            for (size_t b = 0; b < len; b++) {
-                seed = seed * 1664525u + 1013904223u;
-                buf[i][b] = (uint8_t)(seed >> 24);
-            }
-            if (i == 0 && (seed & 1)) {
+            size_t len = rng_next(&seed) % 300;
+            for (size_t b = 0; b < len; b++)
+                buf[i][b] = (uint8_t)(rng_next(&seed) >> 56);
+            uint64_t pick = rng_next(&seed);
+            if (i == 0 && (pick & 1)) {
                 memcpy(buf[i], PROTO_HEADER, PROTO_HEADER_LEN);
                 len = PROTO_HEADER_LEN;
             }
-            if (i == 1 && (seed & 2)) {
+            if (i == 1 && (pick & 2)) {
                 static const uint8_t cmds[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x11, 0x12,
                                                0x13, 0x14, 0x15, 0x21, 0x22, 0x23, 0x24, 0x25,
                                                0x31, 0x7f};
-                buf[i][0] = cmds[(seed >> 8) % sizeof cmds];
+                buf[i][0] = cmds[(pick >> 8) % sizeof cmds];
                 len = 1;
             }
             frames_add_ref(&fr, buf[i], len);
