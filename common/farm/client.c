@@ -236,8 +236,9 @@ int client_status(client_t *cl, uint64_t id, proto_job_status_t *st, char *err, 
     return rc;
 }
 
-/* Sends a request without arguments but its command and job id, and fails
- * with the master's reason when the REPLY says it did not do it. */
+/* Sends a request that carries only its command and job id (STATUS of
+ * every job, CANCEL, WORKERS); a REPLY that says the master did not do it
+ * fails with "WHAT: REASON". */
 static int call_ok(client_t *cl, int cmd, uint64_t id, const char *what, proto_msg_t *rep,
                    frames_t *fr, char *err, size_t errlen)
 {
