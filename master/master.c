@@ -9,10 +9,11 @@
  * One ROUTER socket serves workers and clients (proto.h). The loop is
  * single-threaded: poll, handle every pending message, send heartbeats,
  * drop workers past their deadline, hand out bands while workers have
- * credit. Jobs are served by priority, then first come first served.
- * Bands are cut lazily, so their height can shrink towards the end of a
- * job; near the end idle workers get copies of outstanding bands and the
- * first result wins. docs/protocol.md describes the whole protocol.
+ * credit. Which band goes to which worker is the scheduler's decision
+ * (sched.h: priorities, lazy band cuts, credits, the end game's copies,
+ * the blocklist); this file holds the network loop, the messages, the
+ * journal and the images, and tells the scheduler what happened.
+ * docs/protocol.md describes the whole protocol.
  */
 #include <errno.h>
 #include <signal.h>
@@ -30,33 +31,21 @@
 #include "farm/net.h"
 #include "farm/proto.h"
 #include "render/report.h"
+#include "sched.h"
 
-#define MAX_COPIES 2          /* workers rendering the same band at once */
 #define MAX_JOBS_KEPT 256     /* finished jobs kept for clients; oldest forgotten */
 #define MAX_ACTIVE_JOBS 64    /* queued + running jobs (each holds its image) */
 #define MAX_WORKERS 4096
 #define MAX_IDENT 255
-#define MAX_STRIKES 3         /* bad results before a worker is refused a job */
-#define MAX_BLOCKED 64        /* worker names remembered per job */
 #define DEFAULT_MAX_BUNDLE (256u * 1024 * 1024) /* --max-bundle, bytes */
 
 /* ---- state ---------------------------------------------------------------- */
 
-enum band_state { BAND_TODO = 0, BAND_OUT, BAND_DONE };
+/* The scheduler keeps worker names whole (for the blocklist). */
+_Static_assert(SCHED_MAX_NAME >= PROTO_MAX_TEXT, "worker names longer than the scheduler's");
 
-typedef struct band {
-    uint32_t y0, y1;     /* rows [y0, y1) */
-    uint8_t state;       /* enum band_state */
-    uint8_t copies;      /* workers holding it now */
-} band_t;
-
-/* A worker (by the name it says HELLO with) whose results for a job
- * failed validation; at MAX_STRIKES it gets no more bands of the job. */
-typedef struct strike {
-    char name[PROTO_MAX_TEXT + 1];
-    int count;
-} strike_t;
-
+/* The master's record of a job; its bands, queue and blocklist are the
+ * scheduler's (sj). */
 typedef struct job {
     uint64_t id;
     int state;                   /* enum job_state */
@@ -65,35 +54,24 @@ typedef struct job {
     uint8_t *bundle;             /* the scene bundle (freed when the job ends) */
     size_t bundle_len;
     image_t *img;                /* assembled float pixels (freed when the job ends) */
-    band_t *bands;               /* bands cut so far */
-    uint32_t nbands, cap_bands;
-    uint32_t *todo;              /* FIFO of band indices waiting for a worker */
-    uint32_t todo_head, todo_tail, cap_todo;
-    uint32_t next_row;           /* rows >= next_row are not cut yet */
+    sched_job_t *sj;             /* the scheduler's view: bands, queue, priority, blocklist */
     uint32_t bands_done, rows_done;
     counters_t counters;         /* sum over finished bands */
     double render_s;             /* sum of the bands' render times */
     double t_submit, t_end;
     uint8_t *png;                /* DONE: the encoded image */
     size_t png_len;
-    strike_t *strikes;           /* workers whose results failed validation */
-    int nstrikes;
     char error[PROTO_MAX_TEXT + 1];
 } job_t;
 
-typedef struct assign {
-    uint64_t job;
-    uint32_t band;
-} assign_t;
-
+/* The master's record of a worker; its threads, credit and the bands it
+ * holds are the scheduler's (sw). */
 typedef struct worker {
     uint8_t ident[MAX_IDENT];
     size_t ident_len;
     uint64_t id;
     char name[PROTO_MAX_TEXT + 1];
-    int threads, credit;
-    assign_t *out;               /* bands it holds, at most credit */
-    int nout;
+    sched_worker_t *sw;
     uint64_t bands_done;
     double last_seen, expiry;
 } worker_t;
@@ -112,13 +90,13 @@ typedef struct master {
     double next_hb;              /* when the next heartbeats go out */
     const char *state_dir;
     bool quiet;
+    sched_t *sched;              /* bands, credits, copies, priorities, blocklists */
     job_t **jobs;
     size_t njobs, cap_jobs;
     uint64_t next_job_id;
     worker_t **workers;
     size_t nworkers, cap_workers;
     uint64_t next_worker_id;
-    size_t rr;                   /* round-robin start for dispatch */
     uint64_t garbage, duplicates, stale;
 } master_t;
 
@@ -206,134 +184,41 @@ static bool job_active(const job_t *j)
     return j->state == JOB_QUEUED || j->state == JOB_RUNNING;
 }
 
-static void job_free(job_t **jp)
+static void job_free(master_t *m, job_t **jp)
 {
     job_t *j = *jp;
     if (!j)
         return;
+    sched_job_remove(m->sched, &j->sj);
     free(j->bundle);
     image_destroy(&j->img);
-    free(j->bands);
-    free(j->todo);
     free(j->png);
-    free(j->strikes);
     free(j);
     *jp = NULL;
 }
 
-/* Releases what only a running job needs. */
-static void job_end(job_t *j, int state, double now)
+/* A worker held bands of job j when it ended: it forgets the job. */
+static void recall_worker(void *ctx, sched_worker_t *sw, const sched_job_t *sj)
 {
+    master_t *m = ctx;
+    const worker_t *w = sched_worker_user(sw);
+    proto_msg_t c;
+    proto_msg_init(&c, PROTO_W_CANCEL);
+    c.job = sched_job_id(sj);
+    send_to(m, w->ident, w->ident_len, &c);
+}
+
+/* Ends a job in state: the scheduler drops its bands (W_CANCEL to the
+ * workers holding any) and what only a running job needs is freed. */
+static void job_end(master_t *m, job_t *j, int state, double now)
+{
+    sched_job_end(m->sched, j->sj, recall_worker, m);
     j->state = state;
     j->t_end = now;
     free(j->bundle);
     j->bundle = NULL;
     j->bundle_len = 0;
     image_destroy(&j->img);
-    free(j->todo);
-    j->todo = NULL;
-    j->todo_head = j->todo_tail = j->cap_todo = 0;
-}
-
-static int todo_push(job_t *j, uint32_t band)
-{
-    if (j->todo_tail == j->cap_todo) {
-        if (j->todo_head > 0) {
-            memmove(j->todo, j->todo + j->todo_head,
-                    (j->todo_tail - j->todo_head) * sizeof *j->todo);
-            j->todo_tail -= j->todo_head;
-            j->todo_head = 0;
-        } else {
-            uint32_t cap = j->cap_todo ? 2 * j->cap_todo : 16;
-            uint32_t *t = realloc(j->todo, cap * sizeof *t);
-            if (!t)
-                return -1;
-            j->todo = t;
-            j->cap_todo = cap;
-        }
-    }
-    j->todo[j->todo_tail++] = band;
-    return 0;
-}
-
-static int total_threads(const master_t *m)
-{
-    int n = 0;
-    for (size_t i = 0; i < m->nworkers; i++)
-        n += m->workers[i]->threads;
-    return n > 0 ? n : 1;
-}
-
-/* Largest band of a job: --band-rows, or about four bands per thread. */
-static uint32_t band_max_rows(const master_t *m, const job_t *j)
-{
-    if (j->spec.band_rows > 0)
-        return (uint32_t)j->spec.band_rows;
-    uint32_t h = (uint32_t)j->spec.rs.height;
-    uint32_t t = (uint32_t)total_threads(m);
-    uint32_t r = (h + 4 * t - 1) / (4 * t);
-    if (r > 32)
-        r = 32;
-    return r ? r : 1;
-}
-
-/* Appends a band record [y0, y1) in state st. Its index, or -1 on OOM. */
-static int64_t job_add_band(job_t *j, uint32_t y0, uint32_t y1, int st)
-{
-    if (j->nbands == j->cap_bands) {
-        uint32_t cap = j->cap_bands ? 2 * j->cap_bands : 64;
-        band_t *b = realloc(j->bands, cap * sizeof *b);
-        if (!b)
-            return -1;
-        j->bands = b;
-        j->cap_bands = cap;
-    }
-    band_t *b = &j->bands[j->nbands];
-    b->y0 = y0;
-    b->y1 = y1;
-    b->state = (uint8_t)st;
-    b->copies = 0;
-    return j->nbands++;
-}
-
-/* Cuts the next band (guided: remaining / (2 * threads), at most the
- * maximum, at least one row). Returns its index or -1. */
-static int64_t job_cut_band(master_t *m, job_t *j)
-{
-    uint32_t h = (uint32_t)j->spec.rs.height;
-    if (j->next_row >= h)
-        return -1;
-    uint32_t rows = band_max_rows(m, j);
-    if (j->spec.band_rows == 0) {
-        uint32_t rem = h - j->next_row, t2 = 2 * (uint32_t)total_threads(m);
-        uint32_t guided = (rem + t2 - 1) / t2;
-        if (guided < rows)
-            rows = guided ? guided : 1;
-    }
-    if (rows > h - j->next_row)
-        rows = h - j->next_row;
-    int64_t b = job_add_band(j, j->next_row, j->next_row + rows, BAND_TODO);
-    if (b >= 0)
-        j->next_row += rows;
-    return b;
-}
-
-static int job_rank_cmp(const job_t *a, const job_t *b)
-{
-    if (a->spec.priority != b->spec.priority)
-        return a->spec.priority > b->spec.priority ? -1 : 1;
-    return a->id < b->id ? -1 : 1;
-}
-
-/* Estimated number of bands of a job (cut ones plus the rest at the
- * current maximum). */
-static uint32_t job_bands_estimate(const master_t *m, const job_t *j)
-{
-    uint32_t h = (uint32_t)j->spec.rs.height;
-    if (j->next_row >= h)
-        return j->nbands;
-    uint32_t r = band_max_rows(m, j);
-    return j->nbands + (h - j->next_row + r - 1) / r;
 }
 
 static void job_status(const master_t *m, const job_t *j, double now, proto_job_status_t *s)
@@ -345,7 +230,7 @@ static void job_status(const master_t *m, const job_t *j, double now, proto_job_
     s->height = j->spec.rs.height;
     s->priority = j->spec.priority;
     s->bands_done = j->bands_done;
-    s->bands_total = job_bands_estimate(m, j);
+    s->bands_total = sched_job_bands_total(m->sched, j->sj);
     s->rows_done = j->rows_done;
     s->counters = j->counters;
     s->elapsed_s = (job_active(j) ? now : j->t_end) - j->t_submit;
@@ -394,13 +279,10 @@ static int encode_image(master_t *m, const job_t *j, uint8_t **out, size_t *len,
     return rc;
 }
 
-/* Ends a job in state: workers forget it, its running state is freed and
- * the end is journalled under --state. */
-static void job_recall(master_t *m, job_t *j);
+/* Ends a job in state (job_end()) and journals the end under --state. */
 static void job_finish(master_t *m, job_t *j, int state, double now)
 {
-    job_recall(m, j);
-    job_end(j, state, now);
+    job_end(m, j, state, now);
     char err[512];
     if (m->state_dir && journal_job_end(m->state_dir, j->id, state, j->error, j->png, j->png_len,
                                         err, sizeof err) < 0)
@@ -437,225 +319,48 @@ static worker_t *worker_find(master_t *m, const uint8_t *ident, size_t len, size
     return NULL;
 }
 
-static void worker_unassign(worker_t *w, int k)
-{
-    w->out[k] = w->out[--w->nout];
-}
-
-/* Gives a band back: another copy may still be out; else it is re-queued. */
-static void band_return(master_t *m, const assign_t *a)
-{
-    job_t *j = job_find(m, a->job);
-    if (!j || a->band >= j->nbands)
-        return;
-    band_t *b = &j->bands[a->band];
-    if (b->copies > 0)
-        b->copies--;
-    if (job_active(j) && b->state == BAND_OUT && b->copies == 0) {
-        b->state = BAND_TODO;
-        if (todo_push(j, a->band) < 0)
-            logf_(m, "out of memory re-queueing a band");
-    }
-}
-
+/* Drops worker index; the scheduler re-queues the bands it held (unless
+ * another copy is out). */
 static void worker_remove(master_t *m, size_t index, const char *why)
 {
     worker_t *w = m->workers[index];
     logf_(m, "worker %llu (%s) %s; %d bands re-queued", (unsigned long long)w->id, w->name, why,
-          w->nout);
-    for (int k = 0; k < w->nout; k++)
-        band_return(m, &w->out[k]);
-    free(w->out);
+          sched_worker_inflight(w->sw));
+    if (sched_worker_remove(m->sched, &w->sw) < 0)
+        logf_(m, "out of memory re-queueing a band");
     free(w);
     m->workers[index] = m->workers[--m->nworkers];
 }
 
-/* Drops every assignment of job id (cancelled or finished) and tells the
- * workers holding them to forget the job. */
-static void job_recall(master_t *m, job_t *j)
-{
-    for (size_t i = 0; i < m->nworkers; i++) {
-        worker_t *w = m->workers[i];
-        bool had = false;
-        for (int k = 0; k < w->nout;) {
-            if (w->out[k].job == j->id) {
-                worker_unassign(w, k);
-                had = true;
-            } else {
-                k++;
-            }
-        }
-        if (had) {
-            proto_msg_t c;
-            proto_msg_init(&c, PROTO_W_CANCEL);
-            c.job = j->id;
-            send_to(m, w->ident, w->ident_len, &c);
-        }
-    }
-    for (uint32_t b = 0; b < j->nbands; b++)
-        j->bands[b].copies = 0;
-}
-
 /* ---- scheduling ----------------------------------------------------------- */
 
-static bool worker_holds(const worker_t *w, uint64_t job, uint32_t band)
+/* sched_dispatch()'s sender: a TASK to the worker; the job runs from its
+ * first band sent. */
+static int send_task(void *ctx, const sched_task_t *t)
 {
-    for (int k = 0; k < w->nout; k++)
-        if (w->out[k].job == job && w->out[k].band == band)
-            return true;
-    return false;
-}
-
-static strike_t *job_strike(job_t *j, const char *name)
-{
-    for (int i = 0; i < j->nstrikes; i++)
-        if (strcmp(j->strikes[i].name, name) == 0)
-            return &j->strikes[i];
-    return NULL;
-}
-
-/* Whether w was refused job j (too many bad results). */
-static bool job_blocks(job_t *j, const worker_t *w)
-{
-    const strike_t *s = job_strike(j, w->name);
-    return s && s->count >= MAX_STRIKES;
-}
-
-/* Counts a bad result of w for j; true when w is now refused the job. */
-static bool job_add_strike(master_t *m, job_t *j, const worker_t *w)
-{
-    strike_t *s = job_strike(j, w->name);
-    if (!s) {
-        if (j->nstrikes >= MAX_BLOCKED)
-            return false;
-        if (!j->strikes) {
-            j->strikes = calloc(MAX_BLOCKED, sizeof *j->strikes);
-            if (!j->strikes)
-                return false;
-        }
-        s = &j->strikes[j->nstrikes++];
-        snprintf(s->name, sizeof s->name, "%s", w->name);
-    }
-    s->count++;
-    if (s->count == MAX_STRIKES)
-        logf_(m, "worker %s refused for job %llu after %d bad results", w->name,
-              (unsigned long long)j->id, s->count);
-    return s->count >= MAX_STRIKES;
-}
-
-/* Picks a band for w: queued ones first (by job rank), then new cuts, then
- * - when nothing else is left - a copy of an outstanding band. */
-static bool pick_band(master_t *m, worker_t *w, job_t **jo, uint32_t *bo)
-{
-    job_t *best = NULL;
-    for (size_t i = 0; i < m->njobs; i++) {
-        job_t *j = m->jobs[i];
-        if (!job_active(j) || job_blocks(j, w))
-            continue;
-        bool has = j->todo_head < j->todo_tail || j->next_row < (uint32_t)j->spec.rs.height;
-        if (has && (!best || job_rank_cmp(j, best) < 0))
-            best = j;
-    }
-    if (best) {
-        /* Skip queue entries that were finished meanwhile (a result for a
-         * re-queued band can still arrive and win). */
-        while (best->todo_head < best->todo_tail &&
-               best->bands[best->todo[best->todo_head]].state != BAND_TODO)
-            best->todo_head++;
-        if (best->todo_head < best->todo_tail) {
-            *bo = best->todo[best->todo_head++];
-        } else if (best->next_row >= (uint32_t)best->spec.rs.height) {
-            return false; /* only stale entries: the next pass finds the end game */
-        } else {
-            int64_t b = job_cut_band(m, best);
-            if (b < 0)
-                return false;
-            *bo = (uint32_t)b;
-        }
-        *jo = best;
-        return true;
-    }
-    /* End game, for a worker with an idle thread only (a copy queued behind
-     * its own bands would mostly duplicate work): in the best-ranked job
-     * that has one, the outstanding band with the fewest copies that w
-     * does not hold already. */
-    if (w->nout >= w->threads)
-        return false;
-    job_t *cj = NULL;
-    uint32_t cb = 0;
-    for (size_t i = 0; i < m->njobs; i++) {
-        job_t *j = m->jobs[i];
-        if (!job_active(j) || job_blocks(j, w) || (cj && job_rank_cmp(j, cj) > 0))
-            continue;
-        int fewest = MAX_COPIES;
-        uint32_t fb = 0;
-        for (uint32_t b = 0; b < j->nbands; b++) {
-            band_t *bd = &j->bands[b];
-            if (bd->state == BAND_OUT && bd->copies < fewest && !worker_holds(w, j->id, b)) {
-                fewest = bd->copies;
-                fb = b;
-            }
-        }
-        if (fewest < MAX_COPIES) {
-            cj = j;
-            cb = fb;
-        }
-    }
-    if (!cj)
-        return false;
-    *jo = cj;
-    *bo = cb;
-    return true;
-}
-
-static int send_task(master_t *m, worker_t *w, job_t *j, uint32_t band)
-{
-    proto_msg_t t;
-    proto_msg_init(&t, PROTO_TASK);
-    t.job = j->id;
-    t.band = band;
-    t.y0 = j->bands[band].y0;
-    t.y1 = j->bands[band].y1;
-    memcpy(t.hash, j->hash, PROTO_HASH_LEN);
-    t.jobspec = j->spec;
-    t.jobspec.token[0] = 0; /* the client's business, not the workers' */
-    return send_to(m, w->ident, w->ident_len, &t);
+    master_t *m = ctx;
+    const worker_t *w = sched_worker_user(t->worker);
+    job_t *j = sched_job_user(t->job);
+    proto_msg_t msg;
+    proto_msg_init(&msg, PROTO_TASK);
+    msg.job = j->id;
+    msg.band = t->band;
+    msg.y0 = t->y0;
+    msg.y1 = t->y1;
+    memcpy(msg.hash, j->hash, PROTO_HASH_LEN);
+    msg.jobspec = j->spec;
+    msg.jobspec.token[0] = 0; /* the client's business, not the workers' */
+    if (send_to(m, w->ident, w->ident_len, &msg) < 0)
+        return -1;
+    if (j->state == JOB_QUEUED)
+        j->state = JOB_RUNNING;
+    return 0;
 }
 
 static void dispatch(master_t *m)
 {
-    if (m->nworkers == 0)
-        return;
-    /* Round-robin over workers, one band each per pass, so bands spread. */
-    bool progress = true;
-    while (progress) {
-        progress = false;
-        for (size_t n = 0; n < m->nworkers; n++) {
-            worker_t *w = m->workers[(m->rr + n) % m->nworkers];
-            if (w->nout >= w->credit)
-                continue;
-            job_t *j;
-            uint32_t b;
-            if (!pick_band(m, w, &j, &b))
-                continue; /* nothing this worker may take */
-            if (send_task(m, w, j, b) < 0) {
-                /* unroutable: put it back; the worker will time out */
-                if (j->bands[b].state == BAND_TODO && todo_push(j, b) < 0)
-                    logf_(m, "out of memory");
-                continue;
-            }
-            band_t *bd = &j->bands[b];
-            bd->state = BAND_OUT;
-            bd->copies++;
-            w->out[w->nout].job = j->id;
-            w->out[w->nout].band = b;
-            w->nout++;
-            if (j->state == JOB_QUEUED)
-                j->state = JOB_RUNNING;
-            progress = true;
-        }
-        m->rr++;
-    }
+    if (sched_dispatch(m->sched, send_task, m) > 0)
+        logf_(m, "out of memory");
 }
 
 /* ---- worker messages ------------------------------------------------------ */
@@ -679,24 +384,23 @@ static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto
         m->cap_workers = cap;
     }
     worker_t *w = calloc(1, sizeof *w);
+    if (!w)
+        return;
     int credit = msg->hello.credit;
-    if (w)
-        w->out = calloc((size_t)credit, sizeof *w->out);
-    if (!w || !w->out) {
+    snprintf(w->name, sizeof w->name, "%s", msg->hello.name[0] ? msg->hello.name : "?");
+    w->sw = sched_worker_add(m->sched, w->name, msg->hello.threads, credit, w);
+    if (!w->sw) {
         free(w);
         return;
     }
     memcpy(w->ident, ident, ilen);
     w->ident_len = ilen;
     w->id = ++m->next_worker_id;
-    snprintf(w->name, sizeof w->name, "%s", msg->hello.name[0] ? msg->hello.name : "?");
-    w->threads = msg->hello.threads;
-    w->credit = credit;
     w->last_seen = now;
     w->expiry = now + m->liveness * m->heartbeat_ms / 1000.0;
     m->workers[m->nworkers++] = w;
     logf_(m, "worker %llu (%s) joined: %d threads, credit %d", (unsigned long long)w->id, w->name,
-          w->threads, w->credit);
+          sched_worker_threads(w->sw), sched_worker_credit(w->sw));
     proto_msg_t r;
     proto_msg_init(&r, PROTO_WELCOME);
     r.welcome.heartbeat_ms = m->heartbeat_ms;
@@ -719,59 +423,48 @@ static bool pixels_plausible(const uint8_t *wire, size_t n)
 }
 
 /* A RESULT from w. Returns -1 when it failed validation: the caller drops
- * w (its bands go back to the queue; after MAX_STRIKES bad results for a
- * job it gets no more of that job's bands). */
+ * w (its bands go back to the queue; after SCHED_MAX_STRIKES bad results
+ * for a job it gets no more of that job's bands). */
 static int on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double now)
 {
     /* The worker gives the band back in any case (credit returns). */
-    int k;
-    for (k = 0; k < w->nout; k++)
-        if (w->out[k].job == msg->job && w->out[k].band == msg->band)
-            break;
+    sched_release(w->sw, msg->job, msg->band);
     job_t *j = job_find(m, msg->job);
-    if (k < w->nout) {
-        worker_unassign(w, k);
-        if (j && msg->band < j->nbands && j->bands[msg->band].copies > 0)
-            j->bands[msg->band].copies--;
-    }
-    if (!j || !job_active(j) || msg->band >= j->nbands) {
+    const sched_band_t *b = j && job_active(j) ? sched_job_band(j->sj, msg->band) : NULL;
+    if (!b) {
         m->stale++;
         return 0;
     }
-    band_t *b = &j->bands[msg->band];
+    uint32_t y0 = b->y0, y1 = b->y1;
     size_t n = (size_t)(msg->y1 - msg->y0) * (size_t)msg->width * 3;
     const char *bad = NULL;
-    if (b->y0 != msg->y0 || b->y1 != msg->y1 || msg->width != (uint32_t)j->spec.rs.width)
+    if (y0 != msg->y0 || y1 != msg->y1 || msg->width != (uint32_t)j->spec.rs.width)
         bad = "does not match the band";
-    else if (b->state != BAND_DONE && !pixels_plausible(msg->blob, n))
+    else if (b->state != SCHED_BAND_DONE && !pixels_plausible(msg->blob, n))
         bad = "has pixels that are not finite or negative";
     if (bad) {
         m->bad_results++;
         m->garbage++;
         logf_(m, "worker %llu (%s): result for job %llu band %u %s; worker dropped",
               (unsigned long long)w->id, w->name, (unsigned long long)j->id, msg->band, bad);
-        if (b->state == BAND_OUT && b->copies == 0) {
-            b->state = BAND_TODO;
-            todo_push(j, msg->band);
-        }
-        job_add_strike(m, j, w);
+        if (sched_band_bad(w->sw, j->sj, msg->band))
+            logf_(m, "worker %s refused for job %llu after %d bad results", w->name,
+                  (unsigned long long)j->id, SCHED_MAX_STRIKES);
         return -1;
     }
-    if (b->state == BAND_DONE) {
+    if (!sched_band_done(j->sj, msg->band)) {
         m->duplicates++;
         return 0;
     }
-    proto_get_floats(j->img->rgb + (size_t)b->y0 * (size_t)j->spec.rs.width * 3, msg->blob, n);
-    b->state = BAND_DONE;
+    proto_get_floats(j->img->rgb + (size_t)y0 * (size_t)j->spec.rs.width * 3, msg->blob, n);
     j->bands_done++;
-    j->rows_done += b->y1 - b->y0;
+    j->rows_done += y1 - y0;
     counters_add(&j->counters, &msg->counters);
     j->render_s += msg->render_s;
     w->bands_done++;
     char err[512];
-    if (m->state_dir && journal_band(m->state_dir, j->id, b->y0, b->y1, msg->width,
-                                     &msg->counters, msg->render_s, msg->blob, err,
-                                     sizeof err) < 0)
+    if (m->state_dir && journal_band(m->state_dir, j->id, y0, y1, msg->width, &msg->counters,
+                                     msg->render_s, msg->blob, err, sizeof err) < 0)
         logf_(m, "state: %s", err);
     if (j->rows_done == (uint32_t)j->spec.rs.height)
         job_complete(m, j, now);
@@ -820,7 +513,7 @@ static void forget_old_jobs(master_t *m)
             break;
         if (m->state_dir)
             journal_job_remove(m->state_dir, m->jobs[oldest]->id);
-        job_free(&m->jobs[oldest]);
+        job_free(m, &m->jobs[oldest]);
         memmove(&m->jobs[oldest], &m->jobs[oldest + 1], (m->njobs - oldest - 1) * sizeof *m->jobs);
         m->njobs--;
         finished--;
@@ -917,9 +610,12 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
     if (j) {
         j->bundle = malloc(msg->blob_len ? msg->blob_len : 1);
         j->img = image_new(msg->jobspec.rs.width, msg->jobspec.rs.height);
+        j->sj = sched_job_add(m->sched, m->next_job_id + 1, msg->jobspec.priority,
+                              (uint32_t)msg->jobspec.rs.height,
+                              (uint32_t)msg->jobspec.band_rows, j);
     }
-    if (!j || !j->bundle || !j->img) {
-        job_free(&j);
+    if (!j || !j->bundle || !j->img || !j->sj) {
+        job_free(m, &j);
         reply_error(m, ident, ilen, "master: out of memory for a %dx%d job",
                     msg->jobspec.rs.width, msg->jobspec.rs.height);
         return;
@@ -1056,9 +752,9 @@ static void on_workers(master_t *m, const uint8_t *ident, size_t ilen, double no
         proto_worker_info_t *x = &r.workers[r.nworkers++];
         x->id = w->id;
         snprintf(x->name, sizeof x->name, "%s", w->name);
-        x->threads = w->threads;
-        x->credit = w->credit;
-        x->inflight = w->nout;
+        x->threads = sched_worker_threads(w->sw);
+        x->credit = sched_worker_credit(w->sw);
+        x->inflight = sched_worker_inflight(w->sw);
         x->bands_done = w->bands_done;
         x->last_seen_s = now - w->last_seen;
     }
@@ -1083,7 +779,7 @@ static void recover_band(void *ctx, uint32_t y0, uint32_t y1, const counters_t *
     for (uint32_t y = y0; y < y1; y++)
         if (r->rows[y])
             return; /* overlaps rows we have: not a band of this job's history */
-    if (job_add_band(j, y0, y1, BAND_DONE) < 0)
+    if (sched_job_resume_band(j->sj, y0, y1, true) < 0)
         return;
     size_t w = (size_t)j->spec.rs.width;
     proto_get_floats(j->img->rgb + (size_t)y0 * w * 3, pixels, (size_t)(y1 - y0) * w * 3);
@@ -1107,8 +803,13 @@ static void recover_job(void *ctx, journal_job_t *jj)
         m->cap_jobs = cap;
     }
     job_t *j = calloc(1, sizeof *j);
-    if (!j)
+    if (j)
+        j->sj = sched_job_add(m->sched, jj->id, jj->spec.priority, (uint32_t)jj->spec.rs.height,
+                              (uint32_t)jj->spec.band_rows, j);
+    if (!j || !j->sj) {
+        free(j);
         return;
+    }
     j->id = jj->id;
     j->spec = jj->spec;
     j->state = jj->state;
@@ -1123,8 +824,10 @@ static void recover_job(void *ctx, journal_job_t *jj)
         j->rows_done = (uint32_t)j->spec.rs.height;
     }
     m->jobs[m->njobs++] = j;
-    if (jj->state != JOB_QUEUED)
+    if (jj->state != JOB_QUEUED) {
+        sched_job_end(m->sched, j->sj, NULL, NULL);
         return;
+    }
     /* A job to resume: the rows in its band log are kept, the gaps become
      * bands to render. */
     memcpy(j->hash, jj->hash, PROTO_HASH_LEN);
@@ -1137,7 +840,7 @@ static void recover_job(void *ctx, journal_job_t *jj)
     if (!r.rows || !j->img) {
         free(r.rows);
         snprintf(j->error, sizeof j->error, "out of memory resuming the job");
-        job_end(j, JOB_FAILED, now);
+        job_end(m, j, JOB_FAILED, now);
         return;
     }
     long n = journal_read_bands(m->state_dir, j->id, j->spec.rs.width, j->spec.rs.height,
@@ -1151,13 +854,11 @@ static void recover_job(void *ctx, journal_job_t *jj)
         uint32_t y1 = y;
         while (y1 < h && !r.rows[y1] && y1 - y < chunk)
             y1++;
-        int64_t b = job_add_band(j, y, y1, BAND_TODO);
-        if (b < 0 || todo_push(j, (uint32_t)b) < 0)
+        if (sched_job_resume_band(j->sj, y, y1, false) < 0)
             break;
         y = y1;
     }
     free(r.rows);
-    j->next_row = h;
     j->state = j->rows_done > 0 ? JOB_RUNNING : JOB_QUEUED;
     logf_(m, "job %llu resumed from %s: %ld bands (%u of %u rows) already done",
           (unsigned long long)j->id, m->state_dir, n, j->rows_done, h);
@@ -1524,6 +1225,11 @@ int main(int argc, char **argv)
         return 2;
     }
     char err[512];
+    m.sched = sched_new();
+    if (!m.sched) {
+        fprintf(stderr, "rayfarm-master: out of memory\n");
+        return 1;
+    }
     if (m.state_dir) {
         if (journal_open(m.state_dir, err, sizeof err) < 0 ||
             journal_load(m.state_dir, recover_job, &m, err, sizeof err) < 0) {
@@ -1592,12 +1298,12 @@ out_net:
     net_destroy(&m.net);
     while (m.nworkers > 0) {
         worker_t *w = m.workers[--m.nworkers];
-        free(w->out);
         free(w);
     }
     free(m.workers);
     for (size_t i = 0; i < m.njobs; i++)
-        job_free(&m.jobs[i]);
+        job_free(&m, &m.jobs[i]);
     free(m.jobs);
+    sched_destroy(&m.sched);
     return status;
 }

@@ -1,0 +1,570 @@
+/*
+ * sched.c - the master's band scheduler (sched.h): band tables and queues
+ * per job, credits and assignments per worker, the end game's copies,
+ * priorities and the per-job blocklist. Pure data structures: no I/O, no
+ * clock, no logging.
+ */
+#include "sched.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- state ---------------------------------------------------------------- */
+
+/* A worker (by name) whose results for a job failed validation; at
+ * SCHED_MAX_STRIKES it gets no more bands of the job. */
+typedef struct strike {
+    char name[SCHED_MAX_NAME + 1];
+    int count;
+} strike_t;
+
+struct sched_job {
+    uint64_t id;
+    int priority;                /* higher first */
+    uint32_t height;             /* rows of the image */
+    uint32_t band_rows;          /* rows per band; 0 = automatic */
+    bool active;                 /* between sched_job_add() and sched_job_end() */
+    void *user;
+    sched_band_t *bands;         /* bands cut so far */
+    uint32_t nbands, cap_bands;
+    uint32_t *todo;              /* FIFO of band indices waiting for a worker */
+    uint32_t todo_head, todo_tail, cap_todo;
+    uint32_t next_row;           /* rows >= next_row are not cut yet */
+    strike_t *strikes;           /* SCHED_MAX_BLOCKED slots, allocated at the first strike */
+    int nstrikes;
+};
+
+typedef struct assign {
+    sched_job_t *job;
+    uint32_t band;
+} assign_t;
+
+struct sched_worker {
+    char name[SCHED_MAX_NAME + 1];
+    int threads, credit;
+    assign_t *out;               /* bands it holds: credit slots, nout used */
+    int nout;
+    size_t index;                /* its place in sched_t.workers */
+    void *user;
+};
+
+struct sched {
+    sched_job_t **jobs;
+    size_t njobs, cap_jobs;
+    sched_worker_t **workers;    /* in turn order */
+    size_t nworkers, cap_workers;
+    size_t rr;                   /* round-robin start of the next dispatch pass */
+    int threads;                 /* sum over the workers */
+};
+
+/* Array p of *cap elements of size sz, n of them used, with room for one
+ * more: p itself, or a larger copy (*cap updated), or NULL (out of memory,
+ * p unchanged). */
+static void *grow(void *p, size_t *cap, size_t n, size_t sz)
+{
+    if (n < *cap)
+        return p;
+    size_t c = *cap ? 2 * *cap : 16;
+    void *q = realloc(p, c * sz);
+    if (q)
+        *cap = c;
+    return q;
+}
+
+/* ---- lifecycle ------------------------------------------------------------- */
+
+sched_t *sched_new(void)
+{
+    return calloc(1, sizeof(sched_t));
+}
+
+static void job_free(sched_job_t *j)
+{
+    free(j->bands);
+    free(j->todo);
+    free(j->strikes);
+    free(j);
+}
+
+void sched_destroy(sched_t **sp)
+{
+    sched_t *s = *sp;
+    if (!s)
+        return;
+    for (size_t i = 0; i < s->nworkers; i++) {
+        free(s->workers[i]->out);
+        free(s->workers[i]);
+    }
+    for (size_t i = 0; i < s->njobs; i++)
+        job_free(s->jobs[i]);
+    free(s->workers);
+    free(s->jobs);
+    free(s);
+    *sp = NULL;
+}
+
+/* ---- jobs ------------------------------------------------------------------ */
+
+static int todo_push(sched_job_t *j, uint32_t band)
+{
+    if (j->todo_tail == j->cap_todo) {
+        if (j->todo_head > 0) {
+            memmove(j->todo, j->todo + j->todo_head,
+                    (j->todo_tail - j->todo_head) * sizeof *j->todo);
+            j->todo_tail -= j->todo_head;
+            j->todo_head = 0;
+        } else {
+            uint32_t cap = j->cap_todo ? 2 * j->cap_todo : 16;
+            uint32_t *t = realloc(j->todo, cap * sizeof *t);
+            if (!t)
+                return -1;
+            j->todo = t;
+            j->cap_todo = cap;
+        }
+    }
+    j->todo[j->todo_tail++] = band;
+    return 0;
+}
+
+/* Appends a band record [y0, y1) in state st. Its index, or -1 on OOM. */
+static int64_t add_band(sched_job_t *j, uint32_t y0, uint32_t y1, int st)
+{
+    if (j->nbands == j->cap_bands) {
+        uint32_t cap = j->cap_bands ? 2 * j->cap_bands : 64;
+        sched_band_t *b = realloc(j->bands, cap * sizeof *b);
+        if (!b)
+            return -1;
+        j->bands = b;
+        j->cap_bands = cap;
+    }
+    sched_band_t *b = &j->bands[j->nbands];
+    b->y0 = y0;
+    b->y1 = y1;
+    b->state = (uint8_t)st;
+    b->copies = 0;
+    return j->nbands++;
+}
+
+sched_job_t *sched_job_add(sched_t *s, uint64_t id, int priority, uint32_t height,
+                           uint32_t band_rows, void *user)
+{
+    sched_job_t **js = grow(s->jobs, &s->cap_jobs, s->njobs, sizeof *s->jobs);
+    if (!js)
+        return NULL;
+    s->jobs = js;
+    sched_job_t *j = calloc(1, sizeof *j);
+    if (!j)
+        return NULL;
+    j->id = id;
+    j->priority = priority;
+    j->height = height;
+    j->band_rows = band_rows;
+    j->active = true;
+    j->user = user;
+    s->jobs[s->njobs++] = j;
+    return j;
+}
+
+int64_t sched_job_resume_band(sched_job_t *j, uint32_t y0, uint32_t y1, bool done)
+{
+    j->next_row = j->height;
+    int64_t b = add_band(j, y0, y1, done ? SCHED_BAND_DONE : SCHED_BAND_TODO);
+    if (b >= 0 && !done && todo_push(j, (uint32_t)b) < 0)
+        return -1;
+    return b;
+}
+
+static void worker_unassign(sched_worker_t *w, int k)
+{
+    w->out[k] = w->out[--w->nout];
+}
+
+/* Drops every assignment of j, telling recall (if any) about each worker
+ * that had one. */
+static void job_recall(sched_t *s, sched_job_t *j, sched_recall_fn *recall, void *ctx)
+{
+    for (size_t i = 0; i < s->nworkers; i++) {
+        sched_worker_t *w = s->workers[i];
+        bool had = false;
+        for (int k = 0; k < w->nout;) {
+            if (w->out[k].job == j) {
+                worker_unassign(w, k);
+                had = true;
+            } else {
+                k++;
+            }
+        }
+        if (had && recall)
+            recall(ctx, w, j);
+    }
+    for (uint32_t b = 0; b < j->nbands; b++)
+        j->bands[b].copies = 0;
+}
+
+void sched_job_end(sched_t *s, sched_job_t *j, sched_recall_fn *recall, void *ctx)
+{
+    if (!j->active)
+        return;
+    job_recall(s, j, recall, ctx);
+    j->active = false;
+    free(j->todo);
+    j->todo = NULL;
+    j->todo_head = j->todo_tail = j->cap_todo = 0;
+}
+
+void sched_job_remove(sched_t *s, sched_job_t **jp)
+{
+    sched_job_t *j = *jp;
+    if (!j)
+        return;
+    sched_job_end(s, j, NULL, NULL);
+    for (size_t i = 0; i < s->njobs; i++) {
+        if (s->jobs[i] == j) {
+            s->jobs[i] = s->jobs[--s->njobs];
+            break;
+        }
+    }
+    job_free(j);
+    *jp = NULL;
+}
+
+uint64_t sched_job_id(const sched_job_t *j)
+{
+    return j->id;
+}
+
+void *sched_job_user(const sched_job_t *j)
+{
+    return j->user;
+}
+
+bool sched_job_active(const sched_job_t *j)
+{
+    return j->active;
+}
+
+uint32_t sched_job_nbands(const sched_job_t *j)
+{
+    return j->nbands;
+}
+
+const sched_band_t *sched_job_band(const sched_job_t *j, uint32_t i)
+{
+    return i < j->nbands ? &j->bands[i] : NULL;
+}
+
+static int total_threads(const sched_t *s)
+{
+    return s->threads > 0 ? s->threads : 1;
+}
+
+/* Largest band of a job: band_rows, or about four bands per thread. */
+static uint32_t band_max_rows(const sched_t *s, const sched_job_t *j)
+{
+    if (j->band_rows > 0)
+        return j->band_rows;
+    uint32_t t = (uint32_t)total_threads(s);
+    uint32_t r = (j->height + 4 * t - 1) / (4 * t);
+    if (r > 32)
+        r = 32;
+    return r ? r : 1;
+}
+
+/* Cuts the next band (guided: remaining / (2 * threads), at most the
+ * maximum, at least one row). Returns its index or -1. */
+static int64_t job_cut_band(const sched_t *s, sched_job_t *j)
+{
+    uint32_t h = j->height;
+    if (j->next_row >= h)
+        return -1;
+    uint32_t rows = band_max_rows(s, j);
+    if (j->band_rows == 0) {
+        uint32_t rem = h - j->next_row, t2 = 2 * (uint32_t)total_threads(s);
+        uint32_t guided = (rem + t2 - 1) / t2;
+        if (guided < rows)
+            rows = guided ? guided : 1;
+    }
+    if (rows > h - j->next_row)
+        rows = h - j->next_row;
+    int64_t b = add_band(j, j->next_row, j->next_row + rows, SCHED_BAND_TODO);
+    if (b >= 0)
+        j->next_row += rows;
+    return b;
+}
+
+uint32_t sched_job_bands_total(const sched_t *s, const sched_job_t *j)
+{
+    if (j->next_row >= j->height)
+        return j->nbands;
+    uint32_t r = band_max_rows(s, j);
+    return j->nbands + (j->height - j->next_row + r - 1) / r;
+}
+
+static strike_t *job_strike(const sched_job_t *j, const char *name)
+{
+    for (int i = 0; i < j->nstrikes; i++)
+        if (strcmp(j->strikes[i].name, name) == 0)
+            return &j->strikes[i];
+    return NULL;
+}
+
+bool sched_job_blocks(const sched_job_t *j, const char *name)
+{
+    const strike_t *s = job_strike(j, name);
+    return s && s->count >= SCHED_MAX_STRIKES;
+}
+
+/* ---- workers --------------------------------------------------------------- */
+
+sched_worker_t *sched_worker_add(sched_t *s, const char *name, int threads, int credit,
+                                 void *user)
+{
+    if (threads < 1 || credit < 1)
+        return NULL;
+    sched_worker_t **ws = grow(s->workers, &s->cap_workers, s->nworkers, sizeof *s->workers);
+    if (!ws)
+        return NULL;
+    s->workers = ws;
+    sched_worker_t *w = calloc(1, sizeof *w);
+    if (w)
+        w->out = calloc((size_t)credit, sizeof *w->out);
+    if (!w || !w->out) {
+        free(w);
+        return NULL;
+    }
+    snprintf(w->name, sizeof w->name, "%s", name);
+    w->threads = threads;
+    w->credit = credit;
+    w->user = user;
+    w->index = s->nworkers;
+    s->workers[s->nworkers++] = w;
+    s->threads += threads;
+    return w;
+}
+
+/* Gives a band back: another copy may still be out; else it is re-queued.
+ * -1 when it could not be re-queued. */
+static int band_return(sched_job_t *j, uint32_t band)
+{
+    sched_band_t *b = &j->bands[band];
+    if (b->copies > 0)
+        b->copies--;
+    if (j->active && b->state == SCHED_BAND_OUT && b->copies == 0) {
+        b->state = SCHED_BAND_TODO;
+        if (todo_push(j, band) < 0)
+            return -1;
+    }
+    return 0;
+}
+
+int sched_worker_remove(sched_t *s, sched_worker_t **wp)
+{
+    sched_worker_t *w = *wp;
+    if (!w)
+        return 0;
+    int rc = 0;
+    for (int k = 0; k < w->nout; k++)
+        if (band_return(w->out[k].job, w->out[k].band) < 0)
+            rc = -1;
+    size_t i = w->index;
+    s->workers[i] = s->workers[--s->nworkers];
+    s->workers[i]->index = i;
+    s->threads -= w->threads;
+    free(w->out);
+    free(w);
+    *wp = NULL;
+    return rc;
+}
+
+void *sched_worker_user(const sched_worker_t *w)
+{
+    return w->user;
+}
+
+int sched_worker_threads(const sched_worker_t *w)
+{
+    return w->threads;
+}
+
+int sched_worker_credit(const sched_worker_t *w)
+{
+    return w->credit;
+}
+
+int sched_worker_inflight(const sched_worker_t *w)
+{
+    return w->nout;
+}
+
+bool sched_worker_holds(const sched_worker_t *w, const sched_job_t *j, uint32_t band)
+{
+    for (int k = 0; k < w->nout; k++)
+        if (w->out[k].job == j && w->out[k].band == band)
+            return true;
+    return false;
+}
+
+/* ---- scheduling ------------------------------------------------------------ */
+
+/* Whether job a goes before job b: higher priority, then lower id. */
+static int job_rank_cmp(const sched_job_t *a, const sched_job_t *b)
+{
+    if (a->priority != b->priority)
+        return a->priority > b->priority ? -1 : 1;
+    return a->id < b->id ? -1 : 1;
+}
+
+/* Picks a band for w: queued ones first (by job rank), then new cuts, then
+ * - when nothing else is left - a copy of an outstanding band. */
+static bool pick_band(sched_t *s, const sched_worker_t *w, sched_job_t **jo, uint32_t *bo)
+{
+    sched_job_t *best = NULL;
+    for (size_t i = 0; i < s->njobs; i++) {
+        sched_job_t *j = s->jobs[i];
+        if (!j->active || sched_job_blocks(j, w->name))
+            continue;
+        bool has = j->todo_head < j->todo_tail || j->next_row < j->height;
+        if (has && (!best || job_rank_cmp(j, best) < 0))
+            best = j;
+    }
+    if (best) {
+        /* Skip queue entries that were finished meanwhile (a result for a
+         * re-queued band can still arrive and win). */
+        while (best->todo_head < best->todo_tail &&
+               best->bands[best->todo[best->todo_head]].state != SCHED_BAND_TODO)
+            best->todo_head++;
+        if (best->todo_head < best->todo_tail) {
+            *bo = best->todo[best->todo_head++];
+        } else if (best->next_row >= best->height) {
+            return false; /* only stale entries: the next pass finds the end game */
+        } else {
+            int64_t b = job_cut_band(s, best);
+            if (b < 0)
+                return false;
+            *bo = (uint32_t)b;
+        }
+        *jo = best;
+        return true;
+    }
+    /* End game, for a worker with an idle thread only (a copy queued behind
+     * its own bands would mostly duplicate work): in the best-ranked job
+     * that has one, the outstanding band with the fewest copies that w
+     * does not hold already. */
+    if (w->nout >= w->threads)
+        return false;
+    sched_job_t *cj = NULL;
+    uint32_t cb = 0;
+    for (size_t i = 0; i < s->njobs; i++) {
+        sched_job_t *j = s->jobs[i];
+        if (!j->active || sched_job_blocks(j, w->name) || (cj && job_rank_cmp(j, cj) > 0))
+            continue;
+        int fewest = SCHED_MAX_COPIES;
+        uint32_t fb = 0;
+        for (uint32_t b = 0; b < j->nbands; b++) {
+            const sched_band_t *bd = &j->bands[b];
+            if (bd->state == SCHED_BAND_OUT && bd->copies < fewest &&
+                !sched_worker_holds(w, j, b)) {
+                fewest = bd->copies;
+                fb = b;
+            }
+        }
+        if (fewest < SCHED_MAX_COPIES) {
+            cj = j;
+            cb = fb;
+        }
+    }
+    if (!cj)
+        return false;
+    *jo = cj;
+    *bo = cb;
+    return true;
+}
+
+int sched_dispatch(sched_t *s, sched_send_fn *send, void *ctx)
+{
+    int lost = 0;
+    if (s->nworkers == 0)
+        return 0;
+    /* Round-robin over workers, one band each per pass, so bands spread. */
+    bool progress = true;
+    while (progress) {
+        progress = false;
+        for (size_t n = 0; n < s->nworkers; n++) {
+            sched_worker_t *w = s->workers[(s->rr + n) % s->nworkers];
+            if (w->nout >= w->credit)
+                continue;
+            sched_task_t t;
+            if (!pick_band(s, w, &t.job, &t.band))
+                continue; /* nothing this worker may take */
+            sched_band_t *bd = &t.job->bands[t.band];
+            t.worker = w;
+            t.y0 = bd->y0;
+            t.y1 = bd->y1;
+            if (send(ctx, &t) < 0) {
+                /* unroutable: put it back; the worker will time out */
+                if (bd->state == SCHED_BAND_TODO && todo_push(t.job, t.band) < 0)
+                    lost++;
+                continue;
+            }
+            bd->state = SCHED_BAND_OUT;
+            bd->copies++;
+            w->out[w->nout].job = t.job;
+            w->out[w->nout].band = t.band;
+            w->nout++;
+            progress = true;
+        }
+        s->rr++;
+    }
+    return lost;
+}
+
+/* ---- results ---------------------------------------------------------------- */
+
+bool sched_release(sched_worker_t *w, uint64_t job, uint32_t band)
+{
+    for (int k = 0; k < w->nout; k++) {
+        assign_t *a = &w->out[k];
+        if (a->job->id == job && a->band == band) {
+            sched_band_t *b = &a->job->bands[band];
+            if (b->copies > 0)
+                b->copies--;
+            worker_unassign(w, k);
+            return true;
+        }
+    }
+    return false;
+}
+
+bool sched_band_bad(const sched_worker_t *w, sched_job_t *j, uint32_t i)
+{
+    if (!j->active || i >= j->nbands)
+        return false;
+    sched_band_t *b = &j->bands[i];
+    if (b->state == SCHED_BAND_OUT && b->copies == 0) {
+        b->state = SCHED_BAND_TODO;
+        todo_push(j, i);
+    }
+    strike_t *st = job_strike(j, w->name);
+    if (!st) {
+        if (j->nstrikes >= SCHED_MAX_BLOCKED)
+            return false;
+        if (!j->strikes) {
+            j->strikes = calloc(SCHED_MAX_BLOCKED, sizeof *j->strikes);
+            if (!j->strikes)
+                return false;
+        }
+        st = &j->strikes[j->nstrikes++];
+        snprintf(st->name, sizeof st->name, "%s", w->name);
+    }
+    st->count++;
+    return st->count == SCHED_MAX_STRIKES;
+}
+
+bool sched_band_done(sched_job_t *j, uint32_t i)
+{
+    if (i >= j->nbands || j->bands[i].state == SCHED_BAND_DONE)
+        return false;
+    j->bands[i].state = SCHED_BAND_DONE;
+    return true;
+}
