@@ -84,6 +84,8 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
 
 # the deploy-files test parses YAML (docker/compose.yaml, docker/k8s/)
 $(BUILD)/tests/test_deploy_files: LDLIBS += -lyaml
+# the scheduler's unit tests link the master's scheduler module
+$(BUILD)/tests/test_sched: $(BUILD)/master/sched.o
 
 # Debian packages: build (zmq, png, cjson, sodium), tests (cmocka),
 # tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
