@@ -44,7 +44,9 @@
  *     fewer bands than it has threads gets a copy of an outstanding band
  *     (in the best-ranked job that has one, the band with the fewest
  *     copies, at most SCHED_MAX_COPIES out at once, never one it holds).
- *     The first result wins; a later one finds the band done.
+ *     The first result wins; the other copy is not recalled (the
+ *     protocol has no per-band cancel): its result, when it comes,
+ *     finds the band done and only returns the credit.
  *   - A band whose worker is lost goes back to the queue unless another
  *     copy is still out.
  *   - A worker whose results for a job failed validation SCHED_MAX_STRIKES
@@ -153,7 +155,7 @@ bool sched_job_blocks(const sched_job_t *j, const char *name);
  * bytes), threads >= 1, credit >= 1 (bands it may hold at once), user
  * (returned by sched_worker_user()). Workers take their turns in the order
  * they were added, a removed one's place taken by the last. NULL when out
- * of memory. */
+ * of memory (or threads or credit < 1). */
 sched_worker_t *sched_worker_add(sched_t *s, const char *name, int threads, int credit,
                                  void *user);
 
@@ -194,9 +196,9 @@ int sched_dispatch(sched_t *s, sched_send_fn *send, void *ctx);
  * is dropped (the credit returns, one copy fewer). Whether w held it. */
 bool sched_release(sched_worker_t *w, uint64_t job, uint32_t band);
 
-/* The result of w for band i of j failed validation: the band goes back to
- * the queue unless a copy is still out or it is done, and w's name gets a
- * strike for j. True when this strike is the one that blocks w from j
+/* The result of w for band i of j (active, i < its bands; else nothing
+ * happens) failed validation: the band goes back to the queue unless a
+ * copy is still out or it is done, and w's name gets a strike for j. True when this strike is the one that blocks w from j
  * (SCHED_MAX_STRIKES reached), false otherwise (also when j's blocklist is
  * full or out of memory: the strike is not counted). */
 bool sched_band_bad(const sched_worker_t *w, sched_job_t *j, uint32_t i);

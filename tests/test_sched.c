@@ -499,7 +499,7 @@ typedef struct rtask {
 
 typedef struct rworker {
     sched_worker_t *w;           /* NULL: an empty slot */
-    char name[16];
+    char name[32];
     int credit;
     rtask_t t[16];               /* what the model says it holds */
     int n;
@@ -700,7 +700,7 @@ static void rand_step(rworld_t *rw)
             CHECK(sched_worker_remove(rw->s, &m->w) == 0);
             m->n = 0;
         } else {
-            char name[16];
+            char name[32];
             snprintf(name, sizeof name, "w%d", rand_int(rw, 5)); /* names come back */
             rand_add_worker(rw, i, name);
         }
@@ -759,7 +759,7 @@ static void rand_run(uint64_t seed, int steps, rworld_t *rw)
      * job has ended. */
     for (int i = 0; i < R_WORKERS; i++) {
         if (!rw->w[i].w) {
-            char name[16];
+            char name[32];
             snprintf(name, sizeof name, "fresh%d", i);
             rand_add_worker(rw, i, name);
         }
