@@ -44,11 +44,18 @@ bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t)
     double a = v3_dot(dp, dp) - k * k * dh * dh;
     double bh = -(v3_dot(fp, dp) - k * dh * rf);
     double cc = v3_dot(fp, fp) - rf * rf;
+    /* cc is within err_cc of its exact value (the rounding of f, fh, fp,
+     * rf, the squares and the difference): below it the origin is on the
+     * cone and the root nearer to 0 is the surface at the origin itself. */
+    double fl1 = fabs(f.x) + fabs(f.y) + fabs(f.z);
+    double fpl1 = fabs(fp.x) + fabs(fp.y) + fabs(fp.z);
+    double err_cc = RAY_GAMMA(16) * (fl1 * (fpl1 + fabs(k * rf)) + v3_dot(fp, fp) + rf * rf);
+    bool near_ok = fabs(cc) > err_cc;
     double roots[2];
     int n = 0;
     if (a == 0) {
         /* Ray parallel to a generator line: linear, -2 bh t + cc = 0. */
-        if (bh == 0)
+        if (bh == 0 || !near_ok)
             return false;
         roots[0] = cc / (2 * bh);
         n = 1;
@@ -56,7 +63,16 @@ bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t)
         double disc = bh * bh - a * cc;
         if (!(disc >= 0))
             return false;
-        n = geom_quad_roots(a, bh, cc, disc, &roots[0], &roots[1]);
+        double tn, tf;
+        if (!geom_quad_roots(a, bh, cc, disc, &tn, &tf))
+            return false;
+        /* ascending; the near root only when it is not the origin */
+        if (!near_ok) {
+            roots[n++] = tf;
+        } else {
+            roots[n++] = tn < tf ? tn : tf;
+            roots[n++] = tn < tf ? tf : tn;
+        }
     }
     for (int i = 0; i < n; i++) {
         double tt = roots[i];
@@ -124,12 +140,21 @@ static double angle_u(double y, double x)
 
 static double clamp1(double x) { return x < -1 ? -1 : x > 1 ? 1 : x; }
 
+static vec3 v3_abs(vec3 a) { return v3(fabs(a.x), fabs(a.y), fabs(a.z)); }
+
+/* The hit point errors (perr) below are derived in docs/rendering.md,
+ * "Offsets from error bounds". Each bounds, per component, the distance
+ * from the computed point to a point of the exact primitive. */
+
 static void surface_tri(const scene_t *s, const hit_t *h, surface_t *sf)
 {
     const tri_t *tr = &s->tris[PRIM_INDEX(h->prim)];
     vec3 p0 = s->pos[tr->v[0]], p1 = s->pos[tr->v[1]], p2 = s->pos[tr->v[2]];
     double b0 = 1 - h->b1 - h->b2;
-    sf->p = v3_add(v3_add(v3_scale(p0, b0), v3_scale(p1, h->b1)), v3_scale(p2, h->b2));
+    vec3 q0 = v3_scale(p0, b0), q1 = v3_scale(p1, h->b1), q2 = v3_scale(p2, h->b2);
+    sf->p = v3_add(v3_add(q0, q1), q2);
+    /* The barycentric combination: gamma(7) sum |b_i v_i| (pbrt-v4). */
+    sf->perr = v3_scale(v3_add(v3_add(v3_abs(q0), v3_abs(q1)), v3_abs(q2)), RAY_GAMMA(7));
     sf->ng = v3_norm(v3_cross(v3_sub(p1, p0), v3_sub(p2, p0)));
     sf->ns = sf->ng;
     if (tr->material & TRI_SMOOTH) {
@@ -160,6 +185,10 @@ static void surface_sphere(const scene_t *s, const ray_t *r, const hit_t *h, sur
     if (v3_is_zero(n))
         n = v3(0, 0, 1);
     sf->p = v3_madd(sp->c, n, sp->r);
+    /* Re-projected relative to the centre: r n is within gamma(6) r |n|
+     * of a point of the sphere, the sum with the centre rounds by
+     * gamma(1) |p|. */
+    sf->perr = v3_add(v3_scale(v3_abs(n), RAY_GAMMA(6) * sp->r), v3_scale(v3_abs(sf->p), RAY_GAMMA(1)));
     sf->ng = n;
     sf->ns = n;
     if (want_uv) {
@@ -175,8 +204,16 @@ static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surf
     const plane_t *pl = &s->planes[PRIM_INDEX(h->prim)];
     vec3 p = v3_madd(r->o, r->d, h->t);
     vec3 q = v3_sub(p, pl->origin);
-    q = v3_madd(q, pl->n, -v3_dot(q, pl->n)); /* onto the plane */
-    sf->p = v3_add(pl->origin, q);
+    vec3 qp = v3_madd(q, pl->n, -v3_dot(q, pl->n)); /* onto the plane */
+    sf->p = v3_add(pl->origin, qp);
+    /* Distance from the plane (a flat primitive: the error box may lie
+     * along n): the projection, the sum with the origin, and |n| = 1 only
+     * to a few ulps, each within gamma of |n| . (|q| + |qp| + |p|), the
+     * plane's offset d = n . origin included in |p| + |qp|. */
+    double e = RAY_GAMMA(10) * (ray_err_dot(pl->n, q) + ray_err_dot(pl->n, qp) +
+                                ray_err_dot(pl->n, sf->p) + ray_err_dot(pl->n, pl->origin));
+    sf->perr = v3_scale(v3_abs(pl->n), e);
+    q = qp;
     sf->ng = pl->n;
     sf->ns = pl->n;
     sf->u = v3_dot(q, pl->tu);
@@ -199,7 +236,17 @@ static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surfa
     if (v3_is_zero(radial))
         radial = tu; /* on the axis (a pointed apex): any direction */
     double rad = c->rb + k * ht;
-    sf->p = v3_add(v3_add(c->base, v3_scale(w, ht)), v3_scale(radial, rad));
+    vec3 pa = v3_add(c->base, v3_scale(w, ht)); /* on the axis */
+    sf->p = v3_add(pa, v3_scale(radial, rad));
+    /* Re-projected in the cone's frame: the sums and products round by
+     * gamma(3) of the terms, the radius by gamma(4), and the direction of
+     * radial (unit and perpendicular to w to a few ulps of |q|) moves the
+     * point by gamma(8) (|q| + rad + |k| ht) in any direction. */
+    vec3 terms = v3_add(v3_add(v3_abs(c->base), v3_scale(v3_abs(w), ht)), v3_abs(sf->p));
+    double iso = RAY_GAMMA(8) * (fabs(q.x) + fabs(q.y) + fabs(q.z) + fabs(rad) + fabs(k) * ht);
+    sf->perr = v3_add(v3_add(v3_scale(terms, RAY_GAMMA(3)),
+                             v3_scale(v3_abs(radial), RAY_GAMMA(4) * (fabs(c->rb) + fabs(k) * ht))),
+                      v3(iso, iso, iso));
     /* Gradient of |q_perp| - (rb + k h): outward. */
     sf->ng = v3_norm(v3_madd(radial, w, -k));
     sf->ns = sf->ng;

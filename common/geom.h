@@ -9,7 +9,13 @@
  *    (solve relative to the centre, no catastrophic cancellation);
  *  - cones and planes: computed relative to a point on the primitive.
  * Every kernel accepts hits with tmin < t < tmax only and never returns NaN.
- * Degenerate (zero-area) triangles never report a hit.
+ * Degenerate (zero-area) triangles never report a hit. No kernel reports a
+ * hit whose t is within its own rounding error of 0 (the surface at the
+ * ray's origin, pbrt-v4 section 6.8.5): together with the origins
+ * ray_offset() makes (ray.h), a ray leaving a surface never hits it at the
+ * point it left. geom_surface() returns the error bound of the hit point
+ * that ray_offset() needs; it is computed there, once per shaded hit, not
+ * in the kernels.
  */
 #ifndef RF_GEOM_H
 #define RF_GEOM_H
@@ -106,6 +112,20 @@ GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_p
     if (!(tt > r->tmin && tt < tmax))
         return false;
 
+    /* t within its rounding error of 0 is the triangle at the ray's origin:
+     * no hit (pbrt-v4's bound of the watertight test's t: the errors of
+     * the sheared coordinates, of the edge functions, then of t). Only
+     * candidate hits get here. */
+    double mx = fmax(fabs(ax), fmax(fabs(bx), fabs(cx)));
+    double my = fmax(fabs(ay), fmax(fabs(by), fabs(cy)));
+    double mz = fmax(fabs(az), fmax(fabs(bz), fabs(cz)));
+    double me = fmax(fabs(u), fmax(fabs(v), fabs(w)));
+    double dx = RAY_GAMMA(5) * (mx + mz), dy = RAY_GAMMA(5) * (my + mz), dz = RAY_GAMMA(3) * mz;
+    double de = 2 * (RAY_GAMMA(2) * mx * my + dy * mx + dx * my);
+    double dt = 3 * (RAY_GAMMA(3) * me * mz + de * mz + dz * me) / fabs(det);
+    if (!(fabs(tt) > dt))
+        return false;
+
     /* Degenerate (zero-area) triangles never hit: the projected area can
      * round to a non-zero value for collinear vertices, so check the
      * triangle itself. Done only for candidate hits, so it is cheap. */
@@ -121,29 +141,39 @@ GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_p
 }
 
 /* Roots of a t^2 - 2 bh t + c = 0 given disc = bh^2 - a c >= 0 computed
- * by the caller in a stable form, as t0 <= t1 (Ray Tracing Gems ch. 7:
- * q = bh + sign(bh) sqrt(disc), roots c / q and q / a). Returns the number
- * of usable roots (0 when q = 0 and c = 0 make both roots 0/0). */
-GEOM_INLINE int geom_quad_roots(double a, double bh, double c, double disc, double *t0, double *t1)
+ * by the caller in a stable form (Ray Tracing Gems ch. 7: q = bh +
+ * sign(bh) sqrt(disc)): *tn = c / q, the root nearer to 0, and *tf = q / a.
+ * Returns false when q = 0 (then bh = 0 and disc = 0: both roots are 0
+ * when c = 0, 0/0 otherwise). */
+GEOM_INLINE bool geom_quad_roots(double a, double bh, double c, double disc, double *tn,
+                                 double *tf)
 {
     double sq = sqrt(disc);
     double q = bh >= 0 ? bh + sq : bh - sq;
-    if (q == 0) {
-        /* bh = 0 and disc = 0: a double root at 0 (when c = 0). */
-        if (c != 0)
-            return 0;
-        *t0 = *t1 = 0;
-        return 2;
+    if (q == 0)
+        return false;
+    *tn = c / q;
+    *tf = q / a;
+    return true;
+}
+
+/* The nearer of the roots tn, tf in (tmin, tmax), into *t. near_ok is
+ * false when the origin is on the surface within the rounding error of c
+ * (|c| <= its bound): then tn is the surface at the origin itself, within
+ * rounding of 0 and of either sign, and only tf can be a hit. */
+GEOM_INLINE bool geom_pick_root(double tn, double tf, bool near_ok, double tmin, double tmax,
+                                double *t)
+{
+    bool n_in = near_ok && tn > tmin && tn < tmax, f_in = tf > tmin && tf < tmax;
+    if (n_in && (!f_in || tn <= tf)) {
+        *t = tn;
+        return true;
     }
-    double r0 = c / q, r1 = q / a;
-    if (r0 > r1) {
-        double tmp = r0;
-        r0 = r1;
-        r1 = tmp;
+    if (f_in) {
+        *t = tf;
+        return true;
     }
-    *t0 = r0;
-    *t1 = r1;
-    return 2;
+    return false;
 }
 
 GEOM_INLINE bool geom_sphere(const sphere_t *s, const ray_t *r, double tmax, double *t)
@@ -158,19 +188,15 @@ GEOM_INLINE bool geom_sphere(const sphere_t *s, const ray_t *r, double tmax, dou
     double disc = a * (r2 - v3_dot(l, l));
     if (!(disc >= 0))
         return false;
-    double c = v3_dot(f, f) - r2;
-    double t0, t1;
-    if (geom_quad_roots(a, bh, c, disc, &t0, &t1) == 0)
+    double ff = v3_dot(f, f);
+    double c = ff - r2;
+    double tn, tf;
+    if (!geom_quad_roots(a, bh, c, disc, &tn, &tf))
         return false;
-    if (t0 > r->tmin && t0 < tmax) {
-        *t = t0;
-        return true;
-    }
-    if (t1 > r->tmin && t1 < tmax) {
-        *t = t1;
-        return true;
-    }
-    return false;
+    /* c = |f|^2 - r^2 is within gamma(7) (|f|^2 + r^2) of its exact value
+     * (f = o - c rounds, then the squares, the sums, the difference). */
+    bool near_ok = fabs(c) > RAY_GAMMA(7) * (ff + r2);
+    return geom_pick_root(tn, tf, near_ok, r->tmin, tmax, t);
 }
 
 GEOM_INLINE bool geom_plane(const plane_t *p, const ray_t *r, double tmax, double *t)
@@ -178,8 +204,14 @@ GEOM_INLINE bool geom_plane(const plane_t *p, const ray_t *r, double tmax, doubl
     double dn = v3_dot(p->n, r->d);
     if (!(dn != 0))
         return false;
-    double tt = v3_dot(p->n, v3_sub(p->origin, r->o)) / dn;
+    vec3 f = v3_sub(p->origin, r->o);
+    double num = v3_dot(p->n, f);
+    double tt = num / dn;
     if (!(tt > r->tmin && tt < tmax))
+        return false;
+    /* num = n . (origin - o) is within gamma(5) |n| . |f| of its exact
+     * value: below that the origin is on the plane and t is 0. */
+    if (!(fabs(num) > RAY_GAMMA(5) * ray_err_dot(p->n, f)))
         return false;
     *t = tt;
     return true;
@@ -212,6 +244,7 @@ bool geom_prim_update(const scene_t *s, uint32_t id, const ray_t *r, const ray_p
 /* Everything shading needs about a hit. */
 typedef struct surface {
     vec3 p;            /* hit point (re-projected onto the primitive) */
+    vec3 perr;         /* bound on |p - a point of the exact surface|, per component */
     vec3 ng;           /* unit geometric normal, outward (front side) */
     vec3 ns;           /* unit shading normal, same hemisphere as ng */
     double u, v;       /* texture coordinates */

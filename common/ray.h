@@ -1,11 +1,22 @@
 /*
- * ray.h - rays, and the one place that offsets spawned ray origins.
+ * ray.h - rays, rounding-error bounds, and the one place that offsets
+ * spawned ray origins.
  *
- * No epsilon is sprinkled over the shaders: every secondary ray (shadow,
- * reflected, refracted) starts at ray_offset(p, ng) on the side of the
- * geometric normal it leaves towards, with tmin = 0. The offset scales
- * with the magnitude of the hit point (Waechter & Binder, Ray Tracing Gems
- * ch. 6, adapted to doubles), so it is correct at any scene scale.
+ * No epsilon is sprinkled over the shaders. The scheme is pbrt-v4's
+ * ("Managing Rounding Error", Pharr, Jakob, Humphreys, section 6.8):
+ *  1. every surface hit carries a conservative bound perr on the error of
+ *     its point, per component, set by the numbers the point was computed
+ *     from (geom_surface(): the vertices of a triangle, the centre and
+ *     radius of a sphere, ...), not by the point's own magnitude;
+ *  2. a secondary ray (shadow, reflected, refracted) starts at
+ *     ray_offset(p, perr, n): p moved along the geometric normal, to the
+ *     side the ray leaves to, by perr projected on the normal, then rounded
+ *     one more ulp away, so that the origin is on that side of the exact
+ *     surface; tmin = 0;
+ *  3. the kernels (geom.h) never report a hit whose t is within their own
+ *     rounding error of 0: from an origin on the right side of the
+ *     surface, or exactly on it, a ray leaving it cannot hit it again.
+ * docs/rendering.md derives the bounds.
  */
 #ifndef RF_RAY_H
 #define RF_RAY_H
@@ -19,42 +30,70 @@ typedef struct ray {
     double tmax; /* hits with t >= tmax are ignored */
 } ray_t;
 
-/* Relative offset: 2^-40 of the largest coordinate, about 4000 ulps of a
- * double, far above the error of a computed hit point (a few ulps). */
-#define RAY_OFFSET_REL 0x1p-40
-/* Absolute floor for points at the origin itself. */
-#define RAY_OFFSET_ABS 0x1p-60
+/* gamma(n) = n u / (1 - n u), u = 2^-53 the unit roundoff of a double:
+ * n rounded operations in a row change a value by a factor within
+ * 1 +- gamma(n) (Higham). A constant expression for constant n. */
+#define RAY_GAMMA(n) ((double)(n) * 0x1p-53 / (1.0 - (double)(n) * 0x1p-53))
 
-/* p moved off its surface along n (unit; its sign selects the side). */
-static inline vec3 ray_offset(vec3 p, vec3 n)
+/* Shadow rays stop this fraction of the distance short of the light, the
+ * analogue of pbrt's ShadowEpsilon: far above the few ulps of rounding in
+ * the length and direction of the ray (gamma(4) of the distance), so a
+ * surface that passes through the light itself does not shadow it. */
+#define RAY_SHADOW_REL 0x1p-30
+
+/* |a| . |b|, rounded up (by 2^-50, more than the gamma(3) of its own
+ * rounding): the projection of an error box b on a direction a. */
+static inline double ray_err_dot(vec3 a, vec3 b)
 {
-    double s = RAY_OFFSET_ABS + v3_maxabs(p) * RAY_OFFSET_REL;
-    return v3_madd(p, n, s);
+    return (fabs(a.x) * fabs(b.x) + fabs(a.y) * fabs(b.y) + fabs(a.z) * fabs(b.z)) *
+           (1 + 0x1p-50);
 }
 
-/* A ray leaving the surface at p (geometric normal ng) along unit d. */
-static inline ray_t ray_spawn(vec3 p, vec3 ng, vec3 d)
+/* p (error bound perr) moved off its surface along unit n, whose sign
+ * selects the side: by perr projected on n, then each moved component one
+ * ulp further away. The result is on the n side of every point of the
+ * error box around p (pbrt-v4 OffsetRayOrigin). A zero bound leaves p as
+ * it is (a point known exactly on the surface). */
+static inline vec3 ray_offset(vec3 p, vec3 perr, vec3 n)
+{
+    double d = ray_err_dot(n, perr);
+    vec3 off = v3_scale(n, d);
+    vec3 o = v3_add(p, off);
+    if (off.x != 0)
+        o.x = nextafter(o.x, off.x > 0 ? INFINITY : -INFINITY);
+    if (off.y != 0)
+        o.y = nextafter(o.y, off.y > 0 ? INFINITY : -INFINITY);
+    if (off.z != 0)
+        o.z = nextafter(o.z, off.z > 0 ? INFINITY : -INFINITY);
+    return o;
+}
+
+/* A ray leaving the surface at p (error bound perr, unit geometric normal
+ * ng) along unit d, from the side of the surface d points to. */
+static inline ray_t ray_spawn(vec3 p, vec3 perr, vec3 ng, vec3 d)
 {
     ray_t r;
-    r.o = ray_offset(p, v3_dot(d, ng) >= 0 ? ng : v3_neg(ng));
+    r.o = ray_offset(p, perr, v3_dot(d, ng) >= 0 ? ng : v3_neg(ng));
     r.d = d;
     r.tmin = 0;
     r.tmax = INFINITY;
     return r;
 }
 
-/* A shadow ray from surface point p towards the point light at target:
- * unit direction, tmax just short of the light. */
-static inline ray_t ray_spawn_to(vec3 p, vec3 ng, vec3 target)
+/* A shadow ray from surface point p (perr, ng as for ray_spawn()) towards
+ * target (a light; its own error bound target_err, zero for a point
+ * light): unit direction, tmax short of the target by the target's bound
+ * projected on the direction and by RAY_SHADOW_REL of the distance. */
+static inline ray_t ray_spawn_to(vec3 p, vec3 perr, vec3 ng, vec3 target, vec3 target_err)
 {
     vec3 d = v3_sub(target, p);
     ray_t r;
-    r.o = ray_offset(p, v3_dot(d, ng) >= 0 ? ng : v3_neg(ng));
+    r.o = ray_offset(p, perr, v3_dot(d, ng) >= 0 ? ng : v3_neg(ng));
     d = v3_sub(target, r.o);
     double dist = v3_len(d);
     r.d = v3_scale(d, 1.0 / dist);
     r.tmin = 0;
-    r.tmax = dist * (1.0 - 0x1p-30);
+    r.tmax = (dist - ray_err_dot(r.d, target_err)) * (1.0 - RAY_SHADOW_REL);
     return r;
 }
 

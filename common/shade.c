@@ -71,11 +71,12 @@ static media_t media_enter(const media_t *m, uint32_t mat)
     return r;
 }
 
-vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp)
+vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, vec3 lp)
 {
     const scene_t *s = ctx->s;
+    const vec3 exact = v3(0, 0, 0); /* a point light's position has no error */
     ctx->c->shadow++;
-    ray_t r = ray_spawn_to(p, ng, lp);
+    ray_t r = ray_spawn_to(p, perr, ng, lp, exact);
     if (!s->effects.refraction)
         return accel_any(s->accel, s, &r, ctx->c) ? v3(0, 0, 0) : v3(1, 1, 1);
 
@@ -96,7 +97,7 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp)
             tr = v3_scale(v3_mul(tr, m->color), m->kt);
         if (v3_maxc(tr) <= 0)
             return tr;
-        ray_t next = ray_spawn_to(sf.p, sf.ng, lp);
+        ray_t next = ray_spawn_to(sf.p, sf.perr, sf.ng, lp, exact);
         r = next;
     }
     return v3(0, 0, 0);
@@ -108,8 +109,9 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp)
  * points where the shading normal faces a light but the facet does not
  * shadow themselves: a dark faceted band along the terminator. Each vertex
  * contributes the part of p below its tangent plane, weighted by the
- * barycentrics. side is +1 when the front face was hit, -1 otherwise. */
-static vec3 shadow_origin(const scene_t *s, const hit_t *h, vec3 p, double side)
+ * barycentrics. side is +1 when the front face was hit, -1 otherwise.
+ * *perr is p's error bound, grown by the rounding of the sum. */
+static vec3 shadow_origin(const scene_t *s, const hit_t *h, vec3 p, vec3 *perr, double side)
 {
     if (PRIM_KIND(h->prim) != PRIM_TRI)
         return p;
@@ -124,13 +126,15 @@ static vec3 shadow_origin(const scene_t *s, const hit_t *h, vec3 p, double side)
         if (below < 0)
             lift = v3_madd(lift, n, -below * b[k]);
     }
-    return v3_add(p, lift);
+    vec3 ps = v3_add(p, lift);
+    *perr = v3_add(*perr, v3_scale(v3(fabs(ps.x), fabs(ps.y), fabs(ps.z)), RAY_GAMMA(1)));
+    return ps;
 }
 
 /* Local Phong terms at a surface seen from outside; shadow rays leave
- * from ps (p, or p lifted by shadow_origin). */
-static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, const material_t *m,
-                        vec3 color, vec3 n, vec3 ng_face, vec3 wo)
+ * from ps (p, or p lifted by shadow_origin), error bound ps_err. */
+static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, vec3 ps_err,
+                        const material_t *m, vec3 color, vec3 n, vec3 ng_face, vec3 wo)
 {
     const scene_t *s = ctx->s;
     vec3 out = v3_scale(v3_mul(color, s->ambient), m->ka);
@@ -146,7 +150,7 @@ static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, co
         double cos_l = v3_dot(n, wi);
         if (cos_l <= 0) /* the surface faces away from the light: no shadow ray */
             continue;
-        vec3 tr = shade_shadow(ctx, ps, ng_face, l->pos);
+        vec3 tr = shade_shadow(ctx, ps, ps_err, ng_face, l->pos);
         if (v3_is_zero(tr))
             continue;
         vec3 li = v3_mul(l->color, tr);
@@ -199,10 +203,11 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
      * object (light does not reach it directly). */
     vec3 out = v3(0, 0, 0);
     if (front || !transmits) {
+        vec3 ps_err = sf.perr;
         vec3 ps = s->effects.smooth && s->effects.shadows
-                      ? shadow_origin(s, &h, sf.p, front ? 1.0 : -1.0)
+                      ? shadow_origin(s, &h, sf.p, &ps_err, front ? 1.0 : -1.0)
                       : sf.p;
-        out = shade_local(ctx, &sf, ps, m, color, n, ng, wo);
+        out = shade_local(ctx, &sf, ps, ps_err, m, color, n, ng, wo);
     }
 
     /* What: reflection and refraction weights. Fresnel glass splits kt by
@@ -248,7 +253,7 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
             ctx->c->cutoff++;
         } else {
             ctx->c->reflected++;
-            ray_t rr = ray_spawn(sf.p, ng, v3_norm(v3_reflect(r->d, n)));
+            ray_t rr = ray_spawn(sf.p, sf.perr, ng, v3_norm(v3_reflect(r->d, n)));
             /* a mirrored direction below the geometric surface (possible
              * with shading normals) is bent back above it by the spawn */
             vec3 l = shade_trace(ctx, &rr, depth + 1, w, media);
@@ -261,7 +266,7 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
             ctx->c->cutoff++;
         } else {
             ctx->c->refracted++;
-            ray_t tr = ray_spawn(sf.p, ng, tdir);
+            ray_t tr = ray_spawn(sf.p, sf.perr, ng, tdir);
             vec3 l = shade_trace(ctx, &tr, depth + 1, w, &inner);
             out = v3_madd(out, l, kt);
         }

@@ -43,9 +43,10 @@ typedef struct shade_ctx {
 vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weight,
                  const media_t *media);
 
-/* Transmittance from p (geometric normal ng) to point light position lp:
+/* Transmittance from p (error bound perr, geometric normal ng; see
+ * ray_spawn_to()) to point light position lp:
  * (0,0,0) when an opaque object blocks it; transparent occluders attenuate
  * by their kt and colour, once per object crossed. Counts one shadow ray. */
-vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 ng, vec3 lp);
+vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, vec3 lp);
 
 #endif

@@ -95,7 +95,7 @@ static void test_sphere_far_away(void **state)
 }
 
 /* A ray leaving a sphere from a spawned origin (ray_offset of the surface
- * point) must not hit the same sphere again when it heads outward, and
+ * point and its error bound, as geom_surface() gives it) must not hit the same sphere again when it heads outward, and
  * must reach the far side (t of a chord, not ~0) when it heads inward;
  * spheres of radius 1e-3 to 1e6 centred up to 1e6 away. Naive code with
  * c = |f|^2 - r^2 (cancelling) and a fixed epsilon reports t ~ 1e-10
@@ -110,10 +110,12 @@ static void test_sphere_spawn_no_acne(void **state)
             sphere_t s = {v3_scale(rng_dir(&seed), 1e6 * rng_unit(&seed)), rad, 0};
             vec3 n = rng_dir(&seed);
             vec3 p = v3_madd(s.c, n, rad);
+            vec3 perr = v3_add(v3_scale(v3(fabs(n.x), fabs(n.y), fabs(n.z)), RAY_GAMMA(6) * rad),
+                               v3_scale(v3(fabs(p.x), fabs(p.y), fabs(p.z)), RAY_GAMMA(1)));
             vec3 d = rng_dir(&seed);
             if (fabs(v3_dot(d, n)) < 1e-3)
                 continue;
-            ray_t r = ray_spawn(p, n, d);
+            ray_t r = ray_spawn(p, perr, n, d);
             double t = 0;
             bool hit = geom_sphere(&s, &r, INFINITY, &t);
             if (v3_dot(d, n) > 0) {
@@ -156,7 +158,12 @@ static void test_tri_spawn_no_acne(void **state)
             double t, u, v;
             if (!geom_tri(p0, p1, p2, &r, &pre, INFINITY, &t, &u, &v))
                 continue;
-            vec3 p = v3_add(v3_add(v3_scale(p0, 1 - u - v), v3_scale(p1, u)), v3_scale(p2, v));
+            vec3 q0 = v3_scale(p0, 1 - u - v), q1 = v3_scale(p1, u), q2 = v3_scale(p2, v);
+            vec3 p = v3_add(v3_add(q0, q1), q2);
+            vec3 perr = v3_scale(v3(fabs(q0.x) + fabs(q1.x) + fabs(q2.x),
+                                    fabs(q0.y) + fabs(q1.y) + fabs(q2.y),
+                                    fabs(q0.z) + fabs(q1.z) + fabs(q2.z)),
+                                 RAY_GAMMA(7));
             /* Reflection-like (back to the side it came from) and
              * transmission-like (through) directions. */
             for (int k = 0; k < 2; k++) {
@@ -168,7 +175,7 @@ static void test_tri_spawn_no_acne(void **state)
                     d = v3_neg(d);
                 if (fabs(v3_dot(d, ng)) < 1e-3)
                     continue;
-                ray_t q = ray_spawn(p, ng, d);
+                ray_t q = ray_spawn(p, perr, ng, d);
                 ray_pre_t qp;
                 geom_ray_pre(&q, &qp);
                 self_hits += geom_tri(p0, p1, p2, &q, &qp, INFINITY, &t, &u, &v);

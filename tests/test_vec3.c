@@ -71,9 +71,11 @@ static void test_xform(void **state)
 
 /* Naive spawning adds a fixed epsilon (say 1e-4) along the normal: that
  * jumps over whole objects in a scene at 1e-3 scale, and is smaller than
- * the rounding error of hit points far from the origin. ray_offset scales
- * with the point: the offset point is strictly on the requested side, at
- * every scale, and the offset stays tiny relative to the coordinates. */
+ * the rounding error of hit points far from the origin. ray_offset moves
+ * the point by its error bound projected on the normal, rounded away: the
+ * offset point is strictly on the requested side of the whole error box,
+ * at every scale, and no further than needed (the projection plus an ulp
+ * or two). A zero bound leaves the point where it is. */
 static void test_ray_offset_scales(void **state)
 {
     (void)state;
@@ -81,16 +83,30 @@ static void test_ray_offset_scales(void **state)
     vec3 n = v3_norm(v3(0.3, -0.5, 0.8));
     for (size_t i = 0; i < sizeof scales / sizeof scales[0]; i++) {
         vec3 p = v3(scales[i], -scales[i] * 0.5, scales[i] * 0.25);
-        vec3 o = ray_offset(p, n);
+        vec3 perr = v3_scale(v3(1, 2, 3), 1e-16 * (scales[i] + 1e-3));
+        double proj = fabs(n.x) * perr.x + fabs(n.y) * perr.y + fabs(n.z) * perr.z;
+        vec3 o = ray_offset(p, perr, n);
+        /* every corner of the error box is behind o along n */
+        for (int c = 0; c < 8; c++) {
+            vec3 corner = v3(p.x + (c & 1 ? perr.x : -perr.x), p.y + (c & 2 ? perr.y : -perr.y),
+                             p.z + (c & 4 ? perr.z : -perr.z));
+            assert_true(v3_dot(v3_sub(o, corner), n) > 0);
+        }
         double d = v3_dot(v3_sub(o, p), n);
-        assert_true(d > 0);
-        assert_true(d <= 1e-11 * (1 + v3_maxabs(p)));
-        ray_t r = ray_spawn(p, n, v3_neg(n));
+        assert_true(d >= proj);
+        assert_true(d <= 2 * proj + 4 * 0x1p-52 * v3_maxabs(p));
+        ray_t r = ray_spawn(p, perr, n, v3_neg(n));
         assert_true(v3_dot(v3_sub(r.o, p), n) < 0); /* leaves on the side it travels to */
-        ray_t sh = ray_spawn_to(p, n, v3_madd(p, n, 10 + scales[i]));
+        ray_t sh = ray_spawn_to(p, perr, n, v3_madd(p, n, 10 + scales[i]), v3(0, 0, 0));
         assert_true(sh.tmax > 0 && sh.tmax < 10 + scales[i] + 1e-6 * (1 + scales[i]));
         assert_true(fabs(v3_len(sh.d) - 1) < 1e-12);
+        /* the target's own bound shortens the ray by its projection */
+        ray_t sh2 = ray_spawn_to(p, perr, n, v3_madd(p, n, 10 + scales[i]), v3(1e-3, 1e-3, 1e-3));
+        assert_true(sh2.tmax < sh.tmax - 1e-3 * 0.5);
     }
+    vec3 p = v3(1, 2, 3);
+    vec3 o = ray_offset(p, v3(0, 0, 0), n);
+    assert_true(o.x == p.x && o.y == p.y && o.z == p.z);
 }
 
 int main(void)
