@@ -8,9 +8,10 @@
  * double kernels through geom_prim_update(). Planes stay in accel.c's
  * linear loop as for every scheme. Images are NOT bit-identical to the
  * native schemes: Embree's triangle t and barycentrics are floats. Because
- * float cannot resolve ray_spawn()'s 2^-40 relative offset, rays start at
- * t = tmin + 2^-17 max|o| here (a relative 7.6e-6 of the origin's
- * magnitude) so that a spawned ray does not hit its own surface.
+ * float cannot resolve ray_spawn()'s offsets (a few double ulps of the hit
+ * point's error bound), rays start at t = tmin + 2^-17 max|o| here (a
+ * relative 7.6e-6 of the origin's magnitude) so that a spawned ray does
+ * not hit its own surface.
  *
  * Built only with RF_HAVE_EMBREE (the Makefile defines it and links
  * -lembree3 when /usr/include/embree3/rtcore.h exists); otherwise

@@ -210,8 +210,8 @@ static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surf
      * along n): the projection, the sum with the origin, and |n| = 1 only
      * to a few ulps, each within gamma of |n| . (|q| + |qp| + |p|), the
      * plane's offset d = n . origin included in |p| + |qp|. */
-    double e = RAY_GAMMA(10) * (ray_err_dot(pl->n, q) + ray_err_dot(pl->n, qp) +
-                                ray_err_dot(pl->n, sf->p) + ray_err_dot(pl->n, pl->origin));
+    vec3 terms = v3_add(v3_add(v3_abs(q), v3_abs(qp)), v3_add(v3_abs(sf->p), v3_abs(pl->origin)));
+    double e = RAY_GAMMA(10) * ray_err_dot(pl->n, terms);
     sf->perr = v3_scale(v3_abs(pl->n), e);
     q = qp;
     sf->ng = pl->n;

@@ -108,22 +108,23 @@ GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_p
         return false;
 
     double az = pre->sz * a[kz], bz = pre->sz * b[kz], cz = pre->sz * c[kz];
-    double tt = (u * az + v * bz + w * cz) / det;
+    double ts = u * az + v * bz + w * cz; /* t det */
+    double tt = ts / det;
     if (!(tt > r->tmin && tt < tmax))
         return false;
 
     /* t within its rounding error of 0 is the triangle at the ray's origin:
      * no hit (pbrt-v4's bound of the watertight test's t: the errors of
-     * the sheared coordinates, of the edge functions, then of t). Only
-     * candidate hits get here. */
+     * the sheared coordinates, of the edge functions, then of t, here
+     * times |det| to save a division). Only candidate hits get here. */
     double mx = fmax(fabs(ax), fmax(fabs(bx), fabs(cx)));
     double my = fmax(fabs(ay), fmax(fabs(by), fabs(cy)));
     double mz = fmax(fabs(az), fmax(fabs(bz), fabs(cz)));
     double me = fmax(fabs(u), fmax(fabs(v), fabs(w)));
     double dx = RAY_GAMMA(5) * (mx + mz), dy = RAY_GAMMA(5) * (my + mz), dz = RAY_GAMMA(3) * mz;
     double de = 2 * (RAY_GAMMA(2) * mx * my + dy * mx + dx * my);
-    double dt = 3 * (RAY_GAMMA(3) * me * mz + de * mz + dz * me) / fabs(det);
-    if (!(fabs(tt) > dt))
+    double dt_det = 3 * (RAY_GAMMA(3) * me * mz + de * mz + dz * me);
+    if (!(fabs(ts) > dt_det))
         return false;
 
     /* Degenerate (zero-area) triangles never hit: the projected area can
@@ -211,7 +212,8 @@ GEOM_INLINE bool geom_plane(const plane_t *p, const ray_t *r, double tmax, doubl
         return false;
     /* num = n . (origin - o) is within gamma(5) |n| . |f| of its exact
      * value: below that the origin is on the plane and t is 0. */
-    if (!(fabs(num) > RAY_GAMMA(5) * ray_err_dot(p->n, f)))
+    vec3 af = v3(fabs(f.x), fabs(f.y), fabs(f.z));
+    if (!(fabs(num) > RAY_GAMMA(5) * ray_err_dot(p->n, af)))
         return false;
     *t = tt;
     return true;
@@ -244,7 +246,7 @@ bool geom_prim_update(const scene_t *s, uint32_t id, const ray_t *r, const ray_p
 /* Everything shading needs about a hit. */
 typedef struct surface {
     vec3 p;            /* hit point (re-projected onto the primitive) */
-    vec3 perr;         /* bound on |p - a point of the exact surface|, per component */
+    vec3 perr;         /* bound on |p - a point of the exact surface|, per component, >= 0 */
     vec3 ng;           /* unit geometric normal, outward (front side) */
     vec3 ns;           /* unit shading normal, same hemisphere as ng */
     double u, v;       /* texture coordinates */

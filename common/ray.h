@@ -21,6 +21,9 @@
 #ifndef RF_RAY_H
 #define RF_RAY_H
 
+#include <stdint.h>
+#include <string.h>
+
 #include "vec3.h"
 
 typedef struct ray {
@@ -41,12 +44,25 @@ typedef struct ray {
  * surface that passes through the light itself does not shadow it. */
 #define RAY_SHADOW_REL 0x1p-30
 
-/* |a| . |b|, rounded up (by 2^-50, more than the gamma(3) of its own
- * rounding): the projection of an error box b on a direction a. */
+/* |a| . b for b >= 0 (an error box), rounded up (by 2^-50, more than
+ * the gamma(3) of its own rounding): the projection of the box b on the
+ * direction a. */
 static inline double ray_err_dot(vec3 a, vec3 b)
 {
-    return (fabs(a.x) * fabs(b.x) + fabs(a.y) * fabs(b.y) + fabs(a.z) * fabs(b.z)) *
-           (1 + 0x1p-50);
+    return (fabs(a.x) * b.x + fabs(a.y) * b.y + fabs(a.z) * b.z) * (1 + 0x1p-50);
+}
+
+/* Finite v one ulp further towards the sign of s (s != 0), by a step of
+ * its bits as pbrt's NextFloatUp / NextFloatDown (no libm call). */
+static inline double ray_step(double v, double s)
+{
+    if (v == 0)
+        return s > 0 ? 0x1p-1074 : -0x1p-1074;
+    uint64_t b;
+    memcpy(&b, &v, sizeof b);
+    b += (v > 0) == (s > 0) ? 1 : UINT64_MAX; /* away from 0, or towards it */
+    memcpy(&v, &b, sizeof v);
+    return v;
 }
 
 /* p (error bound perr) moved off its surface along unit n, whose sign
@@ -60,11 +76,11 @@ static inline vec3 ray_offset(vec3 p, vec3 perr, vec3 n)
     vec3 off = v3_scale(n, d);
     vec3 o = v3_add(p, off);
     if (off.x != 0)
-        o.x = nextafter(o.x, off.x > 0 ? INFINITY : -INFINITY);
+        o.x = ray_step(o.x, off.x);
     if (off.y != 0)
-        o.y = nextafter(o.y, off.y > 0 ? INFINITY : -INFINITY);
+        o.y = ray_step(o.y, off.y);
     if (off.z != 0)
-        o.z = nextafter(o.z, off.z > 0 ? INFINITY : -INFINITY);
+        o.z = ray_step(o.z, off.z);
     return o;
 }
 
@@ -93,7 +109,9 @@ static inline ray_t ray_spawn_to(vec3 p, vec3 perr, vec3 ng, vec3 target, vec3 t
     double dist = v3_len(d);
     r.d = v3_scale(d, 1.0 / dist);
     r.tmin = 0;
-    r.tmax = (dist - ray_err_dot(r.d, target_err)) * (1.0 - RAY_SHADOW_REL);
+    if (!v3_is_zero(target_err)) /* (folded away for a point light's constant 0) */
+        dist -= ray_err_dot(r.d, target_err);
+    r.tmax = dist * (1.0 - RAY_SHADOW_REL);
     return r;
 }
 
