@@ -127,6 +127,7 @@ static void test_floor_sphere(void **state)
     char err[256];
     float *ref = plane_floor();
     check_reference(ref);
+    int bad = 0; /* all sizes are rendered and reported, then judged */
     for (double R = 1e3; R <= 1e9; R *= 100) {
         scene_t *s = floor_scene();
         assert_true(scene_add_sphere(s, v3(0, 0, FLOOR_Z - R), R, 0, err, sizeof err) >= 0);
@@ -136,11 +137,11 @@ static void test_floor_sphere(void **state)
         compare(img, ref, &dark, &psnr);
         print_message("floor sphere R = %.0e: %ld shadowed pixels of %d, PSNR %.1f dB\n", R, dark,
                       W * H, psnr);
-        assert_int_equal(dark, 0);
-        assert_true(psnr >= 35);
+        bad += dark != 0 || !(psnr >= 35);
         free(img);
     }
     free(ref);
+    assert_int_equal(bad, 0);
 }
 
 /* A floor polygon (one concave NFF-style polygon, triangulated by ear
@@ -152,6 +153,7 @@ static void test_floor_polygon(void **state)
     char err[256];
     float *ref = plane_floor();
     check_reference(ref);
+    int bad = 0;
     for (double wdt = 2e7; wdt <= 2e9; wdt *= 100) {
         double h = wdt / 2;
         for (int kind = 0; kind < 2; kind++) {
@@ -178,12 +180,12 @@ static void test_floor_polygon(void **state)
             compare(img, ref, &dark, &psnr);
             print_message("floor %s %.0e wide: %ld shadowed pixels of %d, PSNR %.1f dB\n",
                           kind ? "triangle pair" : "polygon", wdt, dark, W * H, psnr);
-            assert_int_equal(dark, 0);
-            assert_true(psnr >= 35);
+            bad += dark != 0 || !(psnr >= 35);
             free(img);
         }
     }
     free(ref);
+    assert_int_equal(bad, 0);
 }
 
 /* ---- random hits on each primitive --------------------------------------- */
@@ -191,13 +193,26 @@ static void test_floor_polygon(void **state)
 /* 10^x, x uniform in [lo, hi]. */
 static double rng_pow10(uint64_t *seed, double lo, double hi)
 {
-    return pow(10, rng_range(seed, lo, hi));
+    return exp2(rng_range(seed, lo, hi) * 3.321928094887362);
+}
+
+/* Uniform unit direction, Marsaglia's way (a point in the unit disc,
+ * lifted): fewer random numbers than rng_dir(), for the 1e6 hits. */
+static vec3 fast_dir(uint64_t *seed)
+{
+    for (;;) {
+        double a = 2 * rng_unit(seed) - 1, b = 2 * rng_unit(seed) - 1, q = a * a + b * b;
+        if (q < 1) {
+            double f = 2 * sqrt(1 - q);
+            return v3(a * f, b * f, 1 - 2 * q);
+        }
+    }
 }
 
 /* Random unit direction with dot(d, n) > 0 (n unit). */
 static vec3 rng_hemi(uint64_t *seed, vec3 n)
 {
-    vec3 d = rng_dir(seed);
+    vec3 d = fast_dir(seed);
     double c = v3_dot(d, n);
     if (c == 0)
         return n;
@@ -339,7 +354,7 @@ static void test_random_sphere(void **state)
     for (long i = 0; i < n; i++) {
         sphere_t *sp = &s->spheres[0];
         double S = rng_pow10(&seed, LOG_LO, LOG_HI), D = rng_pow10(&seed, LOG_LO, LOG_HI);
-        vec3 target = v3_scale(rng_dir(&seed), D), nt = rng_dir(&seed);
+        vec3 target = v3_scale(fast_dir(&seed), D), nt = fast_dir(&seed);
         sp->r = S;
         sp->c = v3_madd(target, nt, -S);
         vec3 o = v3_madd(target, rng_hemi(&seed, nt), S * rng_pow10(&seed, -3, 1));
@@ -361,8 +376,8 @@ static void test_random_plane(void **state)
     for (long i = 0; i < n; i++) {
         plane_t *pl = &s->planes[0];
         double S = rng_pow10(&seed, LOG_LO, LOG_HI), D = rng_pow10(&seed, LOG_LO, LOG_HI);
-        vec3 target = v3_scale(rng_dir(&seed), D);
-        pl->n = rng_dir(&seed);
+        vec3 target = v3_scale(fast_dir(&seed), D);
+        pl->n = fast_dir(&seed);
         v3_frame(pl->n, &pl->tu, &pl->tv);
         double phi = 6.283185307179586 * rng_unit(&seed);
         pl->origin = v3_add(target, v3_add(v3_scale(pl->tu, S * cos(phi)),
@@ -387,10 +402,10 @@ static void test_random_tri(void **state)
     long n = nhits(), tries = 0;
     for (long i = 0; i < n; i++) {
         double S = rng_pow10(&seed, LOG_LO, LOG_HI), D = rng_pow10(&seed, LOG_LO, LOG_HI);
-        vec3 target = v3_scale(rng_dir(&seed), D);
+        vec3 target = v3_scale(fast_dir(&seed), D);
         double b1 = rng_range(&seed, 0.05, 0.9), b2 = rng_range(&seed, 0.05, 0.95 - b1);
         double b0 = 1 - b1 - b2;
-        vec3 e1 = v3_scale(rng_dir(&seed), S), e2 = v3_scale(rng_dir(&seed), S);
+        vec3 e1 = v3_scale(fast_dir(&seed), S), e2 = v3_scale(fast_dir(&seed), S);
         /* b0 v0 + b1 v1 + b2 v2 = target */
         s->pos[1] = v3_add(target, e1);
         s->pos[2] = v3_add(target, e2);
@@ -419,8 +434,8 @@ static void test_random_cone(void **state)
     for (long i = 0; i < n; i++) {
         cone_t *c = &s->cones[0];
         double S = rng_pow10(&seed, LOG_LO, LOG_HI), D = rng_pow10(&seed, LOG_LO, LOG_HI);
-        vec3 target = v3_scale(rng_dir(&seed), D);
-        vec3 w = rng_dir(&seed), tu, tv;
+        vec3 target = v3_scale(fast_dir(&seed), D);
+        vec3 w = fast_dir(&seed), tu, tv;
         v3_frame(w, &tu, &tv);
         double hh = S * rng_range(&seed, 0.2, 2);
         double rb = S * rng_range(&seed, 0, 1);
