@@ -76,6 +76,16 @@ GEOM_INLINE void geom_ray_pre(const ray_t *r, ray_pre_t *pre)
     pre->sz = 1.0 / d[kz];
 }
 
+/* max(|a|, |b|, |c|) for finite values (fmax() is a libm call). */
+GEOM_INLINE double geom_max3abs(double a, double b, double c)
+{
+    a = fabs(a);
+    b = fabs(b);
+    c = fabs(c);
+    double m = a > b ? a : b;
+    return m > c ? m : c;
+}
+
 /* Each kernel returns true and sets *t (and barycentrics) for a hit with
  * r->tmin < t < tmax. */
 GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_pre_t *pre, double tmax,
@@ -117,10 +127,8 @@ GEOM_INLINE bool geom_tri(vec3 p0, vec3 p1, vec3 p2, const ray_t *r, const ray_p
      * no hit (pbrt-v4's bound of the watertight test's t: the errors of
      * the sheared coordinates, of the edge functions, then of t, here
      * times |det| to save a division). Only candidate hits get here. */
-    double mx = fmax(fabs(ax), fmax(fabs(bx), fabs(cx)));
-    double my = fmax(fabs(ay), fmax(fabs(by), fabs(cy)));
-    double mz = fmax(fabs(az), fmax(fabs(bz), fabs(cz)));
-    double me = fmax(fabs(u), fmax(fabs(v), fabs(w)));
+    double mx = geom_max3abs(ax, bx, cx), my = geom_max3abs(ay, by, cy);
+    double mz = geom_max3abs(az, bz, cz), me = geom_max3abs(u, v, w);
     double dx = RAY_GAMMA(5) * (mx + mz), dy = RAY_GAMMA(5) * (my + mz), dz = RAY_GAMMA(3) * mz;
     double de = 2 * (RAY_GAMMA(2) * mx * my + dy * mx + dx * my);
     double dt_det = 3 * (RAY_GAMMA(3) * me * mz + de * mz + dz * me);

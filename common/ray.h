@@ -10,9 +10,9 @@
  *     radius of a sphere, ...), not by the point's own magnitude;
  *  2. a secondary ray (shadow, reflected, refracted) starts at
  *     ray_offset(p, perr, n): p moved along the geometric normal, to the
- *     side the ray leaves to, by perr projected on the normal, then rounded
- *     one more ulp away, so that the origin is on that side of the exact
- *     surface; tmin = 0;
+ *     side the ray leaves to, by perr projected on the normal, rounded
+ *     away, so that the origin is on that side of the exact surface;
+ *     tmin = 0;
  *  3. the kernels (geom.h) never report a hit whose t is within their own
  *     rounding error of 0: from an origin on the right side of the
  *     surface, or exactly on it, a ray leaving it cannot hit it again.
@@ -20,9 +20,6 @@
  */
 #ifndef RF_RAY_H
 #define RF_RAY_H
-
-#include <stdint.h>
-#include <string.h>
 
 #include "vec3.h"
 
@@ -52,36 +49,28 @@ static inline double ray_err_dot(vec3 a, vec3 b)
     return (fabs(a.x) * b.x + fabs(a.y) * b.y + fabs(a.z) * b.z) * (1 + 0x1p-50);
 }
 
-/* Finite v one ulp further towards the sign of s (s != 0), by a step of
- * its bits as pbrt's NextFloatUp / NextFloatDown (no libm call). */
-static inline double ray_step(double v, double s)
+/* p_k + off_k rounded away from p_k: off_k grown by 2^-50 (|p_k| +
+ * |off_k|), which is more than the half ulp of the result that rounding
+ * the sum to nearest can lose (at most 2^-53 |p_k + off_k|) plus the
+ * rounding of the growth itself. So the result is at least off_k away
+ * from p_k, towards off_k's sign (a zero off_k's sign too), by a few ulps
+ * more: pbrt-v4 steps one ulp with NextFloatUp / NextFloatDown; this does
+ * the same without branches or bit tricks, and vectorises. */
+static inline double ray_away(double p, double off)
 {
-    if (v == 0)
-        return s > 0 ? 0x1p-1074 : -0x1p-1074;
-    uint64_t b;
-    memcpy(&b, &v, sizeof b);
-    b += (v > 0) == (s > 0) ? 1 : UINT64_MAX; /* away from 0, or towards it */
-    memcpy(&v, &b, sizeof v);
-    return v;
+    return p + (off + copysign((fabs(p) + fabs(off)) * 0x1p-50, off));
 }
 
 /* p (error bound perr) moved off its surface along unit n, whose sign
- * selects the side: by perr projected on n, then each moved component one
- * ulp further away. The result is on the n side of every point of the
- * error box around p (pbrt-v4 OffsetRayOrigin). A zero bound leaves p as
- * it is (a point known exactly on the surface). */
+ * selects the side: by perr projected on n, each component rounded away
+ * (ray_away()). The result is on the n side of every point of the error
+ * box around p (pbrt-v4 OffsetRayOrigin). A zero bound still moves p by a
+ * few ulps along n (0 stays 0; a component where n is +-0 may move a few
+ * ulps either way, which does not change the distance along n). */
 static inline vec3 ray_offset(vec3 p, vec3 perr, vec3 n)
 {
     double d = ray_err_dot(n, perr);
-    vec3 off = v3_scale(n, d);
-    vec3 o = v3_add(p, off);
-    if (off.x != 0)
-        o.x = ray_step(o.x, off.x);
-    if (off.y != 0)
-        o.y = ray_step(o.y, off.y);
-    if (off.z != 0)
-        o.z = ray_step(o.z, off.z);
-    return o;
+    return v3(ray_away(p.x, n.x * d), ray_away(p.y, n.y * d), ray_away(p.z, n.z * d));
 }
 
 /* A ray leaving the surface at p (error bound perr, unit geometric normal

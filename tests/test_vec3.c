@@ -74,8 +74,8 @@ static void test_xform(void **state)
  * the rounding error of hit points far from the origin. ray_offset moves
  * the point by its error bound projected on the normal, rounded away: the
  * offset point is strictly on the requested side of the whole error box,
- * at every scale, and no further than needed (the projection plus an ulp
- * or two). A zero bound leaves the point where it is. */
+ * at every scale, and no further than needed (the projection plus a few
+ * ulps). */
 static void test_ray_offset_scales(void **state)
 {
     (void)state;
@@ -94,7 +94,7 @@ static void test_ray_offset_scales(void **state)
         }
         double d = v3_dot(v3_sub(o, p), n);
         assert_true(d >= proj);
-        assert_true(d <= 2 * proj + 4 * 0x1p-52 * v3_maxabs(p));
+        assert_true(d <= 2 * proj + 16 * 0x1p-52 * v3_maxabs(p));
         ray_t r = ray_spawn(p, perr, n, v3_neg(n));
         assert_true(v3_dot(v3_sub(r.o, p), n) < 0); /* leaves on the side it travels to */
         ray_t sh = ray_spawn_to(p, perr, n, v3_madd(p, n, 10 + scales[i]), v3(0, 0, 0));
@@ -104,9 +104,11 @@ static void test_ray_offset_scales(void **state)
         ray_t sh2 = ray_spawn_to(p, perr, n, v3_madd(p, n, 10 + scales[i]), v3(1e-3, 1e-3, 1e-3));
         assert_true(sh2.tmax < sh.tmax - 1e-3 * 0.5);
     }
+    /* a zero bound: a few ulps along n, still strictly in front */
     vec3 p = v3(1, 2, 3);
     vec3 o = ray_offset(p, v3(0, 0, 0), n);
-    assert_true(o.x == p.x && o.y == p.y && o.z == p.z);
+    double d = v3_dot(v3_sub(o, p), n);
+    assert_true(d > 0 && d < 1e-14);
 }
 
 int main(void)
