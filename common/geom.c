@@ -206,10 +206,11 @@ static void surface_plane(const scene_t *s, const ray_t *r, const hit_t *h, surf
     vec3 q = v3_sub(p, pl->origin);
     vec3 qp = v3_madd(q, pl->n, -v3_dot(q, pl->n)); /* onto the plane */
     sf->p = v3_add(pl->origin, qp);
-    /* Distance from the plane (a flat primitive: the error box may lie
-     * along n): the projection, the sum with the origin, and |n| = 1 only
-     * to a few ulps, each within gamma of |n| . (|q| + |qp| + |p|), the
-     * plane's offset d = n . origin included in |p| + |qp|. */
+    /* The plane is flat, so a box along n is enough: e bounds p's distance
+     * from the plane. The projection (n . q, |n|^2 = 1 only to a few ulps,
+     * the product, the difference) and the sum with the plane's point each
+     * round within gamma of |n| . (|q| + |qp| + |p| + |origin|): from the
+     * point and the plane's offset d = n . origin. */
     vec3 terms = v3_add(v3_add(v3_abs(q), v3_abs(qp)), v3_add(v3_abs(sf->p), v3_abs(pl->origin)));
     double e = RAY_GAMMA(10) * ray_err_dot(pl->n, terms);
     sf->perr = v3_scale(v3_abs(pl->n), e);

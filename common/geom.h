@@ -11,7 +11,7 @@
  * Every kernel accepts hits with tmin < t < tmax only and never returns NaN.
  * Degenerate (zero-area) triangles never report a hit. No kernel reports a
  * hit whose t is within its own rounding error of 0 (the surface at the
- * ray's origin, pbrt-v4 section 6.8.5): together with the origins
+ * ray's origin, pbrt-v4 section 6.8): together with the origins
  * ray_offset() makes (ray.h), a ray leaving a surface never hits it at the
  * point it left. geom_surface() returns the error bound of the hit point
  * that ray_offset() needs; it is computed there, once per shaded hit, not
