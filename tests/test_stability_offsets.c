@@ -11,7 +11,9 @@
  * a huge sphere or a huge polygon is covered with speckles (shadow acne).
  * Offsets from the error bound of each primitive (ray.h, geom_surface())
  * and kernels that never report a hit within their own rounding of t = 0
- * remove it.
+ * remove it. With the code before them (71fd2a7: the relative offset, no
+ * t bound in the kernels) all six tests fail; docs/rendering.md, "Offsets
+ * from error bounds", has the counts, also with only one of the two parts.
  */
 #include <setjmp.h>
 #include <stdarg.h>
