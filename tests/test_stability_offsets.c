@@ -25,10 +25,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "geom.h"
-#include "ray.h"
-#include "render.h"
-#include "scene.h"
+#include "base/ray.h"
+#include "render/render.h"
+#include "scene/geom.h"
+#include "scene/scene.h"
+#include "support/commit.h"
 #include "support/rng.h"
 
 /* ---- floors in rendered images ------------------------------------------ */
@@ -67,7 +68,7 @@ static scene_t *floor_scene(void)
 static float *render_floor(scene_t *s)
 {
     char err[256];
-    assert_int_equal(scene_commit(s, ACCEL_BVH, err, sizeof err), 0);
+    accel_t *a = test_commit(s, ACCEL_BVH);
     render_settings_t rs;
     render_settings_default(&rs);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
@@ -75,7 +76,8 @@ static float *render_floor(scene_t *s)
     assert_non_null(rgb);
     counters_t c;
     memset(&c, 0, sizeof c);
-    assert_int_equal(tile_render(s, &rs, 0, H, rgb, &c), 0);
+    assert_int_equal(tile_render(s, a, &rs, 0, H, rgb, &c), 0);
+    accel_destroy(&a);
     scene_destroy(&s);
     return rgb;
 }
@@ -332,7 +334,7 @@ static scene_t *one_prim_scene(int kind)
         assert_int_equal(scene_add_tri(s, 0, 1, 2, 0, err, sizeof err), 0);
         break;
     }
-    assert_int_equal(scene_commit(s, ACCEL_NONE, err, sizeof err), 0);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
     return s;
 }
 
