@@ -9,30 +9,74 @@
 #   make bench-deps POV-Ray and gnuplot, the peers and plots of the benchmarks
 #
 # Variables: BUILD (object dir), BIN (binary dir), SAN=1 (sanitizers),
-# OPT (optimisation flags).
+# OPT (optimisation flags), SIMD=none (the BVH's box tests in plain C
+# instead of SSE2: the same images and counters), HAVE_EMBREE= (without
+# Embree), PKG_CONFIG. A build with other SAN or SIMD wants its own BUILD
+# and BIN (make does not rebuild objects when flags change).
+# CFLAGS, CPPFLAGS, LDFLAGS and LDLIBS are the user's: they are added to the
+# required flags below and never replace them (`make CFLAGS=-O0` still
+# builds with -std=c11 -Werror -ffp-contract=off ...).
 
 BUILD ?= build
 BIN ?= bin
 CC ?= cc
 OPT ?= -O3
 SAN ?=
+SIMD ?=
+PKG_CONFIG ?= pkg-config
 
-CFLAGS_BASE := -std=c11 -Wall -Wextra -Wpedantic -Werror -g -ffp-contract=off \
-               -D_POSIX_C_SOURCE=200809L -Icommon -I/usr/include/cjson
+# ---- flags ---------------------------------------------------------------
+#
+# The compile line is: required flags (RF_CPPFLAGS, RF_CFLAGS), OPT and the
+# sanitizers, the user's CPPFLAGS and CFLAGS (so they can add warnings,
+# -O0, -march=...), then RF_FPFLAGS last of all. -ffp-contract=off must
+# come after anything the user gives: -ffp-contract=fast, or -std=gnu11
+# (GCC contracts by default outside ISO C modes), would fuse a * b + c into
+# one rounding and move pixels between machines. The -ffast-math family
+# changes results in ways no later flag undoes, so it is refused here.
+RF_CPPFLAGS := -D_POSIX_C_SOURCE=200809L -Icommon
+RF_CFLAGS := -std=c11 -Wall -Wextra -Wpedantic -Werror -g
+RF_FPFLAGS := -ffp-contract=off
+RF_UNSAFE_MATH := -ffast-math -Ofast -funsafe-math-optimizations -fassociative-math \
+                  -freciprocal-math -ffinite-math-only -fno-signed-zeros
+ifneq ($(filter $(RF_UNSAFE_MATH),$(CFLAGS) $(CPPFLAGS) $(OPT) $(LDFLAGS)),)
+  $(error $(filter $(RF_UNSAFE_MATH),$(CFLAGS) $(CPPFLAGS) $(OPT) $(LDFLAGS)): images must be bit-identical on every machine; build without it)
+endif
 ifeq ($(SAN),1)
   SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
   OPT := -O1
 endif
-CFLAGS += $(CFLAGS_BASE) $(OPT) $(SANFLAGS) -MMD -MP
-LDFLAGS += $(SANFLAGS)
-LDLIBS := -lzmq -lsodium -lpng -lcjson -lpthread -lm
+ifeq ($(SIMD),none)
+  RF_CPPFLAGS += -DRF_SIMD_NONE
+else ifneq ($(SIMD),)
+  $(error SIMD=$(SIMD): expected SIMD=none (plain C box tests) or no SIMD (SSE2 where the target has it))
+endif
+
+# ---- libraries -------------------------------------------------------------
+#
+# From pkg-config: Debian ships a .pc file for each of these. Without
+# pkg-config, or without a package's .pc (a fresh machine before `make
+# deps`), the second argument is used: Debian's flags.
+pkg_cflags = $(shell $(PKG_CONFIG) --cflags $(1) 2>/dev/null || echo '$(2)')
+pkg_libs = $(shell $(PKG_CONFIG) --libs $(1) 2>/dev/null || echo '$(2)')
+RF_CPPFLAGS += $(call pkg_cflags,libzmq libsodium libpng libcjson,-I/usr/include/cjson)
+RF_LIBS := $(call pkg_libs,libzmq libsodium libpng libcjson,-lzmq -lsodium -lpng -lcjson) -lpthread -lm
+TEST_CFLAGS := $(call pkg_cflags,cmocka,)
+TEST_LIBS := $(call pkg_libs,cmocka,-lcmocka)
+YAML_CFLAGS := $(call pkg_cflags,yaml-0.1,)
+YAML_LIBS := $(call pkg_libs,yaml-0.1,-lyaml)
 # Optional Embree 3 backend (--accel embree, rayfarm bench rays): used when
-# libembree-dev is installed; HAVE_EMBREE= builds without it.
+# libembree-dev is installed (it has no .pc file: the header tells);
+# HAVE_EMBREE= builds without it.
 HAVE_EMBREE ?= $(shell test -f /usr/include/embree3/rtcore.h && echo 1)
 ifeq ($(HAVE_EMBREE),1)
-  CFLAGS += -DRF_HAVE_EMBREE
-  LDLIBS += -lembree3
+  RF_CPPFLAGS += -DRF_HAVE_EMBREE
+  RF_LIBS += -lembree3
 endif
+
+ALL_CFLAGS = $(RF_CPPFLAGS) $(CPPFLAGS) $(RF_CFLAGS) $(OPT) $(SANFLAGS) $(CFLAGS) -MMD -MP $(RF_FPFLAGS)
+ALL_LDFLAGS = $(SANFLAGS) $(LDFLAGS)
+ALL_LDLIBS = $(RF_LIBS) $(LDLIBS)
 
 LAYERS := base scene load accel render farm
 COMMON_SRC := $(foreach l,$(LAYERS),$(wildcard common/$(l)/*.c))
@@ -61,7 +105,7 @@ all: $(PROGS)
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
+	$(CC) $(ALL_CFLAGS) -c $< -o $@
 
 $(LIB): $(COMMON_OBJ)
 	@mkdir -p $(dir $@)
@@ -69,26 +113,29 @@ $(LIB): $(COMMON_OBJ)
 
 $(BIN)/rayfarm: $(CLI_SRC:%.c=$(BUILD)/%.o) $(LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+	$(CC) $(ALL_LDFLAGS) $^ $(ALL_LDLIBS) -o $@
 
 $(BIN)/rayfarm-master: $(MASTER_SRC:%.c=$(BUILD)/%.o) $(LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+	$(CC) $(ALL_LDFLAGS) $^ $(ALL_LDLIBS) -o $@
 
 $(BIN)/rayfarm-worker: $(WORKER_SRC:%.c=$(BUILD)/%.o) $(LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS) $^ $(LDLIBS) -o $@
+	$(CC) $(ALL_LDFLAGS) $^ $(ALL_LDLIBS) -o $@
 
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
-	$(CC) $(LDFLAGS) $^ $(LDLIBS) -lcmocka -o $@
+	$(CC) $(ALL_LDFLAGS) $^ $(TEST_LIBS) $(ALL_LDLIBS) -o $@
 
-# the deploy-files test parses YAML (docker/compose.yaml, docker/k8s/)
-$(BUILD)/tests/test_deploy_files: LDLIBS += -lyaml
+# tests compile with cmocka's flags; the deploy-files test parses YAML
+# (docker/compose.yaml, docker/k8s/)
+$(BUILD)/tests/%.o: RF_CPPFLAGS += $(TEST_CFLAGS) $(YAML_CFLAGS)
+$(BUILD)/tests/test_deploy_files: TEST_LIBS += $(YAML_LIBS)
 
-# Debian packages: build (zmq, png, cjson, sodium), tests (cmocka),
-# tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
+# Debian packages: build (zmq, png, cjson, sodium, pkg-config), tests
+# (cmocka, yaml), tools the tests and benchmarks call (valgrind, gnuplot,
+# iproute2).
 DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
-            valgrind iproute2
+            pkg-config valgrind iproute2
 deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)
@@ -138,7 +185,8 @@ FUZZ_SECONDS ?= 60
 FUZZ_ARGS ?=
 FUZZ_DIR := $(BUILD)/fuzz
 FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
-FUZZ_CFLAGS := $(CFLAGS_BASE) -O1 -fsanitize=fuzzer-no-link $(FUZZ_SAN) -MMD -MP
+FUZZ_CFLAGS := $(RF_CPPFLAGS) $(RF_CFLAGS) -O1 -fsanitize=fuzzer-no-link $(FUZZ_SAN) -MMD -MP \
+               $(RF_FPFLAGS)
 FUZZ_TARGETS ?= $(filter-out fuzz_common,$(patsubst tests/fuzz/%.c,%,$(wildcard tests/fuzz/fuzz_*.c)))
 FUZZ_BINS := $(FUZZ_TARGETS:%=$(FUZZ_DIR)/%)
 FUZZ_LIB_OBJ := $(COMMON_SRC:%.c=$(FUZZ_DIR)/obj/%.o)
@@ -156,7 +204,7 @@ $(FUZZ_DIR)/librayfarm.a: $(FUZZ_LIB_OBJ)
 
 $(FUZZ_DIR)/fuzz_%: $(FUZZ_DIR)/obj/tests/fuzz/fuzz_%.o $(FUZZ_DIR)/obj/tests/fuzz/fuzz_common.o \
                     $(FUZZ_DIR)/librayfarm.a
-	$(FUZZ_CC) -fsanitize=fuzzer $(FUZZ_SAN) $^ $(LDLIBS) -o $@
+	$(FUZZ_CC) -fsanitize=fuzzer $(FUZZ_SAN) $^ $(ALL_LDLIBS) -o $@
 
 fuzz: $(FUZZ_BINS)
 	@failed=""; for t in $(FUZZ_TARGETS); do \
