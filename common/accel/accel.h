@@ -13,7 +13,8 @@
  *  ACCEL_SPHERES a bounding sphere per group of an object (a teapot patch)
  *                under the object's sphere (the seed's hierarchy);
  *  ACCEL_BVH     binned SAH BVH over all bounded primitives, collapsed to
- *                an 8-wide tree with SSE float box tests (conservative),
+ *                an 8-wide tree with float box tests (SSE2 or plain C,
+ *                the same bits; conservative),
  *                ordered traversal; planes are tested apart (bvh.h).
  *  ACCEL_EMBREE  optional (built when libembree-dev is present): Intel
  *                Embree 3 for triangles, our kernels for the rest; float

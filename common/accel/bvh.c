@@ -1,6 +1,7 @@
 /* bvh.c - binned SAH BVH: build and traversal. See bvh.h. */
 #define _DEFAULT_SOURCE /* madvise(MADV_HUGEPAGE) */
 #include "accel/bvh.h"
+#include "accel/f4.h" /* four float lanes: SSE2, or plain C (RF_SIMD_NONE) */
 
 #include <float.h>
 #include <pthread.h>
@@ -9,7 +10,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
-#include <emmintrin.h> /* SSE2: the x86-64 baseline */
 
 #define BVH_BINS 16
 #define BVH_LEAF_MAX 4
@@ -40,8 +40,8 @@ typedef struct bvh_slot {
 
 /* A node of the BVH_W-wide tree that traversal uses: the boxes of its (up
  * to) BVH_W children as float lanes, b[axis][child] lower bounds and
- * b[3 + axis][child] upper bounds, so that one SSE operation tests a
- * plane of four of them. 256 bytes (8-wide): four cache lines. An empty
+ * b[3 + axis][child] upper bounds, so that one f4 operation (f4.h: SSE2,
+ * or plain C) tests a plane of four of them. 256 bytes (8-wide): four cache lines. An empty
  * lane has the box (+inf, -inf), which no ray enters. */
 typedef struct bvhw_node {
     float b[6][BVH_W];      /* lo x, y, z, hi x, y, z; one lane per child */
@@ -64,7 +64,7 @@ struct bvh {
 /* ---- build -------------------------------------------------------------- */
 
 typedef struct bref {
-    float lo[4], hi[4]; /* padded box; lane 3 is 0 (4 lanes for SSE min / max) */
+    float lo[4], hi[4]; /* padded box; lane 3 is 0 (4 lanes for f4 min / max) */
     float c[4];         /* centroid; lane 3 is 0 */
     uint32_t id;
 } bref_t;
@@ -161,7 +161,7 @@ typedef struct bin {
 } bin_t;
 
 /* Boxes in the build are 4 floats (lane 3 unused) so that growing one is
- * two SSE operations; minps / maxps compute exactly "b < a ? b : a". */
+ * two f4 operations; f4_min / f4_max compute exactly "b < a ? b : a". */
 static inline void box_empty(float *lo, float *hi)
 {
     for (int k = 0; k < 4; k++) {
@@ -172,13 +172,13 @@ static inline void box_empty(float *lo, float *hi)
 
 static inline void box_grow(float *lo, float *hi, const float *blo, const float *bhi)
 {
-    _mm_storeu_ps(lo, _mm_min_ps(_mm_loadu_ps(blo), _mm_loadu_ps(lo)));
-    _mm_storeu_ps(hi, _mm_max_ps(_mm_loadu_ps(bhi), _mm_loadu_ps(hi)));
+    f4_store(lo, f4_min(f4_load(blo), f4_load(lo)));
+    f4_store(hi, f4_max(f4_load(bhi), f4_load(hi)));
 }
 
 /* Bin of centroid coordinate c in [cmin, cmin + extent], in float:
  * (c - cmin) * scale clamped to [0, BVH_BINS - 1] (NaN to 0), then
- * truncated. bin_of3() computes the same for three axes with SSE (the
+ * truncated. bin_of3() computes the same for three axes with f4 (the
  * same IEEE float operations, so the same bins); the partition uses
  * bin_of(). */
 static inline int bin_of(float c, float cmin, float scale)
@@ -189,13 +189,13 @@ static inline int bin_of(float c, float cmin, float scale)
     return (int)k;
 }
 
-static inline void bin_of3(const bref_t *r, __m128 cmin, __m128 scale, int *k)
+static inline void bin_of3(const bref_t *r, f4_t cmin, f4_t scale, int *k)
 {
-    __m128 x = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(r->c), cmin), scale);
-    x = _mm_max_ps(x, _mm_setzero_ps());
-    x = _mm_min_ps(x, _mm_set1_ps((float)(BVH_BINS - 1)));
+    f4_t x = f4_mul(f4_sub(f4_load(r->c), cmin), scale);
+    x = f4_max(x, f4_set1(0.0f));
+    x = f4_min(x, f4_set1((float)(BVH_BINS - 1)));
     float f[4];
-    _mm_storeu_ps(f, x);
+    f4_store(f, x);
     k[0] = (int)f[0];
     k[1] = (int)f[1];
     k[2] = (int)f[2];
@@ -318,7 +318,7 @@ static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end
                 bins[k][j].n = 0;
             }
         }
-        __m128 cmin4 = _mm_loadu_ps(cmin), scale4 = _mm_loadu_ps(scale);
+        f4_t cmin4 = f4_load(cmin), scale4 = f4_load(scale);
         for (uint32_t i = begin; i < end; i++) {
             const bref_t *r = &b->refs[i];
             int kb[3];
@@ -736,7 +736,7 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
  * the entry distance no larger and the exit distance no smaller than with
  * the exact origin: for an entry plane a float >= o when d >= 0 (<= o when
  * d < 0), for an exit plane the other way (trav_setup() takes the nearest
- * float and steps it out by at least one ulp, all three axes in one SSE
+ * float and steps it out by at least one ulp, all three axes in one f4
  * operation). The subtraction, 1 / d and the
  * product then add at most 3 float roundings (relative 3 * 2^-24, the
  * sign is kept), so for a hit at t* > 0 inside the box the computed entry
@@ -744,8 +744,8 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
  * compares entry <= exit * (1 + 2^-20) + FLT_MIN: a relative margin
  * well above 6u, and an absolute one for subnormal distances. The best t
  * enters as a float rounded up, tmin as a float rounded down. NaN (0 * inf:
- * a ray in a plane with d = 0) loses in maxps / minps (which return their
- * second operand then), so it keeps the interval. The fast path needs
+ * a ray in a plane with d = 0) loses in f4_max / f4_min (which return
+ * their second operand then, as maxps / minps do), so it keeps the interval. The fast path needs
  * tmin >= 0, |o| <= 2^64 and every |d| either 0 or >= 2^-64 (so that
  * nothing overflows to a wrong infinity); other rays take the double slab
  * test above on the same boxes. */
@@ -760,12 +760,12 @@ bool bvh_box_hit(const float box[6], const ray_t *r, double tfar, double *tn)
 #endif
 
 typedef struct trav {
-    __m128 on[3], of[3]; /* origin for entry / exit planes, per axis, in all lanes */
-    __m128 inv[3];       /* 1 / d per axis, float, in all lanes */
-    __m128 tmin;
+    f4_t on[3], of[3];   /* origin for entry / exit planes, per axis, in all lanes */
+    f4_t inv[3];         /* 1 / d per axis, float, in all lanes */
+    f4_t tmin;
     const size_t *planes; /* byte offsets in bvhw_node_t.b of the entry planes x, y, z,
                              then of the exit planes */
-    bool fast;           /* the float SSE test applies */
+    bool fast;           /* the float (f4) test applies */
     slab_ray_t sr;       /* the double test (fallback) */
 } trav_t;
 
@@ -773,50 +773,35 @@ static void trav_setup(const ray_t *r, trav_t *tv)
 {
     const double ox = r->o.x, oy = r->o.y, oz = r->o.z;
     const double dx = r->d.x, dy = r->d.y, dz = r->d.z;
-    /* The conditions of the fast path, two lanes at a time (a NaN fails
-     * every comparison): |o| <= 2^64, each d either 0 or |d| >= 2^-64. */
-    const __m128d dabs = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
-    __m128d o1 = _mm_and_pd(_mm_set_pd(oy, ox), dabs);
-    __m128d o2 = _mm_and_pd(_mm_set_pd(0, oz), dabs);
-    __m128d d1 = _mm_and_pd(_mm_set_pd(dy, dx), dabs);
-    __m128d d2 = _mm_and_pd(_mm_set_pd(1, dz), dabs);
-    const __m128d big = _mm_set1_pd(0x1p64), tiny = _mm_set1_pd(0x1p-64);
-    const __m128d zero = _mm_setzero_pd();
-    __m128d ok = _mm_and_pd(_mm_cmple_pd(o1, big), _mm_cmple_pd(o2, big));
-    ok = _mm_and_pd(ok, _mm_or_pd(_mm_cmpeq_pd(d1, zero), _mm_cmpge_pd(d1, tiny)));
-    ok = _mm_and_pd(ok, _mm_or_pd(_mm_cmpeq_pd(d2, zero), _mm_cmpge_pd(d2, tiny)));
-    bool fast = _mm_movemask_pd(ok) == 3 && r->tmin >= 0;
+    /* The conditions of the fast path (a NaN fails every comparison):
+     * |o| <= 2^64, each d either 0 or |d| >= 2^-64. */
+    bool fast = f4_ray_in_range(ox, oy, oz, dx, dy, dz) && r->tmin >= 0;
     tv->fast = fast;
     if (!fast) {
         slab_setup(r, &tv->sr);
         return;
     }
     /* The origin in float, lanes x, y, z, 0; |o| <= 2^64, so finite. */
-    __m128 o = _mm_movelh_ps(_mm_cvtpd_ps(_mm_set_pd(oy, ox)), _mm_cvtpd_ps(_mm_set_pd(0, oz)));
+    f4_t o = f4_from3d(ox, oy, oz);
     /* f = RN(o) is within half an ulp of o; delta = |f| 2^-23 + FLT_MIN is
      * at least one ulp of f (FLT_MIN covers zero and subnormal f), so
      * f + delta >= o >= f - delta, both rounded to nearest. */
-    const __m128 absmask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    __m128 delta = _mm_add_ps(_mm_mul_ps(_mm_and_ps(o, absmask), _mm_set1_ps(0x1p-23f)),
-                              _mm_set1_ps(FLT_MIN));
-    __m128 up = _mm_add_ps(o, delta), dn = _mm_sub_ps(o, delta);
+    f4_t delta = f4_add(f4_mul(f4_abs(o), f4_set1(0x1p-23f)), f4_set1(FLT_MIN));
+    f4_t up = f4_add(o, delta), dn = f4_sub(o, delta);
     /* 1 / d in double, then rounded to float (+-inf for +-0); the sign
      * of d (signbit: -0 counts as negative, like -inf) picks the planes. */
-    __m128d inv_xy = _mm_div_pd(_mm_set1_pd(1.0), _mm_set_pd(dy, dx));
-    __m128d inv_z1 = _mm_div_pd(_mm_set1_pd(1.0), _mm_set_pd(1.0, dz));
-    __m128 inv = _mm_movelh_ps(_mm_cvtpd_ps(inv_xy), _mm_cvtpd_ps(inv_z1));
-    __m128 neg = _mm_castsi128_ps(_mm_srai_epi32(_mm_castps_si128(inv), 31));
-    __m128 on = _mm_or_ps(_mm_and_ps(neg, dn), _mm_andnot_ps(neg, up));
-    __m128 of = _mm_or_ps(_mm_and_ps(neg, up), _mm_andnot_ps(neg, dn));
-    tv->on[0] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(0, 0, 0, 0));
-    tv->on[1] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(1, 1, 1, 1));
-    tv->on[2] = _mm_shuffle_ps(on, on, _MM_SHUFFLE(2, 2, 2, 2));
-    tv->of[0] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(0, 0, 0, 0));
-    tv->of[1] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(1, 1, 1, 1));
-    tv->of[2] = _mm_shuffle_ps(of, of, _MM_SHUFFLE(2, 2, 2, 2));
-    tv->inv[0] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(0, 0, 0, 0));
-    tv->inv[1] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(1, 1, 1, 1));
-    tv->inv[2] = _mm_shuffle_ps(inv, inv, _MM_SHUFFLE(2, 2, 2, 2));
+    f4_t inv = f4_inv3d(dx, dy, dz);
+    f4_t on = f4_by_sign(inv, dn, up);
+    f4_t of = f4_by_sign(inv, up, dn);
+    tv->on[0] = f4_splat(on, 0);
+    tv->on[1] = f4_splat(on, 1);
+    tv->on[2] = f4_splat(on, 2);
+    tv->of[0] = f4_splat(of, 0);
+    tv->of[1] = f4_splat(of, 1);
+    tv->of[2] = f4_splat(of, 2);
+    tv->inv[0] = f4_splat(inv, 0);
+    tv->inv[1] = f4_splat(inv, 1);
+    tv->inv[2] = f4_splat(inv, 2);
     /* Entry / exit plane rows by the signs of d (bit a set: d[a] < 0). */
 #define P4(k) ((k) * BVH_W * sizeof(float))
     static const size_t planes[8][6] = {
@@ -826,8 +811,8 @@ static void trav_setup(const ray_t *r, trav_t *tv)
         {P4(0), P4(4), P4(5), P4(3), P4(1), P4(2)}, {P4(3), P4(4), P4(5), P4(0), P4(1), P4(2)},
     };
 #undef P4
-    tv->planes = planes[_mm_movemask_ps(inv) & 7];
-    tv->tmin = _mm_set1_ps(r->tmin == 0 ? 0.0f : round_down(r->tmin));
+    tv->planes = planes[f4_signs(inv) & 7];
+    tv->tmin = f4_set1(r->tmin == 0 ? 0.0f : round_down(r->tmin));
 }
 
 /* The limit an entry distance is compared with, for best t tbest (a float
@@ -837,27 +822,27 @@ static inline float trav_limit(float tbest) { return tbest * BVHW_GROW + FLT_MIN
 /* Four lanes of a node, from bb (the node's boxes, or 16 bytes on for
  * lanes 4-7): the mask of lanes hit and their entry distances in tn. */
 static RF_ALWAYS_INLINE int box_test4(const char *bb, const size_t *pl, const trav_t *tv,
-                                      __m128 vbest, float *tn)
+                                      f4_t vbest, float *tn)
 {
-#define BOX_PLANE(off) _mm_load_ps((const float *)(const void *)(bb + (off)))
-    __m128 nx = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[0]), tv->on[0]), tv->inv[0]);
-    __m128 fx = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[3]), tv->of[0]), tv->inv[0]);
-    __m128 ny = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[1]), tv->on[1]), tv->inv[1]);
-    __m128 fy = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[4]), tv->of[1]), tv->inv[1]);
-    __m128 nz = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[2]), tv->on[2]), tv->inv[2]);
-    __m128 fz = _mm_mul_ps(_mm_sub_ps(BOX_PLANE(pl[5]), tv->of[2]), tv->inv[2]);
+#define BOX_PLANE(off) f4_load_aligned((const float *)(const void *)(bb + (off)))
+    f4_t nx = f4_mul(f4_sub(BOX_PLANE(pl[0]), tv->on[0]), tv->inv[0]);
+    f4_t fx = f4_mul(f4_sub(BOX_PLANE(pl[3]), tv->of[0]), tv->inv[0]);
+    f4_t ny = f4_mul(f4_sub(BOX_PLANE(pl[1]), tv->on[1]), tv->inv[1]);
+    f4_t fy = f4_mul(f4_sub(BOX_PLANE(pl[4]), tv->of[1]), tv->inv[1]);
+    f4_t nz = f4_mul(f4_sub(BOX_PLANE(pl[2]), tv->on[2]), tv->inv[2]);
+    f4_t fz = f4_mul(f4_sub(BOX_PLANE(pl[5]), tv->of[2]), tv->inv[2]);
 #undef BOX_PLANE
-    __m128 t0 = _mm_max_ps(nz, _mm_max_ps(ny, _mm_max_ps(nx, tv->tmin)));
-    __m128 t1 = _mm_min_ps(fz, _mm_min_ps(fy, _mm_min_ps(fx, vbest)));
-    t1 = _mm_add_ps(_mm_mul_ps(t1, _mm_set1_ps(BVHW_GROW)), _mm_set1_ps(FLT_MIN));
-    _mm_storeu_ps(tn, t0);
-    return _mm_movemask_ps(_mm_cmple_ps(t0, t1));
+    f4_t t0 = f4_max(nz, f4_max(ny, f4_max(nx, tv->tmin)));
+    f4_t t1 = f4_min(fz, f4_min(fy, f4_min(fx, vbest)));
+    t1 = f4_add(f4_mul(t1, f4_set1(BVHW_GROW)), f4_set1(FLT_MIN));
+    f4_store(tn, t0);
+    return f4_le_mask(t0, t1);
 }
 
 /* Tests the child boxes of n against (tmin, best]; returns the mask of
  * lanes hit and their entry distances in tn (floats, never above the exact
  * entry distance plus the margin). */
-static RF_ALWAYS_INLINE int box_test(const bvhw_node_t *n, const trav_t *tv, bool fast, __m128 vbest,
+static RF_ALWAYS_INLINE int box_test(const bvhw_node_t *n, const trav_t *tv, bool fast, f4_t vbest,
                                  double tbest_d, float tn[BVH_W])
 {
     if (fast) {
@@ -968,7 +953,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
     uint64_t bound_tests = 0;
     bool found = false;
     float tbest = round_up(h->t), tlim = trav_limit(tbest);
-    __m128 vbest = _mm_set1_ps(tbest);
+    f4_t vbest = f4_set1(tbest);
     stack_entry_t cur = {0, 0, 0};
     for (;;) {
         if (cur.count == 0) {
@@ -1037,7 +1022,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
             if (h->t != before) {
                 tbest = round_up(h->t);
                 tlim = trav_limit(tbest);
-                vbest = _mm_set1_ps(tbest);
+                vbest = f4_set1(tbest);
             }
         }
         /* Pop the nearest pending entry still in reach. */

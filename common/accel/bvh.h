@@ -29,9 +29,11 @@
  * copy of the three vertex positions (the same doubles as the scene's, so
  * the kernel's results are bit for bit those of geom_prim_update()).
  *
- * Traversal: the eight boxes of a node are tested with SSE in float,
- * four lanes per operation, conservatively (directed rounding of the origin, a relative
- * margin of 2^-20 and an absolute FLT_MIN; the proof is in bvh.c); rays
+ * Traversal: the eight boxes of a node are tested in float, four lanes
+ * per operation (f4.h: SSE2 on x86-64, the same IEEE operations in plain
+ * C elsewhere or with RF_SIMD_NONE: the same bits either way),
+ * conservatively (directed rounding of the origin, a relative margin of
+ * 2^-20 and an absolute FLT_MIN; the proof is in bvh.c); rays
  * the float test cannot bound (tmin < 0, |o| > 2^64, a direction
  * component below 2^-64 in magnitude) take the double slab test on the
  * same boxes. Closest hit visits the nearest hit child next and stacks the
