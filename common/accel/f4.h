@@ -123,14 +123,13 @@ typedef struct f4 {
         }                                                                                    \
     } while (0)
 
-static inline f4_t f4_load(const float *p)
-{
-    f4_t r;
-    memcpy(r.v, p, sizeof r.v);
-    return r;
-}
+static inline f4_t f4_load(const float *p) { return (f4_t){{p[0], p[1], p[2], p[3]}}; }
 static inline f4_t f4_load_aligned(const float *p) { return f4_load(p); }
-static inline void f4_store(float *p, f4_t a) { memcpy(p, a.v, sizeof a.v); }
+static inline void f4_store(float *p, f4_t a)
+{
+    for (int k = 0; k < 4; k++)
+        p[k] = a.v[k];
+}
 static inline f4_t f4_set1(float x) { return (f4_t){{x, x, x, x}}; }
 static inline f4_t f4_add(f4_t a, f4_t b)
 {
