@@ -15,7 +15,8 @@
  *                under the object's sphere (that tracer's two-level
  *                hierarchy of bounding spheres);
  *  ACCEL_BVH     binned SAH BVH over all bounded primitives, collapsed to
- *                an 8-wide tree with SSE float box tests (conservative),
+ *                an 8-wide tree with float box tests (SSE2 or plain C,
+ *                the same bits; conservative),
  *                ordered traversal; planes are tested apart (bvh.h).
  *  ACCEL_EMBREE  optional (built when libembree-dev is present): Intel
  *                Embree 3 for triangles, our kernels for the rest; float
