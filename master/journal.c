@@ -13,9 +13,9 @@
 
 #include <sodium.h>
 
+#include "base/fileio.h"
 #include "farm/bundle.h"
 #include "load/assets.h"
-#include "render/report.h"
 
 #define REC_MAGIC "RFB2"
 #define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)
@@ -36,16 +36,6 @@ static int mkdir_p1(const char *path, char *err, size_t errlen)
     return -1;
 }
 
-/* Makes a new directory entry (a file created or renamed in path) durable. */
-static void fsync_dir(const char *path)
-{
-    int fd = open(path, O_RDONLY | O_DIRECTORY);
-    if (fd >= 0) {
-        fsync(fd);
-        close(fd);
-    }
-}
-
 int journal_open(const char *dir, char *err, size_t errlen)
 {
     char p[4096];
@@ -63,7 +53,7 @@ int journal_job_add(const char *dir, uint64_t id, const proto_job_t *spec, const
     if (mkdir_p1(p, err, errlen) < 0)
         return -1;
     job_path(p, sizeof p, dir, id, "bundle");
-    if (report_write_file(p, (const char *)blob, len, err, errlen) < 0)
+    if (fileio_write_atomic(p, blob, len, 0644, err, errlen) < 0)
         return -1;
     char *js = proto_job_to_json(spec);
     if (!js) {
@@ -71,13 +61,13 @@ int journal_job_add(const char *dir, uint64_t id, const proto_job_t *spec, const
         return -1;
     }
     job_path(p, sizeof p, dir, id, "job.json");
-    int rc = report_write_file(p, js, strlen(js), err, errlen);
+    int rc = fileio_write_atomic(p, js, strlen(js), 0644, err, errlen);
     free(js);
-    /* The job is acknowledged only after this: its entries must survive. */
-    job_path(p, sizeof p, dir, id, NULL);
-    fsync_dir(p);
+    /* The job is acknowledged only after this: its entries must survive.
+     * Each atomic write synced the job's directory; its own entry in
+     * jobs/ (the mkdir above) is made durable here. */
     snprintf(p, sizeof p, "%s/jobs", dir);
-    fsync_dir(p);
+    (void)fileio_fsync_dir(p);
     return rc;
 }
 
@@ -137,17 +127,17 @@ int journal_job_end(const char *dir, uint64_t id, int state, const char *error,
     char p[4096], text[PROTO_MAX_TEXT + 32];
     if (state == JOB_DONE) {
         job_path(p, sizeof p, dir, id, "result.png");
-        if (report_write_file(p, (const char *)png, png_len, err, errlen) < 0)
+        if (fileio_write_atomic(p, png, png_len, 0644, err, errlen) < 0)
             return -1;
         char pub[4096];
         snprintf(pub, sizeof pub, "%s/job-%llu.png", dir, (unsigned long long)id);
-        if (report_write_file(pub, (const char *)png, png_len, err, errlen) < 0)
+        if (fileio_write_atomic(pub, png, png_len, 0644, err, errlen) < 0)
             return -1;
     }
     int n = snprintf(text, sizeof text, "%s\n%.255s", proto_job_state_name(state),
                      error ? error : "");
     job_path(p, sizeof p, dir, id, "end");
-    if (report_write_file(p, text, (size_t)n, err, errlen) < 0)
+    if (fileio_write_atomic(p, text, (size_t)n, 0644, err, errlen) < 0)
         return -1;
     /* The bundle is not needed any more. */
     job_path(p, sizeof p, dir, id, "bundle");

@@ -142,19 +142,21 @@ static int parsed(opt_t *o, int rc)
 /* A walk that failed already (the value is missing) keeps its message. */
 int opt_int(opt_t *o, int lo, int hi, int *out)
 {
-    return o->failed ? -1
-                     : parsed(o, opt_parse_int(o->name, o->val, lo, hi, out, o->err, sizeof o->err));
+    if (o->failed)
+        return -1;
+    return parsed(o, opt_parse_int(o->name, o->val, lo, hi, out, o->err, sizeof o->err));
 }
 
 int opt_ll(opt_t *o, long long lo, long long hi, long long *out)
 {
-    return o->failed ? -1
-                     : parsed(o, opt_parse_ll(o->name, o->val, lo, hi, out, o->err, sizeof o->err));
+    if (o->failed)
+        return -1;
+    return parsed(o, opt_parse_ll(o->name, o->val, lo, hi, out, o->err, sizeof o->err));
 }
 
 int opt_double(opt_t *o, double lo, double hi, double *out)
 {
-    return o->failed
-               ? -1
-               : parsed(o, opt_parse_double(o->name, o->val, lo, hi, out, o->err, sizeof o->err));
+    if (o->failed)
+        return -1;
+    return parsed(o, opt_parse_double(o->name, o->val, lo, hi, out, o->err, sizeof o->err));
 }

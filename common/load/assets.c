@@ -9,14 +9,11 @@
 #include "base/err.h"
 #include "load/assets.h"
 
-#include <errno.h>
-#include <fcntl.h>
-#include <stdarg.h>
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <unistd.h>
+
+#include "base/array.h"
+#include "base/fileio.h"
 
 #define ASSETS_DEFAULT_MAX ((size_t)1 << 30) /* 1 GiB */
 
@@ -125,16 +122,10 @@ static asset_t *find_item(assets_t *a, const char *name)
 /* Appends an item, taking ownership of name and data (freed on failure). */
 static asset_t *push_item(assets_t *a, char *name, uint8_t *data, size_t len)
 {
-    if (a->nitems == a->cap) {
-        size_t nc = a->cap ? a->cap * 2 : 8;
-        asset_t *p = realloc(a->items, nc * sizeof *p);
-        if (!p) {
-            free(name);
-            free(data);
-            return NULL;
-        }
-        a->items = p;
-        a->cap = nc;
+    if (ARRAY_RESERVE(a->items, a->cap, a->nitems + 1, 8, ARRAY_NO_MAX) != 0) {
+        free(name);
+        free(data);
+        return NULL;
     }
     asset_t *it = &a->items[a->nitems++];
     it->name = name;
@@ -166,83 +157,6 @@ int assets_add(assets_t *a, const char *name, const uint8_t *data, size_t len)
 
 /* ---- reading files ------------------------------------------------------ */
 
-/* Reads the regular file at path (at most max bytes) into a malloc'd
- * NUL-terminated buffer. Error messages are prefixed with label. */
-static uint8_t *read_file(const char *path, const char *label, size_t max, size_t *len,
-                          char *err, size_t errlen)
-{
-    /* O_NONBLOCK: opening a FIFO must not hang (it has no effect on the
-     * regular files that pass the check below). */
-    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-    if (fd < 0) {
-        err_set(err, errlen, "%s: cannot open: %s", label, strerror(errno));
-        return NULL;
-    }
-    struct stat st;
-    if (fstat(fd, &st) != 0) {
-        err_set(err, errlen, "%s: cannot stat: %s", label, strerror(errno));
-        close(fd);
-        return NULL;
-    }
-    if (!S_ISREG(st.st_mode)) {
-        err_set(err, errlen, "%s: not a regular file", label);
-        close(fd);
-        return NULL;
-    }
-    if (st.st_size < 0 || (uintmax_t)st.st_size > (uintmax_t)max) {
-        err_set(err, errlen, "%s: file too large (%jd bytes, limit %zu)", label,
-               (intmax_t)st.st_size, max);
-        close(fd);
-        return NULL;
-    }
-    size_t cap = (size_t)st.st_size + 1, n = 0;
-    uint8_t *buf = malloc(cap + 1);
-    if (!buf) {
-        err_set(err, errlen, "%s: out of memory", label);
-        close(fd);
-        return NULL;
-    }
-    for (;;) {
-        if (n == cap) {
-            /* the file grew while we read it */
-            if (cap > max) {
-                err_set(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
-                goto fail;
-            }
-            size_t nc = cap > max - cap ? max + 1 : cap * 2;
-            uint8_t *p = realloc(buf, nc + 1);
-            if (!p) {
-                err_set(err, errlen, "%s: out of memory", label);
-                goto fail;
-            }
-            buf = p;
-            cap = nc;
-        }
-        ssize_t r = read(fd, buf + n, cap - n);
-        if (r < 0) {
-            if (errno == EINTR)
-                continue;
-            err_set(err, errlen, "%s: read error: %s", label, strerror(errno));
-            goto fail;
-        }
-        if (r == 0)
-            break;
-        n += (size_t)r;
-    }
-    if (n > max) {
-        err_set(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
-        goto fail;
-    }
-    close(fd);
-    buf[n] = 0;
-    *len = n;
-    return buf;
-fail:
-    free(buf);
-    close(fd);
-    return NULL;
-}
-
 uint8_t *assets_slurp(const char *path, size_t *len, size_t max_bytes, char *err, size_t errlen)
 {
     if (!path || !path[0]) {
@@ -250,7 +164,8 @@ uint8_t *assets_slurp(const char *path, size_t *len, size_t max_bytes, char *err
         return NULL;
     }
     size_t dummy;
-    return read_file(path, path, max_or_default(max_bytes), len ? len : &dummy, err, errlen);
+    return fileio_read_all(path, NULL, max_or_default(max_bytes), len ? len : &dummy, err,
+                           errlen);
 }
 
 int assets_read(assets_t *a, const char *name, const uint8_t **data, size_t *len, char *err,
@@ -302,7 +217,7 @@ int assets_read(assets_t *a, const char *name, const uint8_t **data, size_t *len
             return -1;
         }
         size_t n = 0;
-        uint8_t *buf = read_file(path, name, max, &n, err, errlen);
+        uint8_t *buf = fileio_read_all(path, name, max, &n, err, errlen);
         free(path);
         if (!buf) {
             free(nm);

@@ -59,8 +59,9 @@ int assets_add(assets_t *a, const char *name, const uint8_t *data, size_t len);
 int assets_read(assets_t *a, const char *name, const uint8_t **data, size_t *len, char *err,
                 size_t errlen);
 
-/* Reads a whole local file (the scene itself, from the command line).
- * Returns malloc'd NUL-terminated contents or NULL with err set. */
+/* Reads a whole local file (the scene itself, from the command line):
+ * fileio_read_all() with at most max_bytes (0 = 1 GiB). Returns malloc'd
+ * NUL-terminated contents or NULL with "PATH: reason" in err. */
 uint8_t *assets_slurp(const char *path, size_t *len, size_t max_bytes, char *err, size_t errlen);
 
 #endif

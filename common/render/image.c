@@ -1,6 +1,6 @@
 /*
- * image.c - float framebuffer, PNG encoding and atomic writing; the only
- * PNG writer. See image.h.
+ * image.c - float framebuffer and PNG encoding; the only PNG writer (files
+ * are written through fileio_write_atomic()). See image.h.
  *
  * Decoding goes through texture_new_png() so that libpng's reader (and its
  * setjmp) stays in texture.c.
@@ -8,8 +8,6 @@
 #include "base/err.h"
 #include "render/image.h"
 
-#include <errno.h>
-#include <fcntl.h>
 #include <math.h>
 #include <png.h>
 #include <setjmp.h>
@@ -17,9 +15,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
+#include "base/array.h"
+#include "base/fileio.h"
 #include "scene/texture.h"
 
 
@@ -80,22 +78,11 @@ typedef struct png_sink {
 static void sink_write(png_structp png, png_bytep data, size_t n)
 {
     png_sink_t *s = png_get_io_ptr(png);
-    if (n > s->cap - s->len) {
-        size_t nc = s->cap ? s->cap : 4096;
-        while (nc - s->len < n) {
-            if (nc > SIZE_MAX / 2) {
-                s->oom = 1;
-                png_error(png, "output too large");
-            }
-            nc *= 2;
-        }
-        uint8_t *p = realloc(s->buf, nc);
-        if (!p) {
-            s->oom = 1;
-            png_error(png, "out of memory");
-        }
-        s->buf = p;
-        s->cap = nc;
+    int rc = n > SIZE_MAX - s->len ? ARRAY_TOO_MANY
+                                   : ARRAY_RESERVE(s->buf, s->cap, s->len + n, 4096, ARRAY_NO_MAX);
+    if (rc != 0) {
+        s->oom = 1;
+        png_error(png, rc == ARRAY_TOO_MANY ? "output too large" : "out of memory");
     }
     memcpy(s->buf + s->len, data, n);
     s->len += n;
@@ -214,99 +201,6 @@ int image_encode_png_tick(const image_t *img, int bits, uint8_t **out, size_t *l
     return 0;
 }
 
-/* ---- atomic file write -------------------------------------------------- */
-
-/* Best effort: makes the rename itself durable by syncing the directory
- * that holds path (the file is complete and in place either way). */
-static void sync_dir(const char *path)
-{
-    const char *slash = strrchr(path, '/');
-    char *dir;
-    if (!slash) {
-        dir = malloc(2);
-        if (dir)
-            memcpy(dir, ".", 2);
-    } else {
-        size_t n = slash == path ? 1 : (size_t)(slash - path);
-        dir = malloc(n + 1);
-        if (dir) {
-            memcpy(dir, path, n);
-            dir[n] = 0;
-        }
-    }
-    if (!dir)
-        return;
-    int fd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (fd >= 0) {
-        (void)fsync(fd);
-        close(fd);
-    }
-    free(dir);
-}
-
-/* Writes data to path through a temporary file in the same directory:
- * write, fsync, close, rename, then sync the directory. The temporary
- * is unlinked on any error. */
-static int write_atomic(const char *path, const uint8_t *data, size_t len, char *err,
-                        size_t errlen)
-{
-    static const char suffix[] = ".tmp-XXXXXX";
-    size_t pl = strlen(path);
-    char *tmp = malloc(pl + sizeof suffix);
-    if (!tmp) {
-        err_set(err, errlen, "%s: out of memory", path);
-        return -1;
-    }
-    memcpy(tmp, path, pl);
-    memcpy(tmp + pl, suffix, sizeof suffix);
-    int fd = mkstemp(tmp);
-    if (fd < 0) {
-        err_set(err, errlen, "%s: cannot create temporary file: %s", path, strerror(errno));
-        free(tmp);
-        return -1;
-    }
-    const char *what = NULL;
-    int e = 0;
-    size_t off = 0;
-    while (off < len) {
-        ssize_t w = write(fd, data + off, len - off);
-        if (w < 0) {
-            if (errno == EINTR)
-                continue;
-            what = "write";
-            e = errno;
-            break;
-        }
-        off += (size_t)w;
-    }
-    /* mkstemp makes 0600; an output image is an ordinary file */
-    if (!what && fchmod(fd, 0644) != 0) {
-        what = "chmod";
-        e = errno;
-    }
-    if (!what && fsync(fd) != 0) {
-        what = "fsync";
-        e = errno;
-    }
-    if (close(fd) != 0 && !what) {
-        what = "close";
-        e = errno;
-    }
-    if (!what && rename(tmp, path) != 0) {
-        what = "rename";
-        e = errno;
-    }
-    if (what) {
-        unlink(tmp);
-        err_set(err, errlen, "%s: %s failed: %s", path, what, strerror(e));
-        free(tmp);
-        return -1;
-    }
-    free(tmp);
-    sync_dir(path);
-    return 0;
-}
-
 int image_write_png(const image_t *img, const char *path, int bits, char *err, size_t errlen)
 {
     if (!path || !path[0]) {
@@ -322,7 +216,7 @@ int image_write_png(const image_t *img, const char *path, int bits, char *err, s
         err_set(err, errlen, "%s: %s", path, why);
         return -1;
     }
-    int rc = write_atomic(path, png, len, err, errlen);
+    int rc = fileio_write_atomic(path, png, len, 0644, err, errlen);
     free(png);
     return rc;
 }

@@ -4,8 +4,9 @@
  * This is the only file that writes PNG. Pixels are linear RGB floats,
  * written clamped to [0, 1] and quantised with round-to-nearest, 8 or 16
  * bits per channel, no gamma (as the classic tracers did). Writing is
- * atomic: a temporary file in the same directory, fsync, rename, so a
- * reader never sees a partial PNG and nothing is left behind on error.
+ * atomic (fileio_write_atomic: a temporary file in the same directory,
+ * fsync, rename, directory fsync), so a reader never sees a partial PNG
+ * and nothing is left behind on error.
  */
 #ifndef RF_IMAGE_H
 #define RF_IMAGE_H

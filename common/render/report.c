@@ -1,15 +1,13 @@
 /* report.c - stats JSON and summary line. See report.h. */
 #include "render/report.h"
 
-#include <errno.h>
-#include <fcntl.h>
-#include <sys/stat.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "accel/accel.h"
+#include "base/array.h"
+#include "base/fileio.h"
 
 typedef struct buf {
     char *p;
@@ -34,14 +32,10 @@ static void bprintf(buf_t *b, const char *fmt, ...)
             b->len += (size_t)n;
             return;
         }
-        size_t nc = (b->cap ? b->cap * 2 : 1024) + (size_t)n;
-        char *q = realloc(b->p, nc);
-        if (!q) {
+        if (ARRAY_RESERVE(b->p, b->cap, b->len + (size_t)n + 1, 1024, ARRAY_NO_MAX) != 0) {
             b->oom = 1;
             return;
         }
-        b->p = q;
-        b->cap = nc;
     }
 }
 
@@ -104,47 +98,7 @@ char *report_json(int w, int h, const counters_t *c, const render_times_t *t, co
 
 int report_write_file(const char *path, const char *data, size_t len, char *err, size_t errlen)
 {
-    size_t pl = strlen(path);
-    char *tmp = malloc(pl + 16);
-    if (!tmp) {
-        snprintf(err, errlen, "%s: out of memory", path);
-        return -1;
-    }
-    snprintf(tmp, pl + 16, "%s.tmpXXXXXX", path);
-    int fd = mkstemp(tmp);
-    if (fd < 0) {
-        snprintf(err, errlen, "%s: %s", path, strerror(errno));
-        free(tmp);
-        return -1;
-    }
-    size_t off = 0;
-    while (off < len) {
-        ssize_t n = write(fd, data + off, len - off);
-        if (n < 0) {
-            if (errno == EINTR)
-                continue;
-            goto fail;
-        }
-        off += (size_t)n;
-    }
-    if (fsync(fd) != 0 || fchmod(fd, 0644) != 0)
-        goto fail;
-    if (close(fd) != 0) {
-        fd = -1;
-        goto fail;
-    }
-    fd = -1;
-    if (rename(tmp, path) != 0)
-        goto fail;
-    free(tmp);
-    return 0;
-fail:
-    snprintf(err, errlen, "%s: %s", path, strerror(errno));
-    if (fd >= 0)
-        close(fd);
-    unlink(tmp);
-    free(tmp);
-    return -1;
+    return fileio_write_atomic(path, data, len, 0644, err, errlen);
 }
 
 int report_write_json(const char *path, int w, int h, const counters_t *c,
@@ -156,7 +110,7 @@ int report_write_json(const char *path, int w, int h, const counters_t *c,
         snprintf(err, errlen, "%s: out of memory", path);
         return -1;
     }
-    int rc = report_write_file(path, j, strlen(j), err, errlen);
+    int rc = fileio_write_atomic(path, j, strlen(j), 0644, err, errlen);
     free(j);
     return rc;
 }
