@@ -12,6 +12,8 @@
 #include <unistd.h>
 #include <zmq.h>
 
+#include "base/array.h"
+
 struct net {
     void *ctx;
 };
@@ -407,14 +409,8 @@ static void zap_scan(net_zap_t *z, const char *dir, const char *role)
         snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
         if (read_key(p, key, e2, sizeof e2) < 0)
             continue;
-        if (z->nkeys == z->cap) {
-            size_t cap = z->cap ? 2 * z->cap : 16;
-            zap_key_t *k = realloc(z->keys, cap * sizeof *k);
-            if (!k)
-                break;
-            z->keys = k;
-            z->cap = cap;
-        }
+        if (ARRAY_RESERVE(z->keys, z->cap, z->nkeys + 1, 16, ARRAY_NO_MAX) != 0)
+            break;
         zap_key_t *k = &z->keys[z->nkeys++];
         zmq_z85_decode(k->key, key);
         const char *r = role ? role : net_key_role(e->d_name);

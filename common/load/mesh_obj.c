@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/array.h"
 #include "base/err.h"
 #include "base/numparse.h"
 #include "scene/mesh.h"
@@ -75,24 +76,16 @@ static int fail(obj_t *o, const char *fmt, ...)
     return -1;
 }
 
-/* Array p (count n, capacity *cap, elements of sz bytes) with room for one
- * more element: p itself or its reallocation; NULL (err set) on failure. */
-static void *grow(obj_t *o, void *p, size_t n, size_t *cap, size_t sz)
+/* Capacity of an empty OBJ array (elements) and the most elements one
+ * holds (indices in the file are int32). */
+#define OBJ_FIRST_CAP 64
+#define OBJ_MAX_ELEMS ((size_t)INT32_MAX)
+
+/* 0 for rc = 0; else -1 with the message for a failed ARRAY_RESERVE or
+ * ARRAY_RESIZE ("too many elements", "out of memory"). */
+static int grow_failed(obj_t *o, int rc)
 {
-    if (n < *cap)
-        return p;
-    size_t nc = *cap ? *cap * 2 : 64;
-    if (nc > (size_t)INT32_MAX || nc > SIZE_MAX / sz) {
-        fail(o, "too many elements");
-        return NULL;
-    }
-    void *q = realloc(p, nc * sz);
-    if (!q) {
-        fail(o, "out of memory");
-        return NULL;
-    }
-    *cap = nc;
-    return q;
+    return rc == 0 ? 0 : fail(o, "%s", array_strerror(rc));
 }
 
 /* Message without a line number ("NAME: reason"). */
@@ -106,14 +99,17 @@ static size_t key_hash(int32_t v, int32_t t, int32_t n)
     return (size_t)h;
 }
 
+/* The map's size doubles from 1024, a power of two as the probing needs;
+ * its maximum is a power of two too, above twice the most scene vertices
+ * (PRIM_MAX_INDEX), so the map never fills before the scene does. */
+#define OBJ_MAP_MAX ((size_t)1 << 31)
+
 static int map_grow(obj_t *o)
 {
-    size_t nc = o->map_cap ? o->map_cap * 2 : 1024;
-    if (nc > SIZE_MAX / sizeof(vkey_t))
-        return fail(o, "out of memory");
-    vkey_t *m = malloc(nc * sizeof *m);
-    if (!m)
-        return fail(o, "out of memory");
+    size_t nc = array_grow_cap(o->map_cap, o->map_cap + 1, 1024, OBJ_MAP_MAX);
+    vkey_t *m = NULL;
+    if (grow_failed(o, nc ? ARRAY_RESIZE(m, nc) : ARRAY_TOO_MANY))
+        return -1;
     for (size_t i = 0; i < nc; i++)
         m[i].id = UINT32_MAX;
     for (size_t i = 0; i < o->map_cap; i++) {
@@ -287,22 +283,17 @@ static int do_face(obj_t *o, char *p)
         if (k >= OBJ_MAX_FACE)
             return fail(o, "face has more than %d vertices", OBJ_MAX_FACE);
         if (k >= o->cap_face) {
-            size_t cap = o->cap_face;
-            fvert_t *f = grow(o, o->face, k, &cap, sizeof *f);
-            if (!f)
+            /* four arrays, one capacity: committed when all four grew */
+            size_t cap = array_grow_cap(o->cap_face, k + 1, OBJ_FIRST_CAP, OBJ_MAX_FACE);
+            int rc = ARRAY_RESIZE(o->face, cap);
+            if (rc == 0)
+                rc = ARRAY_RESIZE(o->fpos, cap);
+            if (rc == 0)
+                rc = ARRAY_RESIZE(o->fid, cap);
+            if (rc == 0)
+                rc = ARRAY_RESIZE(o->ftri, cap);
+            if (grow_failed(o, rc))
                 return -1;
-            o->face = f;
-            vec3 *fp = realloc(o->fpos, cap * sizeof *fp);
-            if (fp)
-                o->fpos = fp;
-            uint32_t *fi = realloc(o->fid, cap * sizeof *fi);
-            if (fi)
-                o->fid = fi;
-            int(*ft)[3] = realloc(o->ftri, cap * sizeof *ft);
-            if (ft)
-                o->ftri = ft;
-            if (!fp || !fi || !ft)
-                return fail(o, "out of memory");
             o->cap_face = cap;
         }
         if (parse_face_vertex(o, tok, &o->face[k]))
@@ -371,26 +362,23 @@ static int do_line(obj_t *o, char *p)
         /* x y z, optional w or r g b (vertex colours), ignored */
         if (parse_numbers(o, &p, "v", 3, 7, x, &k))
             return -1;
-        vec3 *a = grow(o, o->pos, o->npos, &o->cap_pos, sizeof *a);
-        if (!a)
+        if (grow_failed(o, ARRAY_RESERVE(o->pos, o->cap_pos, o->npos + 1, OBJ_FIRST_CAP,
+                                         OBJ_MAX_ELEMS)))
             return -1;
-        o->pos = a;
         o->pos[o->npos++] = v3(x[0], x[1], x[2]);
     } else if (strcmp(kw, "vt") == 0) {
         if (parse_numbers(o, &p, "vt", 1, 3, x, &k))
             return -1;
-        vec2 *a = grow(o, o->tex, o->ntex, &o->cap_tex, sizeof *a);
-        if (!a)
+        if (grow_failed(o, ARRAY_RESERVE(o->tex, o->cap_tex, o->ntex + 1, OBJ_FIRST_CAP,
+                                         OBJ_MAX_ELEMS)))
             return -1;
-        o->tex = a;
         o->tex[o->ntex++] = (vec2){x[0], k > 1 ? x[1] : 0.0};
     } else if (strcmp(kw, "vn") == 0) {
         if (parse_numbers(o, &p, "vn", 3, 3, x, &k))
             return -1;
-        vec3 *a = grow(o, o->nrm, o->nnrm, &o->cap_nrm, sizeof *a);
-        if (!a)
+        if (grow_failed(o, ARRAY_RESERVE(o->nrm, o->cap_nrm, o->nnrm + 1, OBJ_FIRST_CAP,
+                                         OBJ_MAX_ELEMS)))
             return -1;
-        o->nrm = a;
         o->nrm[o->nnrm++] = v3(x[0], x[1], x[2]);
     } else if (strcmp(kw, "f") == 0 || strcmp(kw, "fo") == 0) {
         return do_face(o, p);
@@ -446,15 +434,9 @@ int mesh_add_obj(scene_t *s, const char *name, const char *text, size_t len, con
         for (;;) {
             const char *nl = memchr(text + at, '\n', len - at);
             size_t l = nl ? (size_t)(nl - (text + at)) : len - at;
-            if (n + l + 1 > cap) {
-                size_t nc = (n + l + 1) * 2;
-                char *nb = realloc(buf, nc);
-                if (!nb) {
-                    rc = fail(&o, "out of memory");
-                    break;
-                }
-                buf = nb;
-                cap = nc;
+            if (ARRAY_RESERVE(buf, cap, n + l + 1, 256, ARRAY_NO_MAX) != 0) {
+                rc = fail(&o, "out of memory");
+                break;
             }
             memcpy(buf + n, text + at, l);
             n += l;

@@ -56,6 +56,7 @@
  * 's', found 3". A record cut short by the next keyword or the end of the
  * file is reported at the record's own line; a bad token at its own line.
  */
+#include "base/array.h"
 #include "base/numparse.h"
 #include "load/scene_load.h"
 
@@ -458,16 +459,9 @@ static int parse_l(nff_t *P, int line)
     int idx = scene_add_light(P->s, pos, col, e, sizeof e);
     if (idx < 0)
         return builder_err(P, line, e);
-    if ((size_t)idx >= P->cap_light_default) {
-        size_t cap = P->cap_light_default ? P->cap_light_default * 2 : 16;
-        while (cap <= (size_t)idx)
-            cap *= 2;
-        unsigned char *p = realloc(P->light_default, cap);
-        if (!p)
-            return nff_err(P, line, "out of memory");
-        P->light_default = p;
-        P->cap_light_default = cap;
-    }
+    if (ARRAY_RESERVE(P->light_default, P->cap_light_default, (size_t)idx + 1, 16,
+                      ARRAY_NO_MAX) != 0)
+        return nff_err(P, line, "out of memory");
     P->light_default[idx] = has_color ? 0 : 1;
     return 0;
 }
@@ -559,27 +553,12 @@ static int close_group(nff_t *P)
 static int reserve(nff_t *P, int line, size_t nverts, int per_vertex)
 {
     size_t need = nverts * (size_t)per_vertex;
-    if (need > P->cap_nums) {
-        size_t cap = P->cap_nums ? P->cap_nums : 64;
-        while (cap < need)
-            cap *= 2;
-        double *p = realloc(P->nums, cap * sizeof *p);
-        if (!p)
-            return nff_err(P, line, "out of memory");
-        P->nums = p;
-        P->cap_nums = cap;
-    }
+    if (ARRAY_RESERVE(P->nums, P->cap_nums, need, 64, ARRAY_NO_MAX) != 0)
+        return nff_err(P, line, "out of memory");
     if (nverts > P->cap_verts) {
-        size_t cap = P->cap_verts ? P->cap_verts : 16;
-        while (cap < nverts)
-            cap *= 2;
-        vec3 *a = realloc(P->vp, cap * sizeof *a);
-        if (a)
-            P->vp = a;
-        vec3 *b = realloc(P->vn, cap * sizeof *b);
-        if (b)
-            P->vn = b;
-        if (!a || !b)
+        /* two arrays, one capacity: committed when both grew */
+        size_t cap = array_grow_cap(P->cap_verts, nverts, 16, ARRAY_NO_MAX);
+        if (ARRAY_RESIZE(P->vp, cap) != 0 || ARRAY_RESIZE(P->vn, cap) != 0)
             return nff_err(P, line, "out of memory");
         P->cap_verts = cap;
     }

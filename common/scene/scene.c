@@ -10,34 +10,33 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/array.h"
 #include "base/stats.h"
 #include "scene/polygon.h"
 #include "scene/texture.h"
 
 
-/* Grows *arr (element size es) so that one more element fits. */
-static int grow(void **arr, uint32_t n, uint32_t *cap, size_t es, char *err, size_t errlen)
+/* Capacity of an empty array of the scene (elements). */
+#define SCENE_FIRST_CAP 16
+
+/* 0 for rc = 0; else -1 with the message for a failed ARRAY_RESERVE or
+ * ARRAY_RESIZE of a scene array (at most PRIM_MAX_INDEX elements). */
+static int grow_failed(int rc, char *err, size_t errlen)
 {
-    if (n < *cap)
+    if (rc == 0)
         return 0;
-    if (n >= PRIM_MAX_INDEX) {
+    if (rc == ARRAY_TOO_MANY)
         err_set(err, errlen, "too many elements (limit %u)", (unsigned)PRIM_MAX_INDEX);
-        return -1;
-    }
-    uint64_t nc = *cap ? (uint64_t)*cap * 2 : 16;
-    if (nc > PRIM_MAX_INDEX)
-        nc = PRIM_MAX_INDEX;
-    void *p = realloc(*arr, (size_t)nc * es);
-    if (!p) {
+    else
         err_set(err, errlen, "out of memory");
-        return -1;
-    }
-    *arr = p;
-    *cap = (uint32_t)nc;
-    return 0;
+    return -1;
 }
 
-#define GROW(s, arr, n, cap) grow((void **)&(s)->arr, (s)->n, &(s)->cap, sizeof(*(s)->arr), err, errlen)
+/* Room for one more element in s->arr (count s->n, capacity s->cap). */
+#define GROW(s, arr, n, cap)                                                              \
+    grow_failed(ARRAY_RESERVE((s)->arr, (s)->cap, (size_t)(s)->n + 1, SCENE_FIRST_CAP,    \
+                              PRIM_MAX_INDEX),                                            \
+                err, errlen)
 
 material_t material_default(void)
 {
@@ -171,19 +170,16 @@ int scene_add_vertex(scene_t *s, vec3 p, const vec3 *n, const vec2 *uv, char *er
     if (check_building(s, err, errlen))
         return -1;
     if (s->nverts >= s->cap_verts) {
-        uint32_t cap = s->cap_verts;
-        if (grow((void **)&s->pos, s->nverts, &cap, sizeof *s->pos, err, errlen))
+        /* three arrays, one capacity: committed when all three grew */
+        size_t cap =
+            array_grow_cap(s->cap_verts, (size_t)s->nverts + 1, SCENE_FIRST_CAP, PRIM_MAX_INDEX);
+        int rc = cap ? ARRAY_RESIZE(s->pos, cap) : ARRAY_TOO_MANY;
+        if (rc == 0)
+            rc = ARRAY_RESIZE(s->nrm, cap);
+        if (rc == 0)
+            rc = ARRAY_RESIZE(s->uv, cap);
+        if (grow_failed(rc, err, errlen))
             return -1;
-        vec3 *nn = realloc(s->nrm, (size_t)cap * sizeof *nn);
-        if (nn)
-            s->nrm = nn;
-        vec2 *nu = realloc(s->uv, (size_t)cap * sizeof *nu);
-        if (nu)
-            s->uv = nu;
-        if (!nn || !nu) {
-            err_set(err, errlen, "out of memory");
-            return -1;
-        }
         s->cap_verts = cap;
     }
     uint32_t i = s->nverts;

@@ -151,20 +151,21 @@ typedef struct scene {
     vec3 background;  /* colour of rays that hit nothing */
     vec3 ambient;     /* ambient light colour */
 
-    material_t *materials;  uint32_t nmaterials, cap_materials;
-    struct texture **textures; uint32_t ntextures, cap_textures;
-    light_t *lights;        uint32_t nlights, cap_lights;
+    /* Counts, and capacities (base/array.h) in elements. */
+    material_t *materials;  uint32_t nmaterials; size_t cap_materials;
+    struct texture **textures; uint32_t ntextures; size_t cap_textures;
+    light_t *lights;        uint32_t nlights; size_t cap_lights;
 
-    sphere_t *spheres;      uint32_t nspheres, cap_spheres;
-    cone_t *cones;          uint32_t ncones, cap_cones;
-    plane_t *planes;        uint32_t nplanes, cap_planes;
-    tri_t *tris;            uint32_t ntris, cap_tris;
-    object_t *objects;      uint32_t nobjects, cap_objects;
+    sphere_t *spheres;      uint32_t nspheres; size_t cap_spheres;
+    cone_t *cones;          uint32_t ncones; size_t cap_cones;
+    plane_t *planes;        uint32_t nplanes; size_t cap_planes;
+    tri_t *tris;            uint32_t ntris; size_t cap_tris;
+    object_t *objects;      uint32_t nobjects; size_t cap_objects;
 
     vec3 *pos;  /* vertex positions */
     vec3 *nrm;  /* vertex normals, (0,0,0) = none */
     vec2 *uv;   /* vertex texture coordinates; (NAN, NAN) = none */
-    uint32_t nverts, cap_verts;
+    uint32_t nverts; size_t cap_verts;
 
     /* Defaults for rendering that the file may set (depth; 0 = not set). */
     int file_depth;
