@@ -23,14 +23,14 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <pthread.h>
-#include <signal.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
+#include "base/log.h"
+#include "base/opt.h"
+#include "base/sig.h"
 #include "base/stats.h"
 #include "farm/bundle.h"
 #include "farm/net.h"
@@ -91,31 +91,11 @@ typedef struct worker {
     bool stop;
     int wake[2];                  /* pipe: render threads -> main thread */
     int nthreads;
-    bool quiet;
+    log_t log;                    /* "rayfarm-worker[pid]: " lines; quiet with -q */
     bool null_render;             /* benchmark: black bands, no scene, no tracing */
     load_limits_t limits;         /* --max-prims, --max-texels: scenes over them fail */
     size_t max_msg;               /* --max-msg: largest message accepted */
 } worker_t;
-
-static volatile sig_atomic_t stop_flag;
-
-static void on_signal(int sig)
-{
-    (void)sig;
-    stop_flag = 1;
-}
-
-static void logf_(const worker_t *w, const char *fmt, ...)
-{
-    if (w->quiet)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    fprintf(stderr, "rayfarm-worker[%ld]: ", (long)getpid());
-    vfprintf(stderr, fmt, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
 
 /* ---- cache (callers hold mu) ---------------------------------------------- */
 
@@ -517,7 +497,7 @@ static void on_bundle(conn_t *c, const proto_msg_t *m)
     }
     char hex[2 * BUNDLE_HASH_LEN + 1];
     bundle_hash_hex(m->hash, hex);
-    logf_(w, "cached bundle %.12s (%zu bytes)", hex, m->blob_len);
+    log_info(&w->log, "cached bundle %.12s (%zu bytes)", hex, m->blob_len);
     release_waiting(c, m->hash, NULL);
 }
 
@@ -581,10 +561,10 @@ static void flush_results(conn_t *c)
                 m.blob = r->pixels;
                 m.blob_len = r->len;
                 if (send_msg(c, &m) < 0)
-                    logf_(w, "could not send the result of job %llu band %u",
+                    log_info(&w->log, "could not send the result of job %llu band %u",
                           (unsigned long long)r->t.job, r->t.band);
             } else {
-                logf_(w, "job %llu band %u failed: %s", (unsigned long long)r->t.job, r->t.band,
+                log_info(&w->log, "job %llu band %u failed: %s", (unsigned long long)r->t.job, r->t.band,
                       r->err);
                 send_fail(c, r->t.job, r->t.band, r->err);
             }
@@ -601,14 +581,14 @@ static void on_message(conn_t *c, frames_t *fr, double now)
     char err[256];
     int rc = proto_decode(fr, &m, err, sizeof err);
     if (rc == PROTO_EVERSION) {
-        fprintf(stderr, "rayfarm-worker: master refused us: %s%s%s\n", err,
-                m.cmd == PROTO_ERROR ? ": " : "", m.cmd == PROTO_ERROR ? m.text : "");
+        log_error(&c->w->log, "master refused us: %s%s%s", err, m.cmd == PROTO_ERROR ? ": " : "",
+                  m.cmd == PROTO_ERROR ? m.text : "");
         c->fatal = true;
         proto_msg_release(&m);
         return;
     }
     if (rc != PROTO_OK) {
-        logf_(c->w, "dropped a malformed message: %s", err);
+        log_info(&c->w->log, "dropped a malformed message: %s", err);
         return;
     }
     c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
@@ -621,7 +601,7 @@ static void on_message(conn_t *c, frames_t *fr, double now)
         if (c->next_hb > now + c->heartbeat_ms / 1000.0)
             c->next_hb = now + c->heartbeat_ms / 1000.0;
         if (!c->welcomed)
-            logf_(c->w, "connected: heartbeat %d ms, credit %d", c->heartbeat_ms,
+            log_info(&c->w->log, "connected: heartbeat %d ms, credit %d", c->heartbeat_ms,
                   m.welcome.credit);
         c->welcomed = true;
         break;
@@ -637,11 +617,11 @@ static void on_message(conn_t *c, frames_t *fr, double now)
         drop_queued(c, false, m.job);
         break;
     case PROTO_ERROR:
-        fprintf(stderr, "rayfarm-worker: master refused us: %s\n", m.text);
+        log_error(&c->w->log, "master refused us: %s", m.text);
         c->fatal = true;
         break;
     default:
-        logf_(c->w, "ignored %s from the master", proto_cmd_name(m.cmd));
+        log_info(&c->w->log, "ignored %s from the master", proto_cmd_name(m.cmd));
         break;
     }
     proto_msg_release(&m);
@@ -655,7 +635,7 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
     char err[512];
     c->sock = net_dealer_connect_keys(c->net, endpoint, w->max_msg, c->keys, err, sizeof err);
     if (!c->sock) {
-        fprintf(stderr, "rayfarm-worker: connect %s\n", err);
+        log_error(&w->log, "connect %s", err);
         return -1;
     }
     c->gen++;
@@ -673,7 +653,7 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
     c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
     c->next_hb = now + c->heartbeat_ms / 1000.0;
     int rc = 0;
-    while (!stop_flag && !c->fatal) {
+    while (!sig_stopped() && !c->fatal) {
         now = stats_now();
         long timeout = (long)((c->next_hb - now) * 1000.0) + 1;
         if (timeout < 0)
@@ -704,12 +684,12 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
             c->next_hb = now + c->heartbeat_ms / 1000.0;
         }
         if (now > c->expiry) {
-            logf_(w, "master silent for %d heartbeats", c->liveness);
+            log_info(&w->log, "master silent for %d heartbeats", c->liveness);
             break;
         }
     }
     *was_welcomed = c->welcomed;
-    if (stop_flag && !c->fatal) {
+    if (sig_stopped() && !c->fatal) {
         proto_msg_t bye;
         proto_msg_init(&bye, PROTO_BYE);
         send_msg(c, &bye);
@@ -720,13 +700,6 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
     drop_queued(c, true, 0);
     net_sock_destroy(&c->sock);
     return rc;
-}
-
-static void sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    while (!stop_flag && nanosleep(&ts, &ts) != 0 && errno == EINTR)
-        ;
 }
 
 static void usage(FILE *f)
@@ -749,83 +722,71 @@ int main(int argc, char **argv)
     const char *endpoint = getenv("RAYFARM_MASTER");
     const char *threads_s = getenv("RAYFARM_THREADS");
     const char *keys_dir = NULL;
-    long hb = 1000;
-    bool quiet = false, null_render = false;
+    int hb = 1000;
+    bool null_render = false;
     load_limits_t limits = {0, 0, 0};
     long long max_msg = PROTO_MAX_MSG;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        bool has = i + 1 < argc;
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+    log_t lg = {"rayfarm-worker", true, false};
+    opt_t o;
+    opt_init(&o, argc, argv);
+    while (opt_next(&o)) {
+        long long n;
+        if (opt_flag(&o, "-h|--help")) {
             usage(stdout);
             return 0;
-        } else if (strcmp(a, "--master") == 0 && has) {
-            endpoint = argv[++i];
-        } else if (strcmp(a, "--threads") == 0 && has) {
-            threads_s = argv[++i];
-        } else if (strcmp(a, "--heartbeat") == 0 && has) {
-            char *end;
-            hb = strtol(argv[++i], &end, 10);
-            if (*end || hb < 10 || hb > 3600000) {
-                fprintf(stderr, "rayfarm-worker: --heartbeat: expected 10..3600000\n");
-                return 2;
-            }
-        } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
-            quiet = true;
-        } else if (strcmp(a, "--keys") == 0 && has) {
-            keys_dir = argv[++i];
-        } else if ((strcmp(a, "--max-prims") == 0 || strcmp(a, "--max-texels") == 0 ||
-                    strcmp(a, "--max-msg") == 0) && has) {
-            char *end;
-            errno = 0;
-            long long n = strtoll(argv[++i], &end, 10);
-            long long lo = a[6] == 'm' ? 4096 : 1, hi = a[6] == 'm' ? (1LL << 31) : (1LL << 40);
-            if (!*argv[i] || *end || errno || n < lo || n > hi) {
-                fprintf(stderr, "rayfarm-worker: %s: expected an integer in %lld..%lld\n", a, lo,
-                        hi);
-                return 2;
-            }
-            if (a[6] == 'p')
+        } else if (opt_value(&o, "--master")) {
+            endpoint = o.val;
+        } else if (opt_value(&o, "--threads")) {
+            threads_s = o.val;
+        } else if (opt_value(&o, "--heartbeat")) {
+            opt_int(&o, 10, 3600000, &hb);
+        } else if (opt_flag(&o, "-q|--quiet")) {
+            lg.quiet = true;
+        } else if (opt_value(&o, "--keys")) {
+            keys_dir = o.val;
+        } else if (opt_value(&o, "--max-prims")) {
+            if (opt_ll(&o, 1, 1LL << 40, &n) == 0)
                 limits.max_prims = (size_t)n;
-            else if (a[6] == 't')
+        } else if (opt_value(&o, "--max-texels")) {
+            if (opt_ll(&o, 1, 1LL << 40, &n) == 0)
                 limits.max_texels = (size_t)n;
-            else
-                max_msg = n;
-        } else if (strcmp(a, "--null-render") == 0) {
+        } else if (opt_value(&o, "--max-msg")) {
+            opt_ll(&o, 4096, 1LL << 31, &max_msg);
+        } else if (opt_flag(&o, "--null-render")) {
             null_render = true;
         } else {
-            fprintf(stderr, "rayfarm-worker: unexpected argument '%s'\n", a);
+            log_error(&lg, "unexpected argument '%s'", o.arg);
             usage(stderr);
+            return 2;
+        }
+        if (o.failed) {
+            log_error(&lg, "%s", o.err);
             return 2;
         }
     }
     if (!endpoint || !*endpoint) {
-        fprintf(stderr, "rayfarm-worker: --master ENDPOINT (or RAYFARM_MASTER) is required\n");
+        log_error(&lg, "--master ENDPOINT (or RAYFARM_MASTER) is required");
         return 2;
     }
     static net_keys_t keys;
     bool use_keys;
     char kerr[512];
     if (net_keys_member(&keys, keys_dir, NET_ROLE_WORKER, &use_keys, kerr, sizeof kerr) < 0) {
-        fprintf(stderr, "rayfarm-worker: keys: %s\n", kerr);
+        log_error(&lg, "keys: %s", kerr);
         return 1;
     }
     int nthreads = render_ncpus();
-    if (threads_s && *threads_s) {
-        char *end;
-        long n = strtol(threads_s, &end, 10);
-        if (*end || n < 1 || n > PROTO_MAX_THREADS) {
-            fprintf(stderr, "rayfarm-worker: threads: expected 1..%d, got '%s'\n",
-                    PROTO_MAX_THREADS, threads_s);
-            return 2;
-        }
-        nthreads = (int)n;
+    if (threads_s && *threads_s &&
+        opt_parse_int("threads", threads_s, 1, PROTO_MAX_THREADS, &nthreads, kerr, sizeof kerr) <
+            0) {
+        log_error(&lg, "%s", kerr);
+        return 2;
     }
 
     static worker_t w;
     memset(&w, 0, sizeof w);
     w.nthreads = nthreads;
-    w.quiet = quiet;
+    w.log = lg;
     w.null_render = null_render;
     w.limits = limits;
     w.max_msg = (size_t)max_msg;
@@ -833,37 +794,28 @@ int main(int argc, char **argv)
     pthread_cond_init(&w.cv_task, NULL);
     pthread_cond_init(&w.cv_cache, NULL);
     if (pipe(w.wake) < 0) {
-        perror("rayfarm-worker: pipe");
+        log_error(&w.log, "pipe: %s", strerror(errno));
         return 1;
     }
     fcntl(w.wake[0], F_SETFL, O_NONBLOCK);
     fcntl(w.wake[1], F_SETFL, O_NONBLOCK);
 
     /* Render threads never take the signals; the main thread does. */
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &block, &old);
+    sigset_t old;
+    sig_block_stop(&old);
     pthread_t *th = calloc((size_t)nthreads, sizeof *th);
     int started = 0;
     for (; th && started < nthreads; started++)
         if (pthread_create(&th[started], NULL, render_thread, &w) != 0)
             break;
-    pthread_sigmask(SIG_SETMASK, &old, NULL);
+    sig_restore_mask(&old);
     int status = 0;
     if (started == 0) {
-        fprintf(stderr, "rayfarm-worker: could not start render threads\n");
+        log_error(&w.log, "could not start render threads");
         status = 1;
         goto out_threads;
     }
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
-    signal(SIGPIPE, SIG_IGN);
+    sig_catch_stop();
 
     char err[512];
     conn_t c;
@@ -872,13 +824,13 @@ int main(int argc, char **argv)
     c.keys = use_keys ? &keys : NULL;
     c.net = net_new(err, sizeof err);
     if (!c.net) {
-        fprintf(stderr, "rayfarm-worker: %s\n", err);
+        log_error(&w.log, "%s", err);
         status = 1;
         goto out_threads;
     }
-    logf_(&w, "%s, %d render threads, master %s", PROTO_HEADER, started, endpoint);
+    log_info(&w.log, "%s, %d render threads, master %s", PROTO_HEADER, started, endpoint);
     long backoff = hb;
-    while (!stop_flag) {
+    while (!sig_stopped()) {
         c.heartbeat_ms = (int)hb;
         c.liveness = 3;
         bool welcomed = false;
@@ -889,9 +841,9 @@ int main(int argc, char **argv)
         }
         if (welcomed)
             backoff = c.heartbeat_ms;
-        logf_(&w, "reconnecting in %ld ms", backoff);
-        sleep_ms(backoff);
-        if (backoff < hb * BACKOFF_MAX_FACTOR)
+        log_info(&w.log, "reconnecting in %ld ms", backoff);
+        sig_sleep_ms(backoff);
+        if (backoff < (long)hb * BACKOFF_MAX_FACTOR)
             backoff *= 2;
     }
     net_destroy(&c.net);
