@@ -5,7 +5,6 @@
  * the path and the step and leaving no temporary file; directory fsync;
  * reads of regular files, refusals of the others, limits, growing files.
  */
-#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <setjmp.h>
@@ -23,21 +22,7 @@
 #include <cmocka.h>
 
 #include "base/fileio.h"
-
-/* Entries of dir other than "." and "..". */
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return -1;
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)))
-        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0)
-            n++;
-    closedir(d);
-    return n;
-}
+#include "support/dirs.h"
 
 typedef struct fixture {
     char dir[64];
@@ -62,19 +47,27 @@ static int setup(void **state)
 static int teardown(void **state)
 {
     fixture_t *f = *state;
-    DIR *d = opendir(f->dir);
-    struct dirent *e;
-    while (d && (e = readdir(d))) {
-        char p[sizeof f->dir + sizeof e->d_name + 1];
-        snprintf(p, sizeof p, "%s/%s", f->dir, e->d_name);
-        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0 && unlink(p) != 0)
-            rmdir(p);
-    }
-    if (d)
-        closedir(d);
-    rmdir(f->dir);
+    dir_remove(f->dir);
     free(f);
     return 0;
+}
+
+/* path holds exactly the len bytes want (read back with fileio_read_all,
+ * NUL after them) and has permissions mode. */
+static void check_file(const char *path, const char *want, size_t len, mode_t mode)
+{
+    char err[256] = "";
+    size_t got = 0;
+    uint8_t *b = fileio_read_all(path, NULL, 1 << 20, &got, err, sizeof err);
+    if (!b)
+        fail_msg("%s", err);
+    assert_int_equal(got, len);
+    assert_memory_equal(b, want, len);
+    assert_int_equal(b[len], 0);
+    free(b);
+    struct stat st;
+    assert_int_equal(stat(path, &st), 0);
+    assert_int_equal(st.st_mode & 0777, mode);
 }
 
 static void test_write_new_and_overwrite(void **state)
@@ -82,32 +75,15 @@ static void test_write_new_and_overwrite(void **state)
     fixture_t *f = *state;
     char err[256] = "";
     assert_int_equal(fileio_write_atomic(f->path, "hello", 5, 0644, err, sizeof err), 0);
-    assert_int_equal(count_entries(f->dir), 1);
-    size_t len = 0;
-    uint8_t *b = fileio_read_all(f->path, NULL, 100, &len, err, sizeof err);
-    assert_non_null(b);
-    assert_int_equal(len, 5);
-    assert_memory_equal(b, "hello", 6); /* with its NUL */
-    free(b);
-    struct stat st;
-    assert_int_equal(stat(f->path, &st), 0);
-    assert_int_equal(st.st_mode & 0777, 0644);
-
+    assert_int_equal(dir_count(f->dir), 1);
+    check_file(f->path, "hello", 5, 0644);
     /* overwrite: other contents, other mode, still one entry */
     assert_int_equal(fileio_write_atomic(f->path, "xy", 2, 0600, err, sizeof err), 0);
-    assert_int_equal(count_entries(f->dir), 1);
-    b = fileio_read_all(f->path, NULL, 100, &len, err, sizeof err);
-    assert_non_null(b);
-    assert_int_equal(len, 2);
-    assert_memory_equal(b, "xy", 3);
-    free(b);
-    assert_int_equal(stat(f->path, &st), 0);
-    assert_int_equal(st.st_mode & 0777, 0600);
-
+    assert_int_equal(dir_count(f->dir), 1);
+    check_file(f->path, "xy", 2, 0600);
     /* an empty file is a file */
     assert_int_equal(fileio_write_atomic(f->path, NULL, 0, 0644, err, sizeof err), 0);
-    assert_int_equal(stat(f->path, &st), 0);
-    assert_int_equal(st.st_size, 0);
+    check_file(f->path, "", 0, 0644);
 }
 
 static void test_write_missing_dir(void **state)
@@ -121,7 +97,7 @@ static void test_write_missing_dir(void **state)
     char want[320];
     snprintf(want, sizeof want, "%s: cannot create temporary file: %s", path, strerror(ENOENT));
     assert_string_equal(err, want);
-    assert_int_equal(count_entries(f->dir), 0); /* nothing made, no temporary */
+    assert_int_equal(dir_count(f->dir), 0); /* nothing made, no temporary */
     assert_int_not_equal(access(path, F_OK), 0);
 }
 
@@ -134,7 +110,7 @@ static void test_write_onto_directory(void **state)
     /* the rename fails after the temporary was written: it must go */
     assert_int_equal(fileio_write_atomic(sub, "data", 4, 0644, err, sizeof err), -1);
     assert_non_null(strstr(err, "isdir.png: rename failed: "));
-    assert_int_equal(count_entries(f->dir), 1);
+    assert_int_equal(dir_count(f->dir), 1);
     struct stat st;
     assert_int_equal(stat(sub, &st), 0);
     assert_true(S_ISDIR(st.st_mode));
@@ -161,13 +137,8 @@ static void test_write_cut_short(void **state)
     assert_int_equal(rc, -1);
     assert_int_equal(e, EFBIG);
     assert_non_null(strstr(err, "out.bin: write failed: "));
-    assert_int_equal(count_entries(f->dir), 1);
-    size_t len = 0;
-    uint8_t *b = fileio_read_all(f->path, NULL, 100, &len, err, sizeof err);
-    assert_non_null(b);
-    assert_int_equal(len, 3);
-    assert_memory_equal(b, "old", 3);
-    free(b);
+    assert_int_equal(dir_count(f->dir), 1);
+    check_file(f->path, "old", 3, 0644);
 }
 
 static void test_fsync_dir(void **state)

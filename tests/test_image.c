@@ -1,6 +1,5 @@
 /* test_image.c - framebuffer, PNG encode/decode round trips, atomic write,
  * heat map. */
-#include <dirent.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -17,20 +16,7 @@
 
 #include "load/assets.h"
 #include "render/image.h"
-
-/* Number of entries in dir other than "." and "..". */
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    assert_non_null(d);
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)) != NULL)
-        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
-            n++;
-    closedir(d);
-    return n;
-}
+#include "support/dirs.h"
 
 static image_t *round_trip(const image_t *img, int bits)
 {
@@ -152,7 +138,7 @@ static void test_write_atomic(void **state)
     for (int i = 0; i < 4 * 3 * 3; i++)
         img->rgb[i] = (float)i / 36.0f;
     assert_int_equal(image_write_png(img, path, 8, err, sizeof err), 0);
-    assert_int_equal(count_entries(dir), 1); /* no temporary left behind */
+    assert_int_equal(dir_count(dir), 1); /* no temporary left behind */
     /* the file holds exactly what image_encode_png makes */
     size_t flen = 0, mlen = 0;
     uint8_t *file = assets_slurp(path, &flen, 0, err, sizeof err);
@@ -165,7 +151,7 @@ static void test_write_atomic(void **state)
     free(mem);
     /* overwriting is atomic too */
     assert_int_equal(image_write_png(img, path, 16, err, sizeof err), 0);
-    assert_int_equal(count_entries(dir), 1);
+    assert_int_equal(dir_count(dir), 1);
     struct stat st;
     assert_int_equal(stat(path, &st), 0);
     assert_int_equal(st.st_mode & 0777, 0644);
@@ -179,7 +165,7 @@ static void test_write_atomic(void **state)
     err[0] = 0;
     assert_int_equal(image_write_png(img, sub, 8, err, sizeof err), -1);
     assert_non_null(strstr(err, "isdir.png: rename failed"));
-    assert_int_equal(count_entries(dir), 1);
+    assert_int_equal(dir_count(dir), 1);
     rmdir(sub);
 
     /* a missing directory: error naming the path, no output */
@@ -187,7 +173,7 @@ static void test_write_atomic(void **state)
     err[0] = 0;
     assert_int_equal(image_write_png(img, path, 8, err, sizeof err), -1);
     assert_non_null(strstr(err, path));
-    assert_int_equal(count_entries(dir), 0);
+    assert_int_equal(dir_count(dir), 0);
     assert_int_not_equal(access(path, F_OK), 0);
     rmdir(dir);
     image_destroy(&img);

@@ -19,7 +19,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <dirent.h>
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <sys/types.h>
@@ -27,6 +26,8 @@
 #include <unistd.h>
 
 #include <cmocka.h>
+
+#include "support/dirs.h"
 
 /* ---- rows ------------------------------------------------------------------ */
 
@@ -298,37 +299,6 @@ static char *read_text(const char *path)
     return buf;
 }
 
-/* Number of directory entries besides . and .. */
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    assert_non_null(d);
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)))
-        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0)
-            n++;
-    closedir(d);
-    return n;
-}
-
-static void remove_tree(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return;
-    struct dirent *e;
-    char path[1024];
-    while ((e = readdir(d))) {
-        if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
-            continue;
-        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
-        unlink(path);
-    }
-    closedir(d);
-    rmdir(dir);
-}
-
 static void run_row(const char *bin, const char *top, size_t i)
 {
     const row_t *r = &rows[i];
@@ -390,8 +360,8 @@ static void run_row(const char *bin, const char *top, size_t i)
     /* nothing written: no output, no temporary file */
     struct stat sb;
     assert_int_not_equal(stat(out, &sb), 0);
-    assert_int_equal(count_entries(dir), nfiles);
-    remove_tree(dir);
+    assert_int_equal(dir_count(dir), nfiles);
+    dir_remove(dir);
     unlink(errpath);
 }
 
@@ -407,7 +377,7 @@ static void test_malformed_rows(void **state)
     assert_non_null(mkdtemp(top));
     for (size_t i = 0; i < NROWS; i++)
         run_row(bin, top, i);
-    assert_int_equal(count_entries(top), 0);
+    assert_int_equal(dir_count(top), 0);
     assert_int_equal(rmdir(top), 0);
     print_message("%zu malformed inputs refused\n", NROWS);
 }

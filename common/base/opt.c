@@ -53,31 +53,32 @@ static size_t match(const char *arg, const char *names, bool allow_eq, const cha
     return 0;
 }
 
-static void set_name(opt_t *o, const char *name, size_t n)
+/* Matches the argument at hand against names and records the name
+ * matched in o->name; *eq as for match(). */
+static bool match_arg(opt_t *o, const char *names, bool allow_eq, const char **eq)
 {
+    const char *name;
+    size_t n = o->arg ? match(o->arg, names, allow_eq, &name, eq) : 0;
+    if (n == 0)
+        return false;
     if (n >= sizeof o->name)
         n = sizeof o->name - 1;
     memcpy(o->name, name, n);
     o->name[n] = 0;
+    return true;
 }
 
 bool opt_flag(opt_t *o, const char *names)
 {
-    const char *name, *eq;
-    size_t n = o->arg ? match(o->arg, names, false, &name, &eq) : 0;
-    if (n == 0)
-        return false;
-    set_name(o, name, n);
-    return true;
+    const char *eq;
+    return match_arg(o, names, false, &eq);
 }
 
 bool opt_value(opt_t *o, const char *names)
 {
-    const char *name, *eq;
-    size_t n = o->arg ? match(o->arg, names, true, &name, &eq) : 0;
-    if (n == 0)
+    const char *eq;
+    if (!match_arg(o, names, true, &eq))
         return false;
-    set_name(o, name, n);
     if (eq) {
         o->val = eq;
     } else if (o->i + 1 < o->argc) {
