@@ -81,7 +81,7 @@ static void test_quiet(void **state)
 }
 
 #define NTHREADS 4
-#define NLINES 300
+#define NLINES 2000
 #define FILLER "-----------------------------------------------------------------"
 
 static void *logger(void *arg)
@@ -92,7 +92,8 @@ static void *logger(void *arg)
     return NULL;
 }
 
-/* Every line of every thread comes out whole. */
+/* Every line of every thread comes out whole (without the lock on stderr
+ * they mix in most runs). */
 static void test_threads(void **state)
 {
     (void)state;

@@ -4,6 +4,7 @@
  * match, a missing value, and integers and doubles in and out of range
  * with the exact messages.
  */
+#include <limits.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -136,6 +137,7 @@ static void test_integers(void **state)
         {"9", 10, 3600000, 0, 0},
         {"3600001", 10, 3600000, 0, 0},
         {"", 10, 20, 0, 0},
+        {"", 0, 100, 0, 0}, /* empty is not 0 */
         {"12x", 10, 20, 0, 0},
         {"1.5", 0, 20, 0, 0},
         {"0x10", 0, 100, 0, 0},
@@ -143,6 +145,9 @@ static void test_integers(void **state)
         {"15 ", 0, 100, 0, 0},
         {"99999999999999999999999", 0, 1LL << 40, 0, 0},
         {"-99999999999999999999999", -(1LL << 40), 0, 0, 0},
+        {"9223372036854775807", LLONG_MIN, LLONG_MAX, 1, LLONG_MAX},
+        {"9223372036854775808", LLONG_MIN, LLONG_MAX, 0, 0}, /* ERANGE, whatever the range */
+        {"-9223372036854775809", LLONG_MIN, LLONG_MAX, 0, 0},
     };
     for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
         long long out = -777;

@@ -178,10 +178,8 @@ uint8_t *fileio_read_all(const char *path, const char *label, size_t max, size_t
             break;
         n += (size_t)r;
     }
-    if (n > max) {
-        err_set(err, errlen, "%s: file too large (limit %zu bytes)", label, max);
-        goto fail;
-    }
+    /* n <= max here: at most max + 1 bytes fit, and max + 1 fills the
+     * buffer, which the check at the top of the loop refuses. */
     close(fd);
     buf[n] = 0;
     *len = n;
