@@ -39,6 +39,7 @@
 #include "farm/proto.h"
 #include "load/assets.h"
 #include "render/image.h"
+#include "support/dirs.h"
 
 #define SCENE "scenes/seed.json"
 #define MAX_PIDS 32
@@ -865,19 +866,6 @@ static int children_of(pid_t pid, pid_t *out, int max)
     return n;
 }
 
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return -1;
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)))
-        n += strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0;
-    closedir(d);
-    return n;
-}
-
 /* (6b) `render --workers 2` stopped by SIGTERM mid-render leaves no process
  * and no temporary file behind. */
 static void test_render_workers_sigterm(void **state)
@@ -901,7 +889,7 @@ static void test_render_workers_sigterm(void **state)
     pid_t kids[8];
     int nk = 0;
     double deadline = stats_now() + DEADLINE_S;
-    while ((nk = children_of(r, kids, 8)) < 3 || count_entries(tmp) < 1) {
+    while ((nk = children_of(r, kids, 8)) < 3 || dir_count(tmp) < 1) {
         assert_true(stats_now() < deadline);
         assert_int_equal(waitpid(r, NULL, WNOHANG), 0); /* still rendering */
         sleep_ms(20);
@@ -910,7 +898,7 @@ static void test_render_workers_sigterm(void **state)
     assert_int_equal(reap(f, r, DEADLINE_S), 1);
     for (int i = 0; i < nk; i++)
         assert_true(kill(kids[i], 0) < 0 && errno == ESRCH);
-    assert_int_equal(count_entries(tmp), 0);
+    assert_int_equal(dir_count(tmp), 0);
     struct stat sb;
     assert_true(stat(path_in(f, "never.png"), &sb) < 0);
 }
