@@ -562,10 +562,10 @@ static void flush_results(conn_t *c)
                 m.blob_len = r->len;
                 if (send_msg(c, &m) < 0)
                     log_info(&w->log, "could not send the result of job %llu band %u",
-                          (unsigned long long)r->t.job, r->t.band);
+                             (unsigned long long)r->t.job, r->t.band);
             } else {
-                log_info(&w->log, "job %llu band %u failed: %s", (unsigned long long)r->t.job, r->t.band,
-                      r->err);
+                log_info(&w->log, "job %llu band %u failed: %s", (unsigned long long)r->t.job,
+                         r->t.band, r->err);
                 send_fail(c, r->t.job, r->t.band, r->err);
             }
         }
@@ -602,7 +602,7 @@ static void on_message(conn_t *c, frames_t *fr, double now)
             c->next_hb = now + c->heartbeat_ms / 1000.0;
         if (!c->welcomed)
             log_info(&c->w->log, "connected: heartbeat %d ms, credit %d", c->heartbeat_ms,
-                  m.welcome.credit);
+                     m.welcome.credit);
         c->welcomed = true;
         break;
     case PROTO_M_HEARTBEAT:
@@ -777,8 +777,8 @@ int main(int argc, char **argv)
     }
     int nthreads = render_ncpus();
     if (threads_s && *threads_s &&
-        opt_parse_int("threads", threads_s, 1, PROTO_MAX_THREADS, &nthreads, kerr, sizeof kerr) <
-            0) {
+        opt_parse_int("threads", threads_s, 1, PROTO_MAX_THREADS, &nthreads, kerr,
+                      sizeof kerr) < 0) {
         log_error(&lg, "%s", kerr);
         return 2;
     }
