@@ -1,6 +1,6 @@
 /*
  * mktexture.c - writes scenes/assets/grid.png and scenes/assets/bricks.png,
- * the 64x64 textures of the example scenes, with common/image.c.
+ * the 64x64 textures of the example scenes, with common/render/image.c.
  *
  *   make BUILD=build build/librayfarm.a
  *   cc -std=c11 -Icommon scripts/mktexture.c build/librayfarm.a -lpng -lm -o /tmp/mktexture

@@ -1,5 +1,5 @@
 /*
- * test_json.c - the JSON scene loader (common/scene_json.c): every object
+ * test_json.c - the JSON scene loader (common/load/scene_json.c): every object
  * type, materials and textures, transforms, limits, a table of malformed
  * scenes with their exact messages, syntax errors with line and column,
  * and the example scenes under scenes/.

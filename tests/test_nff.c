@@ -1,5 +1,5 @@
 /*
- * test_nff.c - the NFF reader (common/scene_nff.c): one test per record
+ * test_nff.c - the NFF reader (common/load/scene_nff.c): one test per record
  * kind, both 'c' layouts, concave polygons, SPD light defaults, smooth
  * polygon patches, bounding groups, a table of malformed inputs with their
  * exact messages, and the two SPD sample scenes (../shared/spd/).

@@ -1,5 +1,5 @@
 /*
- * test_numparse.c - rf_strtod() (common/numparse.c) against glibc strtod():
+ * test_numparse.c - rf_strtod() (common/base/numparse.c) against glibc strtod():
  * the same double bit for bit, the same end pointer and the same errno, on
  * a list of tricky inputs and on 200000 deterministic random numbers in the
  * formats NFF and OBJ files use, plus random digit strings around the fast
