@@ -13,9 +13,9 @@
 
 #include <sodium.h>
 
+#include "base/array.h"
 #include "base/fileio.h"
 #include "farm/bundle.h"
-#include "load/assets.h"
 
 #define REC_MAGIC "RFB2"
 #define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)
@@ -173,7 +173,7 @@ static int load_one(const char *dir, uint64_t id, journal_job_t *jj, char *err, 
     memset(jj, 0, sizeof *jj);
     jj->id = id;
     job_path(p, sizeof p, dir, id, "job.json");
-    uint8_t *js = assets_slurp(p, &len, PROTO_MAX_JSON, err, errlen);
+    uint8_t *js = fileio_read_all(p, NULL, PROTO_MAX_JSON, &len, err, errlen);
     if (!js)
         return -1;
     int rc = proto_job_from_json((const char *)js, len, &jj->spec, err, errlen);
@@ -183,7 +183,7 @@ static int load_one(const char *dir, uint64_t id, journal_job_t *jj, char *err, 
     jj->state = JOB_QUEUED;
     job_path(p, sizeof p, dir, id, "end");
     char e2[256];
-    uint8_t *end = assets_slurp(p, &len, 4096, e2, sizeof e2);
+    uint8_t *end = fileio_read_all(p, NULL, 4096, &len, e2, sizeof e2);
     if (end) {
         char *nl = strchr((char *)end, '\n');
         if (nl) {
@@ -200,12 +200,12 @@ static int load_one(const char *dir, uint64_t id, journal_job_t *jj, char *err, 
     }
     if (jj->state == JOB_DONE) {
         job_path(p, sizeof p, dir, id, "result.png");
-        jj->png = assets_slurp(p, &jj->png_len, MAX_FILE, err, errlen);
+        jj->png = fileio_read_all(p, NULL, MAX_FILE, &jj->png_len, err, errlen);
         if (!jj->png)
             return -1;
     } else if (jj->state == JOB_QUEUED) {
         job_path(p, sizeof p, dir, id, "bundle");
-        jj->bundle = assets_slurp(p, &jj->bundle_len, MAX_FILE, err, errlen);
+        jj->bundle = fileio_read_all(p, NULL, MAX_FILE, &jj->bundle_len, err, errlen);
         if (!jj->bundle)
             return -1;
         char name[BUNDLE_MAX_NAME + 1];
@@ -240,13 +240,8 @@ int journal_load(const char *dir, void (*on_job)(void *ctx, journal_job_t *jj), 
         unsigned long long v = strtoull(e->d_name, &endp, 10);
         if (e->d_name[0] < '1' || e->d_name[0] > '9' || *endp || errno || v == 0)
             continue;
-        if (n == cap) {
-            cap = cap ? 2 * cap : 64;
-            uint64_t *t = realloc(ids, cap * sizeof *t);
-            if (!t)
-                break;
-            ids = t;
-        }
+        if (ARRAY_RESERVE(ids, cap, n + 1, 64, ARRAY_NO_MAX) != 0)
+            break;
         ids[n++] = v;
     }
     closedir(d);
@@ -278,7 +273,7 @@ long journal_read_bands(const char *dir, uint64_t id, int width, int height, jou
     char p[4096], err[256];
     size_t len;
     job_path(p, sizeof p, dir, id, "bands");
-    uint8_t *b = assets_slurp(p, &len, SIZE_MAX / 2, err, sizeof err);
+    uint8_t *b = fileio_read_all(p, NULL, SIZE_MAX / 2, &len, err, sizeof err);
     if (!b)
         return 0;
     long n = 0;

@@ -16,7 +16,6 @@
  * docs/protocol.md describes the whole protocol.
  */
 #include <errno.h>
-#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,13 +23,18 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "farm/bundle.h"
-#include "render/image.h"
-#include "journal.h"
+#include "base/array.h"
+#include "base/err.h"
+#include "base/fileio.h"
+#include "base/log.h"
+#include "base/opt.h"
+#include "base/sig.h"
 #include "base/stats.h"
+#include "farm/bundle.h"
 #include "farm/net.h"
 #include "farm/proto.h"
-#include "render/report.h"
+#include "render/image.h"
+#include "journal.h"
 #include "sched.h"
 
 #define MAX_JOBS_KEPT 256     /* finished jobs kept for clients; oldest forgotten */
@@ -89,7 +93,7 @@ typedef struct master {
     int heartbeat_ms, liveness;
     double next_hb;              /* when the next heartbeats go out */
     const char *state_dir;
-    bool quiet;
+    log_t log;                   /* "rayfarm-master: " lines; quiet with -q */
     sched_t *sched;              /* bands, credits, copies, priorities, blocklists */
     job_t **jobs;
     size_t njobs, cap_jobs;
@@ -99,26 +103,6 @@ typedef struct master {
     uint64_t next_worker_id;
     uint64_t garbage, duplicates, stale;
 } master_t;
-
-static volatile sig_atomic_t stop_flag;
-
-static void on_signal(int sig)
-{
-    (void)sig;
-    stop_flag = 1;
-}
-
-static void logf_(master_t *m, const char *fmt, ...)
-{
-    if (m->quiet)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    fprintf(stderr, "rayfarm-master: ");
-    vfprintf(stderr, fmt, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
 
 /* ---- sending -------------------------------------------------------------- */
 
@@ -154,7 +138,7 @@ static void send_reply(master_t *m, const uint8_t *ident, size_t ident_len, prot
     msg.blob = blob;
     msg.blob_len = blob_len;
     if (send_to(m, ident, ident_len, &msg) < 0)
-        logf_(m, "could not send a reply (client gone?)");
+        log_info(&m->log, "could not send a reply (client gone?)");
 }
 
 static void reply_error(master_t *m, const uint8_t *ident, size_t ident_len, const char *fmt,
@@ -286,7 +270,7 @@ static void job_finish(master_t *m, job_t *j, int state, double now)
     char err[512];
     if (m->state_dir && journal_job_end(m->state_dir, j->id, state, j->error, j->png, j->png_len,
                                         err, sizeof err) < 0)
-        logf_(m, "state: %s", err);
+        log_info(&m->log, "state: %s", err);
 }
 
 /* All rows are in: encode the PNG, the job is done (or failed). */
@@ -296,12 +280,12 @@ static void job_complete(master_t *m, job_t *j, double now)
     if (encode_image(m, j, &j->png, &j->png_len, err, sizeof err) < 0) {
         snprintf(j->error, sizeof j->error, "encoding the PNG: %.200s", err);
         job_finish(m, j, JOB_FAILED, now);
-        logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
+        log_info(&m->log, "job %llu failed: %s", (unsigned long long)j->id, j->error);
         return;
     }
     job_finish(m, j, JOB_DONE, now);
-    logf_(m, "job %llu done: %u bands, %.3f s", (unsigned long long)j->id, j->bands_done,
-          j->t_end - j->t_submit);
+    log_info(&m->log, "job %llu done: %u bands, %.3f s", (unsigned long long)j->id, j->bands_done,
+             j->t_end - j->t_submit);
 }
 
 /* ---- workers -------------------------------------------------------------- */
@@ -324,10 +308,10 @@ static worker_t *worker_find(master_t *m, const uint8_t *ident, size_t len, size
 static void worker_remove(master_t *m, size_t index, const char *why)
 {
     worker_t *w = m->workers[index];
-    logf_(m, "worker %llu (%s) %s; %d bands re-queued", (unsigned long long)w->id, w->name, why,
-          sched_worker_inflight(w->sw));
+    log_info(&m->log, "worker %llu (%s) %s; %d bands re-queued", (unsigned long long)w->id, w->name,
+             why, sched_worker_inflight(w->sw));
     if (sched_worker_remove(m->sched, &w->sw) < 0)
-        logf_(m, "out of memory re-queueing a band");
+        log_info(&m->log, "out of memory re-queueing a band");
     free(w);
     m->workers[index] = m->workers[--m->nworkers];
 }
@@ -360,7 +344,7 @@ static int send_task(void *ctx, const sched_task_t *t)
 static void dispatch(master_t *m)
 {
     if (sched_dispatch(m->sched, send_task, m) > 0)
-        logf_(m, "out of memory");
+        log_info(&m->log, "out of memory");
 }
 
 /* ---- worker messages ------------------------------------------------------ */
@@ -375,14 +359,8 @@ static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto
         send_error(m, ident, ilen, "master: too many workers");
         return;
     }
-    if (m->nworkers == m->cap_workers) {
-        size_t cap = m->cap_workers ? 2 * m->cap_workers : 16;
-        worker_t **ws = realloc(m->workers, cap * sizeof *ws);
-        if (!ws)
-            return;
-        m->workers = ws;
-        m->cap_workers = cap;
-    }
+    if (ARRAY_RESERVE(m->workers, m->cap_workers, m->nworkers + 1, 16, MAX_WORKERS) != 0)
+        return;
     worker_t *w = calloc(1, sizeof *w);
     if (!w)
         return;
@@ -399,8 +377,8 @@ static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto
     w->last_seen = now;
     w->expiry = now + m->liveness * m->heartbeat_ms / 1000.0;
     m->workers[m->nworkers++] = w;
-    logf_(m, "worker %llu (%s) joined: %d threads, credit %d", (unsigned long long)w->id, w->name,
-          sched_worker_threads(w->sw), sched_worker_credit(w->sw));
+    log_info(&m->log, "worker %llu (%s) joined: %d threads, credit %d", (unsigned long long)w->id,
+             w->name, sched_worker_threads(w->sw), sched_worker_credit(w->sw));
     proto_msg_t r;
     proto_msg_init(&r, PROTO_WELCOME);
     r.welcome.heartbeat_ms = m->heartbeat_ms;
@@ -445,11 +423,11 @@ static int on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double no
     if (bad) {
         m->bad_results++;
         m->garbage++;
-        logf_(m, "worker %llu (%s): result for job %llu band %u %s; worker dropped",
-              (unsigned long long)w->id, w->name, (unsigned long long)j->id, msg->band, bad);
+        log_info(&m->log, "worker %llu (%s): result for job %llu band %u %s; worker dropped",
+                 (unsigned long long)w->id, w->name, (unsigned long long)j->id, msg->band, bad);
         if (sched_band_bad(w->sw, j->sj, msg->band))
-            logf_(m, "worker %s refused for job %llu after %d bad results", w->name,
-                  (unsigned long long)j->id, SCHED_MAX_STRIKES);
+            log_info(&m->log, "worker %s refused for job %llu after %d bad results", w->name,
+                     (unsigned long long)j->id, SCHED_MAX_STRIKES);
         return -1;
     }
     if (!sched_band_done(j->sj, msg->band)) {
@@ -465,7 +443,7 @@ static int on_result(master_t *m, worker_t *w, const proto_msg_t *msg, double no
     char err[512];
     if (m->state_dir && journal_band(m->state_dir, j->id, y0, y1, msg->width, &msg->counters,
                                      msg->render_s, msg->blob, err, sizeof err) < 0)
-        logf_(m, "state: %s", err);
+        log_info(&m->log, "state: %s", err);
     if (j->rows_done == (uint32_t)j->spec.rs.height)
         job_complete(m, j, now);
     return 0;
@@ -477,7 +455,7 @@ static void on_fail(master_t *m, worker_t *w, const proto_msg_t *msg, double now
     if (!j || !job_active(j))
         return;
     snprintf(j->error, sizeof j->error, "worker %llu: %.200s", (unsigned long long)w->id, msg->text);
-    logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
+    log_info(&m->log, "job %llu failed: %s", (unsigned long long)j->id, j->error);
     job_finish(m, j, JOB_FAILED, now);
 }
 
@@ -581,8 +559,8 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
                             msg->jobspec.token, (unsigned long long)o->id);
                 return;
             }
-            logf_(m, "job %llu: SUBMIT received again (token %.12s), no new job",
-                  (unsigned long long)o->id, msg->jobspec.token);
+            log_info(&m->log, "job %llu: SUBMIT received again (token %.12s), no new job",
+                     (unsigned long long)o->id, msg->jobspec.token);
             reply_job(m, ident, ilen, o->id);
             return;
         }
@@ -596,15 +574,9 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
                     MAX_ACTIVE_JOBS);
         return;
     }
-    if (m->njobs == m->cap_jobs) {
-        size_t cap = m->cap_jobs ? 2 * m->cap_jobs : 16;
-        job_t **js = realloc(m->jobs, cap * sizeof *js);
-        if (!js) {
-            reply_error(m, ident, ilen, "master: out of memory");
-            return;
-        }
-        m->jobs = js;
-        m->cap_jobs = cap;
+    if (ARRAY_RESERVE(m->jobs, m->cap_jobs, m->njobs + 1, 16, ARRAY_NO_MAX) != 0) {
+        reply_error(m, ident, ilen, "master: out of memory");
+        return;
     }
     job_t *j = calloc(1, sizeof *j);
     if (j) {
@@ -631,12 +603,12 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
     char jerr[512];
     if (m->state_dir && journal_job_add(m->state_dir, j->id, &j->spec, j->bundle, j->bundle_len,
                                         jerr, sizeof jerr) < 0)
-        logf_(m, "state: job %llu not journalled: %s", (unsigned long long)j->id, jerr);
+        log_info(&m->log, "state: job %llu not journalled: %s", (unsigned long long)j->id, jerr);
     char hex[2 * BUNDLE_HASH_LEN + 1];
     bundle_hash_hex(j->hash, hex);
-    logf_(m, "job %llu queued: %s %dx%d, bundle %.12s (%zu bytes), priority %d",
-          (unsigned long long)j->id, j->spec.scene, j->spec.rs.width, j->spec.rs.height, hex,
-          j->bundle_len, j->spec.priority);
+    log_info(&m->log, "job %llu queued: %s %dx%d, bundle %.12s (%zu bytes), priority %d",
+             (unsigned long long)j->id, j->spec.scene, j->spec.rs.width, j->spec.rs.height, hex,
+             j->bundle_len, j->spec.priority);
     reply_job(m, ident, ilen, j->id);
 }
 
@@ -729,7 +701,7 @@ static void on_cancel(master_t *m, const uint8_t *ident, size_t ilen, const prot
     if (job_active(j)) {
         snprintf(j->error, sizeof j->error, "cancelled");
         job_finish(m, j, JOB_CANCELLED, now);
-        logf_(m, "job %llu cancelled", (unsigned long long)j->id);
+        log_info(&m->log, "job %llu cancelled", (unsigned long long)j->id);
         r.ok = true;
     } else {
         snprintf(r.error, sizeof r.error, "job %llu is already %s", (unsigned long long)j->id,
@@ -794,14 +766,8 @@ static void recover_job(void *ctx, journal_job_t *jj)
 {
     master_t *m = ctx;
     double now = stats_now();
-    if (m->njobs == m->cap_jobs) {
-        size_t cap = m->cap_jobs ? 2 * m->cap_jobs : 16;
-        job_t **js = realloc(m->jobs, cap * sizeof *js);
-        if (!js)
-            return;
-        m->jobs = js;
-        m->cap_jobs = cap;
-    }
+    if (ARRAY_RESERVE(m->jobs, m->cap_jobs, m->njobs + 1, 16, ARRAY_NO_MAX) != 0)
+        return;
     job_t *j = calloc(1, sizeof *j);
     if (j)
         j->sj = sched_job_add(m->sched, jj->id, jj->spec.priority, (uint32_t)jj->spec.rs.height,
@@ -860,8 +826,8 @@ static void recover_job(void *ctx, journal_job_t *jj)
     }
     free(r.rows);
     j->state = j->rows_done > 0 ? JOB_RUNNING : JOB_QUEUED;
-    logf_(m, "job %llu resumed from %s: %ld bands (%u of %u rows) already done",
-          (unsigned long long)j->id, m->state_dir, n, j->rows_done, h);
+    log_info(&m->log, "job %llu resumed from %s: %ld bands (%u of %u rows) already done",
+             (unsigned long long)j->id, m->state_dir, n, j->rows_done, h);
     if (j->rows_done == h)
         job_complete(m, j, now);
 }
@@ -894,8 +860,8 @@ static bool role_allows(master_t *m, const uint8_t *ident, size_t ilen, int cmd,
         return true; /* counted as garbage below */
     m->wrong_role++;
     if (m->wrong_role <= 20 || m->wrong_role % 1000 == 0)
-        logf_(m, "refused %s from a %s key (%llu so far)", proto_cmd_name(cmd),
-              user[0] ? user : "unknown", (unsigned long long)m->wrong_role);
+        log_info(&m->log, "refused %s from a %s key (%llu so far)", proto_cmd_name(cmd),
+                 user[0] ? user : "unknown", (unsigned long long)m->wrong_role);
     if (cmd == PROTO_HELLO)
         send_error(m, ident, ilen, "master: a %s key may not serve as a worker",
                    user[0] ? user : "unknown");
@@ -919,7 +885,7 @@ static void handle(master_t *m, frames_t *fr, const char *user, double now)
     char err[256];
     int rc = proto_decode(fr, &msg, err, sizeof err);
     if (rc == PROTO_EVERSION) {
-        logf_(m, "refused a peer: %s", err);
+        log_info(&m->log, "refused a peer: %s", err);
         if (msg.cmd != PROTO_ERROR) /* never answer an error with an error */
             send_error(m, id.data, id.len, "%s", err);
         goto out;
@@ -927,8 +893,8 @@ static void handle(master_t *m, frames_t *fr, const char *user, double now)
     if (rc != PROTO_OK) {
         m->garbage++;
         if (m->garbage <= 20 || m->garbage % 1000 == 0)
-            logf_(m, "dropped a malformed message (%llu so far): %s",
-                  (unsigned long long)m->garbage, err);
+            log_info(&m->log, "dropped a malformed message (%llu so far): %s",
+                     (unsigned long long)m->garbage, err);
         goto out;
     }
     if (!role_allows(m, id.data, id.len, msg.cmd, user))
@@ -979,7 +945,7 @@ static void handle(master_t *m, frames_t *fr, const char *user, double now)
         on_workers(m, id.data, id.len, now);
         break;
     case PROTO_ERROR:
-        logf_(m, "a peer reported: %s", msg.text);
+        log_info(&m->log, "a peer reported: %s", msg.text);
         break;
     default:
         m->garbage++; /* a master's own command sent to it */
@@ -1021,7 +987,7 @@ static void purge(master_t *m, double now)
 static int run(master_t *m)
 {
     m->next_hb = stats_now() + m->heartbeat_ms / 1000.0;
-    while (!stop_flag) {
+    while (!sig_stopped()) {
         double now = stats_now();
         long timeout = (long)((m->next_hb - now) * 1000.0) + 1;
         if (timeout < 0)
@@ -1030,7 +996,7 @@ static int run(master_t *m)
         if (m->zap)
             items[1].sock = net_zap_sock(m->zap);
         if (net_poll(items, m->zap ? 2 : 1, timeout) < 0) {
-            fprintf(stderr, "rayfarm-master: poll failed\n");
+            log_error(&m->log, "poll failed");
             return -1;
         }
         net_pollitem_t it = items[0];
@@ -1039,12 +1005,12 @@ static int run(master_t *m)
             char who[128];
             while ((z = net_zap_handle(m->zap, who, sizeof who)) >= 0) {
                 if (z == 0 && (++m->refused <= 20 || m->refused % 1000 == 0))
-                    logf_(m, "refused peer %s: not in the allowlist (%llu so far)", who,
-                          (unsigned long long)m->refused);
+                    log_info(&m->log, "refused peer %s: not in the allowlist (%llu so far)", who,
+                             (unsigned long long)m->refused);
             }
         }
         /* Every pending message, but bounded so heartbeats keep flowing. */
-        for (int k = 0; it.readable && k < 10000 && !stop_flag; k++) {
+        for (int k = 0; it.readable && k < 10000 && !sig_stopped(); k++) {
             frames_t fr;
             int rc = net_recv(m->sock, &fr, false);
             if (rc == 1)
@@ -1089,13 +1055,13 @@ static void usage(FILE *f)
             PROTO_MAX_MSG, DEFAULT_MAX_BUNDLE, PROTO_MAX_PIXELS);
 }
 
-static int write_endpoint_file(const char *path, const char *endpoint)
+static int write_endpoint_file(const master_t *m, const char *path, const char *endpoint)
 {
     char err[512];
     char line[1100];
     int n = snprintf(line, sizeof line, "%s\n", endpoint);
-    if (report_write_file(path, line, (size_t)n, err, sizeof err) < 0) {
-        fprintf(stderr, "rayfarm-master: %s\n", err);
+    if (fileio_write_atomic(path, line, (size_t)n, 0644, err, sizeof err) < 0) {
+        log_error(&m->log, "%s", err);
         return -1;
     }
     return 0;
@@ -1114,8 +1080,10 @@ static bool endpoint_local(const char *ep)
            strncmp(h, "[::1]:", 6) == 0;
 }
 
-/* --max-image: PIXELS, or WxH (both sides at most, and W x H pixels). */
-static int parse_image_limit(const char *v, uint64_t *pixels, int *mw, int *mh)
+/* --max-image: PIXELS, or WxH (both sides at most, and W x H pixels).
+ * 0, or -1 with err. */
+static int parse_image_limit(const char *v, uint64_t *pixels, int *mw, int *mh, char *err,
+                             size_t errlen)
 {
     char *end;
     errno = 0;
@@ -1139,27 +1107,16 @@ static int parse_image_limit(const char *v, uint64_t *pixels, int *mw, int *mh)
     *mw = *mh = 0;
     return 0;
 bad:
-    fprintf(stderr, "rayfarm-master: --max-image: expected PIXELS (1..%u) or WxH (sides <= %d)\n",
-            PROTO_MAX_PIXELS, PROTO_MAX_SIDE);
+    err_set(err, errlen, "--max-image: expected PIXELS (1..%u) or WxH (sides <= %d), got '%s'",
+            PROTO_MAX_PIXELS, PROTO_MAX_SIDE, v);
     return -1;
-}
-
-static int parse_long(const char *opt, const char *v, long lo, long hi, long *out)
-{
-    char *end;
-    long n = strtol(v, &end, 10);
-    if (!*v || *end || n < lo || n > hi) {
-        fprintf(stderr, "rayfarm-master: %s: expected an integer in %ld..%ld\n", opt, lo, hi);
-        return -1;
-    }
-    *out = n;
-    return 0;
 }
 
 int main(int argc, char **argv)
 {
     master_t m;
     memset(&m, 0, sizeof m);
+    m.log = (log_t){"rayfarm-master", false, false};
     m.heartbeat_ms = 1000;
     m.liveness = 3;
     m.max_bundle = DEFAULT_MAX_BUNDLE;
@@ -1167,130 +1124,131 @@ int main(int argc, char **argv)
     const char *bind = NULL, *epfile = NULL, *keys_dir = NULL;
     const char *ins = getenv("RAYFARM_INSECURE");
     bool insecure = ins && *ins && strcmp(ins, "0") != 0;
-    long maxmsg = PROTO_MAX_MSG, v;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        bool has = i + 1 < argc;
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+    long long maxmsg = PROTO_MAX_MSG;
+    char err[512];
+    opt_t o;
+    opt_init(&o, argc, argv);
+    while (opt_next(&o)) {
+        long long n;
+        if (opt_flag(&o, "-h|--help")) {
             usage(stdout);
             return 0;
-        } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
-            m.quiet = true;
-        } else if (strcmp(a, "--bind") == 0 && has) {
-            bind = argv[++i];
-        } else if (strcmp(a, "--state") == 0 && has) {
-            m.state_dir = argv[++i];
-        } else if (strcmp(a, "--keys") == 0 && has) {
-            keys_dir = argv[++i];
-        } else if (strcmp(a, "--endpoint-file") == 0 && has) {
-            epfile = argv[++i];
-        } else if (strcmp(a, "--heartbeat") == 0 && has) {
-            if (parse_long(a, argv[++i], 10, 3600000, &v) < 0)
+        } else if (opt_flag(&o, "-q|--quiet")) {
+            m.log.quiet = true;
+        } else if (opt_value(&o, "--bind")) {
+            bind = o.val;
+        } else if (opt_value(&o, "--state")) {
+            m.state_dir = o.val;
+        } else if (opt_value(&o, "--keys")) {
+            keys_dir = o.val;
+        } else if (opt_value(&o, "--endpoint-file")) {
+            epfile = o.val;
+        } else if (opt_value(&o, "--heartbeat")) {
+            opt_int(&o, 10, 3600000, &m.heartbeat_ms);
+        } else if (opt_value(&o, "--liveness")) {
+            opt_int(&o, 1, 1000, &m.liveness);
+        } else if (opt_value(&o, "--max-msg")) {
+            opt_ll(&o, 4096, 1LL << 31, &maxmsg);
+        } else if (opt_value(&o, "--max-bundle")) {
+            if (opt_ll(&o, 1024, 1LL << 31, &n) == 0)
+                m.max_bundle = (size_t)n;
+        } else if (opt_value(&o, "--max-image")) {
+            if (!o.failed &&
+                parse_image_limit(o.val, &m.max_pixels, &m.max_w, &m.max_h, err, sizeof err) < 0) {
+                log_error(&m.log, "%s", err);
                 return 2;
-            m.heartbeat_ms = (int)v;
-        } else if (strcmp(a, "--liveness") == 0 && has) {
-            if (parse_long(a, argv[++i], 1, 1000, &v) < 0)
-                return 2;
-            m.liveness = (int)v;
-        } else if (strcmp(a, "--max-msg") == 0 && has) {
-            if (parse_long(a, argv[++i], 4096, 1L << 31, &maxmsg) < 0)
-                return 2;
-        } else if (strcmp(a, "--max-bundle") == 0 && has) {
-            if (parse_long(a, argv[++i], 1024, 1L << 31, &v) < 0)
-                return 2;
-            m.max_bundle = (size_t)v;
-        } else if (strcmp(a, "--max-image") == 0 && has) {
-            if (parse_image_limit(argv[++i], &m.max_pixels, &m.max_w, &m.max_h) < 0)
-                return 2;
-        } else if (strcmp(a, "--insecure") == 0) {
+            }
+        } else if (opt_flag(&o, "--insecure")) {
             insecure = true;
         } else {
-            fprintf(stderr, "rayfarm-master: unexpected argument '%s'\n", a);
+            log_error(&m.log, "unexpected argument '%s'", o.arg);
             usage(stderr);
+            return 2;
+        }
+        if (o.failed) {
+            log_error(&m.log, "%s", o.err);
             return 2;
         }
     }
     if (!bind)
         bind = getenv("RAYFARM_BIND");
     if (!bind) {
-        fprintf(stderr, "rayfarm-master: --bind ENDPOINT is required\n");
+        log_error(&m.log, "--bind ENDPOINT is required");
         usage(stderr);
         return 2;
     }
     if (!keys_dir && !endpoint_local(bind) && !insecure) {
-        fprintf(stderr, "rayfarm-master: refusing to bind %s without --keys: anyone who reaches "
-                        "it could submit jobs and pose as a worker. Use --keys DIR (rayfarm "
-                        "keygen DIR), a loopback or ipc:// endpoint, or --insecure on a trusted "
-                        "network\n", bind);
+        log_error(&m.log,
+                  "refusing to bind %s without --keys: anyone who reaches it could "
+                  "submit jobs and pose as a worker. Use --keys DIR (rayfarm keygen "
+                  "DIR), a loopback or ipc:// endpoint, or --insecure on a trusted "
+                  "network",
+                  bind);
         return 2;
     }
-    char err[512];
     m.sched = sched_new();
     if (!m.sched) {
-        fprintf(stderr, "rayfarm-master: out of memory\n");
+        log_error(&m.log, "out of memory");
         return 1;
     }
     if (m.state_dir) {
         if (journal_open(m.state_dir, err, sizeof err) < 0 ||
             journal_load(m.state_dir, recover_job, &m, err, sizeof err) < 0) {
-            fprintf(stderr, "rayfarm-master: state: %s\n", err);
+            log_error(&m.log, "state: %s", err);
             return 1;
         }
     }
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
-    signal(SIGPIPE, SIG_IGN);
+    sig_catch_stop();
 
     int status = 1;
     m.net = net_new(err, sizeof err);
     if (!m.net) {
-        fprintf(stderr, "rayfarm-master: %s\n", err);
+        log_error(&m.log, "%s", err);
         return 1;
     }
     net_keys_t keys;
     if (keys_dir) {
         if (net_keys_load(&keys, keys_dir, "master", err, sizeof err) < 0) {
-            fprintf(stderr, "rayfarm-master: keys: %s\n", err);
+            log_error(&m.log, "keys: %s", err);
             goto out_net;
         }
         /* The ZAP handler must exist before the socket binds. */
         m.zap = net_zap_new(m.net, keys_dir, err, sizeof err);
         if (!m.zap) {
-            fprintf(stderr, "rayfarm-master: keys: %s\n", err);
+            log_error(&m.log, "keys: %s", err);
             goto out_net;
         }
-        logf_(&m, "CURVE on: %zu worker and %zu client keys admitted from %s",
-              net_zap_count_role(m.zap, NET_ROLE_WORKER), net_zap_count_role(m.zap, NET_ROLE_CLIENT),
-              keys_dir);
+        log_info(&m.log, "CURVE on: %zu worker and %zu client keys admitted from %s",
+                 net_zap_count_role(m.zap, NET_ROLE_WORKER),
+                 net_zap_count_role(m.zap, NET_ROLE_CLIENT), keys_dir);
     } else if (!endpoint_local(bind)) {
-        logf_(&m, "INSECURE: no CURVE on %s (--insecure): anyone who reaches it may submit jobs "
-                  "and pose as a worker", bind);
+        log_info(&m.log,
+                 "INSECURE: no CURVE on %s (--insecure): anyone who reaches it may submit jobs "
+                 "and pose as a worker",
+                 bind);
     } else {
-        logf_(&m, "no CURVE (no --keys): listening on a local endpoint only");
+        log_info(&m.log, "no CURVE (no --keys): listening on a local endpoint only");
     }
     m.sock = net_router_bind_keys(m.net, bind, (size_t)maxmsg, keys_dir ? &keys : NULL, err,
                                   sizeof err);
     if (!m.sock) {
-        fprintf(stderr, "rayfarm-master: bind %s\n", err);
+        log_error(&m.log, "bind %s", err);
         goto out_net;
     }
     char ep[1024];
     if (net_endpoint(m.sock, ep, sizeof ep) < 0)
         snprintf(ep, sizeof ep, "%s", bind);
-    logf_(&m, "%s listening on %s (heartbeat %d ms, liveness %d)", PROTO_HEADER, ep,
-          m.heartbeat_ms, m.liveness);
-    if (epfile && write_endpoint_file(epfile, ep) < 0)
+    log_info(&m.log, "%s listening on %s (heartbeat %d ms, liveness %d)", PROTO_HEADER, ep,
+             m.heartbeat_ms, m.liveness);
+    if (epfile && write_endpoint_file(&m, epfile, ep) < 0)
         goto out_sock;
     status = run(&m) == 0 ? 0 : 1;
-    logf_(&m, "shutting down (%llu malformed, %llu duplicate, %llu stale messages, %llu bad "
-              "results, %llu refused peers, %llu wrong-role messages)",
-          (unsigned long long)m.garbage, (unsigned long long)m.duplicates,
-          (unsigned long long)m.stale, (unsigned long long)m.bad_results,
-          (unsigned long long)m.refused, (unsigned long long)m.wrong_role);
+    log_info(&m.log,
+             "shutting down (%llu malformed, %llu duplicate, %llu stale messages, %llu bad "
+             "results, %llu refused peers, %llu wrong-role messages)",
+             (unsigned long long)m.garbage, (unsigned long long)m.duplicates,
+             (unsigned long long)m.stale, (unsigned long long)m.bad_results,
+             (unsigned long long)m.refused, (unsigned long long)m.wrong_role);
 out_sock:
     net_sock_destroy(&m.sock);
 out_net:

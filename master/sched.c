@@ -6,9 +6,12 @@
  */
 #include "sched.h"
 
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include "base/array.h"
 
 /* ---- state ---------------------------------------------------------------- */
 
@@ -27,9 +30,11 @@ struct sched_job {
     bool active;                 /* between sched_job_add() and sched_job_end() */
     void *user;
     sched_band_t *bands;         /* bands cut so far */
-    uint32_t nbands, cap_bands;
+    uint32_t nbands;
+    size_t cap_bands;
     uint32_t *todo;              /* FIFO of band indices waiting for a worker */
-    uint32_t todo_head, todo_tail, cap_todo;
+    uint32_t todo_head, todo_tail;
+    size_t cap_todo;
     uint32_t next_row;           /* rows >= next_row are not cut yet */
     strike_t *strikes;           /* SCHED_MAX_BLOCKED slots, allocated at the first strike */
     int nstrikes;
@@ -57,20 +62,6 @@ struct sched {
     size_t rr;                   /* round-robin start of the next dispatch pass */
     int threads;                 /* sum over the workers */
 };
-
-/* Array p of *cap elements of size sz, n of them used, with room for one
- * more: p itself, or a larger copy (*cap updated), or NULL (out of memory,
- * p unchanged). */
-static void *grow(void *p, size_t *cap, size_t n, size_t sz)
-{
-    if (n < *cap)
-        return p;
-    size_t c = *cap ? 2 * *cap : 16;
-    void *q = realloc(p, c * sz);
-    if (q)
-        *cap = c;
-    return q;
-}
 
 /* ---- lifecycle ------------------------------------------------------------- */
 
@@ -114,13 +105,9 @@ static int todo_push(sched_job_t *j, uint32_t band)
                     (j->todo_tail - j->todo_head) * sizeof *j->todo);
             j->todo_tail -= j->todo_head;
             j->todo_head = 0;
-        } else {
-            uint32_t cap = j->cap_todo ? 2 * j->cap_todo : 16;
-            uint32_t *t = realloc(j->todo, cap * sizeof *t);
-            if (!t)
-                return -1;
-            j->todo = t;
-            j->cap_todo = cap;
+        } else if (ARRAY_RESERVE(j->todo, j->cap_todo, (size_t)j->todo_tail + 1, 16,
+                                 UINT32_MAX) != 0) {
+            return -1;
         }
     }
     j->todo[j->todo_tail++] = band;
@@ -130,14 +117,8 @@ static int todo_push(sched_job_t *j, uint32_t band)
 /* Appends a band record [y0, y1) in state st. Its index, or -1 on OOM. */
 static int64_t add_band(sched_job_t *j, uint32_t y0, uint32_t y1, int st)
 {
-    if (j->nbands == j->cap_bands) {
-        uint32_t cap = j->cap_bands ? 2 * j->cap_bands : 64;
-        sched_band_t *b = realloc(j->bands, cap * sizeof *b);
-        if (!b)
-            return -1;
-        j->bands = b;
-        j->cap_bands = cap;
-    }
+    if (ARRAY_RESERVE(j->bands, j->cap_bands, (size_t)j->nbands + 1, 64, UINT32_MAX) != 0)
+        return -1;
     sched_band_t *b = &j->bands[j->nbands];
     b->y0 = y0;
     b->y1 = y1;
@@ -149,10 +130,8 @@ static int64_t add_band(sched_job_t *j, uint32_t y0, uint32_t y1, int st)
 sched_job_t *sched_job_add(sched_t *s, uint64_t id, int priority, uint32_t height,
                            uint32_t band_rows, void *user)
 {
-    sched_job_t **js = grow(s->jobs, &s->cap_jobs, s->njobs, sizeof *s->jobs);
-    if (!js)
+    if (ARRAY_RESERVE(s->jobs, s->cap_jobs, s->njobs + 1, 16, ARRAY_NO_MAX) != 0)
         return NULL;
-    s->jobs = js;
     sched_job_t *j = calloc(1, sizeof *j);
     if (!j)
         return NULL;
@@ -210,7 +189,8 @@ void sched_job_end(sched_t *s, sched_job_t *j, sched_recall_fn *recall, void *ct
     j->active = false;
     free(j->todo);
     j->todo = NULL;
-    j->todo_head = j->todo_tail = j->cap_todo = 0;
+    j->todo_head = j->todo_tail = 0;
+    j->cap_todo = 0;
 }
 
 void sched_job_remove(sched_t *s, sched_job_t **jp)
@@ -322,10 +302,8 @@ sched_worker_t *sched_worker_add(sched_t *s, const char *name, int threads, int 
 {
     if (threads < 1 || credit < 1)
         return NULL;
-    sched_worker_t **ws = grow(s->workers, &s->cap_workers, s->nworkers, sizeof *s->workers);
-    if (!ws)
+    if (ARRAY_RESERVE(s->workers, s->cap_workers, s->nworkers + 1, 16, ARRAY_NO_MAX) != 0)
         return NULL;
-    s->workers = ws;
     sched_worker_t *w = calloc(1, sizeof *w);
     if (w)
         w->out = calloc((size_t)credit, sizeof *w->out);
