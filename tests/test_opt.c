@@ -2,8 +2,9 @@
  * test_opt.c - command-line option helpers (common/base/opt.c): flags and
  * their spellings, values as "--name VALUE" and "--name=VALUE", what is no
  * match, a missing value, and integers and doubles in and out of range
- * with the exact messages.
+ * (the whole range of their type too) with the exact messages.
  */
+#include <float.h>
 #include <limits.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -206,6 +207,56 @@ static void test_doubles(void **state)
     }
 }
 
+/* The whole range of the type (the value's limits are another
+ * validator's): text that is no number is refused without the range, an
+ * integer beyond the type with it. */
+static void test_whole_range(void **state)
+{
+    (void)state;
+    char err[256];
+    int n = 5;
+    assert_int_equal(opt_parse_int("--depth", "-3", INT_MIN, INT_MAX, &n, err, sizeof err), 0);
+    assert_int_equal(n, -3);
+    static const char *const junk[] = {"x", "", "1.5", "7 "};
+    for (size_t k = 0; k < sizeof junk / sizeof junk[0]; k++) {
+        char want[128];
+        snprintf(want, sizeof want, "--depth: expected an integer, got '%s'", junk[k]);
+        assert_int_equal(opt_parse_int("--depth", junk[k], INT_MIN, INT_MAX, &n, err, sizeof err),
+                         -1);
+        assert_string_equal(err, want);
+        long long l = 9;
+        assert_int_equal(opt_parse_ll("--depth", junk[k], LLONG_MIN, LLONG_MAX, &l, err,
+                                      sizeof err),
+                         -1);
+        assert_string_equal(err, want);
+        assert_int_equal(l, 9);
+    }
+    assert_int_equal(n, -3);
+    assert_int_equal(opt_parse_int("--depth", "2147483648", INT_MIN, INT_MAX, &n, err, sizeof err),
+                     -1);
+    assert_string_equal(err, "--depth: expected an integer in -2147483648..2147483647, got "
+                             "'2147483648'");
+    /* one end of the range whole is a range */
+    assert_int_equal(opt_parse_int("--depth", "x", 0, INT_MAX, &n, err, sizeof err), -1);
+    assert_string_equal(err, "--depth: expected an integer in 0..2147483647, got 'x'");
+
+    double d = 2;
+    assert_int_equal(opt_parse_double("--cutoff", "-1e300", -DBL_MAX, DBL_MAX, &d, err,
+                                      sizeof err),
+                     0);
+    assert_true(d == -1e300);
+    static const char *const bad[] = {"nan", "inf", "-inf", "1e999", "", "0.5x"};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        char want[128];
+        snprintf(want, sizeof want, "--cutoff: expected a number, got '%s'", bad[k]);
+        assert_int_equal(opt_parse_double("--cutoff", bad[k], -DBL_MAX, DBL_MAX, &d, err,
+                                          sizeof err),
+                         -1);
+        assert_string_equal(err, want);
+    }
+    assert_true(d == -1e300);
+}
+
 /* The walk's own parsers name the option as spelt in names. */
 static void test_walk_parsers(void **state)
 {
@@ -233,7 +284,8 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_flags),         cmocka_unit_test(test_values),
         cmocka_unit_test(test_missing_value), cmocka_unit_test(test_integers),
-        cmocka_unit_test(test_doubles),       cmocka_unit_test(test_walk_parsers),
+        cmocka_unit_test(test_doubles),       cmocka_unit_test(test_whole_range),
+        cmocka_unit_test(test_walk_parsers),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

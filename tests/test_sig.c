@@ -3,7 +3,8 @@
  * the flag through a handler without SA_RESTART (a blocked read returns
  * EINTR), SIGPIPE is ignored (EPIPE instead of death), blocked stop
  * signals wait until the mask is restored, sig_default() undoes it all,
- * and sig_sleep_ms() ends on a stop signal.
+ * and sig_sleep_ms() ends on a stop signal; sig_stop_flag() reads as
+ * sig_stopped().
  *
  * Signals are sent by a helper thread with pthread_kill() until the main
  * thread reports that its call returned; a helper that gives up (the call
@@ -31,6 +32,7 @@ static void fresh(void)
     assert_false(sig_stopped());
     assert_int_equal(sig_catch_stop(), 0);
     assert_false(sig_stopped());
+    assert_int_equal(*sig_stop_flag(), 0);
 }
 
 static void test_actions(void **state)
@@ -121,6 +123,7 @@ static void test_stop_interrupts_read(void **state)
     assert_int_equal(n, -1);
     assert_int_equal(e, EINTR);
     assert_true(sig_stopped());
+    assert_int_not_equal(*sig_stop_flag(), 0);
 }
 
 static void test_sleep_ends_on_stop(void **state)

@@ -2,6 +2,8 @@
 #include "base/opt.h"
 
 #include <errno.h>
+#include <float.h>
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -93,26 +95,39 @@ bool opt_value(opt_t *o, const char *names)
 
 /* ---- numbers --------------------------------------------------------------- */
 
-int opt_parse_ll(const char *name, const char *v, long long lo, long long hi, long long *out,
-                 char *err, size_t errlen)
+/* Parses v into *out when it lies in lo..hi. whole: lo..hi is the whole
+ * range of the caller's type, and text that is no integer at all is
+ * refused without it (see opt.h). */
+static int parse_ll(const char *name, const char *v, long long lo, long long hi, bool whole,
+                    long long *out, char *err, size_t errlen)
 {
     char *end = NULL;
     errno = 0;
     long long n = v ? strtoll(v, &end, 10) : 0;
-    if (!v || !*v || *end || errno == ERANGE || n < lo || n > hi) {
-        err_set(err, errlen, "%s: expected an integer in %lld..%lld, got '%s'", name, lo, hi,
-                v ? v : "");
+    bool syntax = !v || !*v || *end;
+    if (syntax || errno == ERANGE || n < lo || n > hi) {
+        if (whole && syntax)
+            err_set(err, errlen, "%s: expected an integer, got '%s'", name, v ? v : "");
+        else
+            err_set(err, errlen, "%s: expected an integer in %lld..%lld, got '%s'", name, lo, hi,
+                    v ? v : "");
         return -1;
     }
     *out = n;
     return 0;
 }
 
+int opt_parse_ll(const char *name, const char *v, long long lo, long long hi, long long *out,
+                 char *err, size_t errlen)
+{
+    return parse_ll(name, v, lo, hi, lo == LLONG_MIN && hi == LLONG_MAX, out, err, errlen);
+}
+
 int opt_parse_int(const char *name, const char *v, int lo, int hi, int *out, char *err,
                   size_t errlen)
 {
     long long n;
-    if (opt_parse_ll(name, v, lo, hi, &n, err, errlen) < 0)
+    if (parse_ll(name, v, lo, hi, lo == INT_MIN && hi == INT_MAX, &n, err, errlen) < 0)
         return -1;
     *out = (int)n;
     return 0;
@@ -124,8 +139,11 @@ int opt_parse_double(const char *name, const char *v, double lo, double hi, doub
     char *end = NULL;
     double d = v ? strtod(v, &end) : 0;
     if (!v || !*v || *end || !(d >= lo && d <= hi)) {
-        err_set(err, errlen, "%s: expected a number in [%g, %g], got '%s'", name, lo, hi,
-                v ? v : "");
+        if (lo == -DBL_MAX && hi == DBL_MAX)
+            err_set(err, errlen, "%s: expected a number, got '%s'", name, v ? v : "");
+        else
+            err_set(err, errlen, "%s: expected a number in [%g, %g], got '%s'", name, lo, hi,
+                    v ? v : "");
         return -1;
     }
     *out = d;

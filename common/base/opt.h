@@ -35,6 +35,16 @@
  * (without the program's name: the caller prefixes it, see log.h).
  * Integers are decimal (leading blanks and a sign are accepted, nothing may
  * follow); doubles are anything strtod() takes whole, NaN never in range.
+ *
+ * A range that is the whole type (INT_MIN..INT_MAX for an int,
+ * LLONG_MIN..LLONG_MAX, and -DBL_MAX..DBL_MAX, any finite number, for a
+ * double) is for a value whose limits another validator checks next; it
+ * is left out of the message for text that is no number at all:
+ *
+ *     --depth: expected an integer, got 'x'
+ *     --cutoff: expected a number, got 'nan'
+ *
+ * (an integer beyond an int or a long long still gets the range).
  */
 #ifndef RF_OPT_H
 #define RF_OPT_H

@@ -38,6 +38,11 @@ bool sig_stopped(void)
     return stop_flag != 0;
 }
 
+const volatile sig_atomic_t *sig_stop_flag(void)
+{
+    return &stop_flag;
+}
+
 int sig_default(void)
 {
     int rc = 0;

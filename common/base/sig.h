@@ -31,6 +31,11 @@ int sig_catch_stop(void);
 /* True once SIGINT or SIGTERM arrived after sig_catch_stop(). */
 bool sig_stopped(void);
 
+/* The stop flag itself (non-zero exactly when sig_stopped()), for code
+ * that is handed a flag to poll instead of calling sig_stopped():
+ * client_opts_t.interrupted (farm/client.h). */
+const volatile sig_atomic_t *sig_stop_flag(void);
+
 /* Back to the default actions of SIGINT, SIGTERM and SIGPIPE and the stop
  * flag cleared: for a child process about to exec another program (an
  * ignored signal would stay ignored across exec). 0 / -1. */
