@@ -5,8 +5,8 @@
  */
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
+#include "base/sig.h"
 #include "cli.h"
 #include "farm_cli.h"
 
@@ -21,23 +21,22 @@ static int start(int argc, char **argv, const char *usage, int job, uint64_t *id
 {
     const char *endpoint = cli_default_master(), *keys_dir = NULL, *pos = NULL;
     double timeout_s = CLIENT_TIMEOUT_S;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+    opt_t o;
+    opt_init(&o, argc, argv);
+    while (opt_next(&o)) {
+        if (opt_flag(&o, "-h|--help")) {
             printf("usage: %s\n", usage);
             return 0;
-        } else if (strcmp(a, "--master") == 0 && i + 1 < argc) {
-            endpoint = argv[++i];
-        } else if (strcmp(a, "--timeout") == 0 && i + 1 < argc) {
-            if (cli_parse_timeout(argv[++i], &timeout_s) < 0)
+        } else if (!cli_farm_option(&o, &endpoint, &keys_dir, &timeout_s)) {
+            if (o.arg[0] == '-' || pos || job == NO_JOB) {
+                fprintf(stderr, "rayfarm %s: unexpected argument '%s'\nusage: %s\n", argv[0],
+                        o.arg, usage);
                 return 2;
-        } else if (strcmp(a, "--keys") == 0 && i + 1 < argc) {
-            keys_dir = argv[++i];
-        } else if (a[0] != '-' && !pos && job != NO_JOB) {
-            pos = a;
-        } else {
-            fprintf(stderr, "rayfarm %s: unexpected argument '%s'\nusage: %s\n", argv[0], a,
-                    usage);
+            }
+            pos = o.arg;
+        }
+        if (o.failed) {
+            fprintf(stderr, "rayfarm: %s\n", o.err);
             return 2;
         }
     }
@@ -48,7 +47,7 @@ static int start(int argc, char **argv, const char *usage, int job, uint64_t *id
     *id = 0;
     if (pos && cli_parse_job_id(pos, id) < 0)
         return 2;
-    cli_catch_signals();
+    sig_catch_stop();
     return cli_open(cl, endpoint, keys_dir, false, timeout_s) < 0 ? 1 : -1;
 }
 

@@ -5,9 +5,8 @@
  * PNG. submit_run() is the same for the local farm of `render --workers`.
  */
 #include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
+#include "base/sig.h"
 #include "cli.h"
 #include "farm_cli.h"
 
@@ -93,43 +92,35 @@ int cmd_submit(int argc, char **argv)
     render_opts_default(&o);
     submit_opts_t so = {&o, cli_default_master(), NULL, false, NULL, false, 0, CLIENT_TIMEOUT_S,
                         NULL, NULL};
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        bool has = i + 1 < argc;
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+    opt_t op;
+    opt_init(&op, argc, argv);
+    while (opt_next(&op)) {
+        if (opt_flag(&op, "-h|--help")) {
             submit_usage(stdout);
             return 0;
-        } else if (strcmp(a, "--master") == 0 && has) {
-            so.endpoint = argv[++i];
-        } else if (strcmp(a, "--keys") == 0 && has) {
-            so.keys_dir = argv[++i];
-        } else if (strcmp(a, "--detach") == 0) {
+        } else if (opt_flag(&op, "--detach")) {
             so.detach = true;
-        } else if (strcmp(a, "--preview") == 0 && has) {
-            so.preview = argv[++i];
-        } else if (strcmp(a, "--timeout") == 0 && has) {
-            if (cli_parse_timeout(argv[++i], &so.timeout_s) < 0)
-                return 2;
-        } else if (strcmp(a, "--priority") == 0 && has) {
-            char *end;
-            long v = strtol(argv[++i], &end, 10);
-            if (*end || v < -1000 || v > 1000) {
-                fprintf(stderr, "rayfarm: --priority: expected -1000..1000\n");
-                return 2;
-            }
-            so.priority = (int)v;
-        } else {
-            int r = render_opts_parse_one(&o, argc, argv, &i);
+        } else if (opt_value(&op, "--preview")) {
+            so.preview = op.val;
+        } else if (opt_value(&op, "--priority")) {
+            opt_int(&op, -1000, 1000, &so.priority);
+        } else if (!cli_farm_option(&op, &so.endpoint, &so.keys_dir, &so.timeout_s)) {
+            /* a render option, which takes its value from argv itself
+             * (op.i moves past it), or the scene */
+            int r = render_opts_parse_one(&o, argc, argv, &op.i);
             if (r < 0)
                 return 2;
-            if (r == 1)
-                continue;
-            if (a[0] == '-' || o.scene) {
-                fprintf(stderr, "rayfarm submit: unexpected argument '%s'\n", a);
+            if (r == 0 && (op.arg[0] == '-' || o.scene)) {
+                fprintf(stderr, "rayfarm submit: unexpected argument '%s'\n", op.arg);
                 submit_usage(stderr);
                 return 2;
             }
-            o.scene = a;
+            if (r == 0)
+                o.scene = op.arg;
+        }
+        if (op.failed) {
+            fprintf(stderr, "rayfarm: %s\n", op.err);
+            return 2;
         }
     }
     if (!so.endpoint || !o.scene || (!o.out && !so.detach)) {
@@ -142,6 +133,6 @@ int cmd_submit(int argc, char **argv)
                         "--preview and --stats-json\n");
         return 2;
     }
-    cli_catch_signals();
+    sig_catch_stop();
     return submit_run(&so);
 }

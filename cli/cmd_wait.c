@@ -10,6 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "base/sig.h"
 #include "base/stats.h"
 #include "cli.h"
 #include "farm_cli.h"
@@ -69,7 +70,7 @@ int cli_wait_job(client_t *cl, uint64_t id, const cli_wait_t *w)
     proto_job_status_t st;
     char err[1024];
     if (client_wait(cl, id, &cw, &st, err, sizeof err) < 0) {
-        if (cli_interrupted) {
+        if (sig_stopped()) {
             if (!w->quiet && p.tty)
                 fputc('\n', stderr);
             fprintf(stderr, "rayfarm: interrupted; job %llu keeps running on the master "
@@ -102,31 +103,30 @@ int cmd_wait(int argc, char **argv)
     bool quiet = false;
     const char *usage = "rayfarm wait --master ENDPOINT JOB -o OUT.png [--preview FILE] "
                         "[--stats-json FILE] [-q]";
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        bool has = i + 1 < argc;
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+    opt_t o;
+    opt_init(&o, argc, argv);
+    while (opt_next(&o)) {
+        if (opt_flag(&o, "-h|--help")) {
             printf("usage: %s\n", usage);
             return 0;
-        } else if (strcmp(a, "--master") == 0 && has) {
-            ep = argv[++i];
-        } else if ((strcmp(a, "-o") == 0 || strcmp(a, "--output") == 0) && has) {
-            out = argv[++i];
-        } else if (strcmp(a, "--preview") == 0 && has) {
-            preview = argv[++i];
-        } else if (strcmp(a, "--stats-json") == 0 && has) {
-            stats = argv[++i];
-        } else if (strcmp(a, "--keys") == 0 && has) {
-            keys_dir = argv[++i];
-        } else if (strcmp(a, "--timeout") == 0 && has) {
-            if (cli_parse_timeout(argv[++i], &timeout) < 0)
-                return 2;
-        } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
+        } else if (opt_value(&o, "-o|--output")) {
+            out = o.val;
+        } else if (opt_value(&o, "--preview")) {
+            preview = o.val;
+        } else if (opt_value(&o, "--stats-json")) {
+            stats = o.val;
+        } else if (opt_flag(&o, "-q|--quiet")) {
             quiet = true;
-        } else if (a[0] != '-' && !job) {
-            job = a;
-        } else {
-            fprintf(stderr, "rayfarm wait: unexpected argument '%s'\nusage: %s\n", a, usage);
+        } else if (!cli_farm_option(&o, &ep, &keys_dir, &timeout)) {
+            if (o.arg[0] == '-' || job) {
+                fprintf(stderr, "rayfarm wait: unexpected argument '%s'\nusage: %s\n", o.arg,
+                        usage);
+                return 2;
+            }
+            job = o.arg;
+        }
+        if (o.failed) {
+            fprintf(stderr, "rayfarm: %s\n", o.err);
             return 2;
         }
     }
@@ -140,7 +140,7 @@ int cmd_wait(int argc, char **argv)
     if (cli_check_writable(out) < 0 || cli_check_writable(preview) < 0 ||
         cli_check_writable(stats) < 0)
         return 1;
-    cli_catch_signals();
+    sig_catch_stop();
     client_t cl;
     if (cli_open(&cl, ep, keys_dir, false, timeout) < 0)
         return 1;

@@ -1,5 +1,5 @@
 /*
- * farm_cli.c - signals, option values and the client of the farm commands
+ * farm_cli.c - the options, job ids and client of the farm commands
  * (farm_cli.h).
  */
 #include "farm_cli.h"
@@ -10,24 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
-volatile sig_atomic_t cli_interrupted;
-
-static void on_interrupt(int sig)
-{
-    (void)sig;
-    cli_interrupted = 1;
-}
-
-void cli_catch_signals(void)
-{
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_interrupt;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
-    signal(SIGPIPE, SIG_IGN);
-}
+#include "base/sig.h"
 
 const char *cli_default_master(void)
 {
@@ -48,16 +31,17 @@ int cli_parse_job_id(const char *s, uint64_t *id)
     return 0;
 }
 
-int cli_parse_timeout(const char *s, double *t)
+bool cli_farm_option(opt_t *o, const char **endpoint, const char **keys_dir, double *timeout_s)
 {
-    char *end;
-    double v = strtod(s, &end);
-    if (!*s || *end || !(v > 0 && v < 1e6)) {
-        fprintf(stderr, "rayfarm: --timeout: expected seconds > 0, got '%s'\n", s);
-        return -1;
-    }
-    *t = v;
-    return 0;
+    if (opt_value(o, "--master"))
+        *endpoint = o->val;
+    else if (opt_value(o, "--keys"))
+        *keys_dir = o->val;
+    else if (opt_value(o, "--timeout"))
+        opt_double(o, 0.001, 1e6, timeout_s);
+    else
+        return false;
+    return true;
 }
 
 int cli_check_writable(const char *path)
@@ -82,7 +66,7 @@ int cli_check_writable(const char *path)
 int cli_open(client_t *cl, const char *endpoint, const char *keys_dir, bool no_keys,
              double timeout_s)
 {
-    client_opts_t o = {endpoint, timeout_s, keys_dir, no_keys, NULL, &cli_interrupted};
+    client_opts_t o = {endpoint, timeout_s, keys_dir, no_keys, NULL, sig_stop_flag()};
     char err[1024];
     if (client_open(cl, &o, err, sizeof err) < 0) {
         fprintf(stderr, "rayfarm: %s\n", err);

@@ -4,7 +4,7 @@
  * the client (common/farm/client.h), and the wait with a progress bar that
  * `submit`, `wait` and `render --workers N` end with.
  *
- *   farm_cli.c     signals, option values, cli_open()
+ *   farm_cli.c     the farm options, job ids, cli_open()
  *   cmd_wait.c     cli_wait_job(): progress, PNG, stats JSON, summary line
  *   cmd_submit.c   submit_run(): load, pack, submit, wait
  *
@@ -14,10 +14,10 @@
 #ifndef RF_FARM_CLI_H
 #define RF_FARM_CLI_H
 
-#include <signal.h>
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "base/opt.h"
 #include "farm/client.h"
 #include "render/render.h"
 #include "render_opts.h"
@@ -25,23 +25,24 @@
 
 /* ---- farm_cli.c ------------------------------------------------------------ */
 
-/* Set by SIGINT and SIGTERM once cli_catch_signals() has run; the client
- * gives up its request or wait when it is set. */
-extern volatile sig_atomic_t cli_interrupted;
-/* SIGINT and SIGTERM set cli_interrupted; SIGPIPE is ignored. */
-void cli_catch_signals(void);
+/* Ctrl-C and SIGTERM: the commands call sig_catch_stop() (base/sig.h)
+ * before they talk to a master; cli_open() hands its stop flag to the
+ * client, which gives up its request or wait once it is set. */
 
 /* $RAYFARM_MASTER, or NULL when it is unset or empty. */
 const char *cli_default_master(void);
 /* A job id (a decimal number > 0); 0, or -1 with a message printed. */
 int cli_parse_job_id(const char *s, uint64_t *id);
-/* --timeout SEC: seconds > 0; 0, or -1 with a message printed. */
-int cli_parse_timeout(const char *s, double *t);
+/* True when the argument at hand of the walk o is one of the options
+ * every farm command takes: --master EP (into *endpoint), --keys DIR
+ * (*keys_dir) or --timeout SEC (*timeout_s, 0.001..1e6 seconds). A bad
+ * value is also true, with o->failed and the message in o->err. */
+bool cli_farm_option(opt_t *o, const char **endpoint, const char **keys_dir, double *timeout_s);
 /* Fails early (before a long render) when the directory of path is not
  * writable. NULL passes. 0, or -1 with a message printed. */
 int cli_check_writable(const char *path);
 
-/* client_open() with cli_interrupted; keys_dir as client_opts_t (NULL:
+/* client_open() with the stop flag; keys_dir as client_opts_t (NULL:
  * $RAYFARM_KEYS), no_keys for the local farm's private master. 0, or -1
  * with a message printed. */
 int cli_open(client_t *cl, const char *endpoint, const char *keys_dir, bool no_keys,

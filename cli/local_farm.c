@@ -20,6 +20,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "base/sig.h"
 #include "base/stats.h"
 #include "cli.h"
 #include "farm_cli.h"
@@ -33,12 +34,6 @@ typedef struct local_farm {
     char sock_path[600];
 } local_farm_t;
 
-static void sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL); /* a signal cuts it short: fine */
-}
-
 static pid_t spawn(char *const argv[])
 {
     pid_t parent = getpid();
@@ -49,9 +44,7 @@ static pid_t spawn(char *const argv[])
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != parent)
         _exit(127);
-    signal(SIGINT, SIG_DFL);
-    signal(SIGTERM, SIG_DFL);
-    signal(SIGPIPE, SIG_DFL);
+    sig_default();
     unsetenv("RAYFARM_KEYS"); /* the local farm talks over a private ipc path, in clear */
     execv(argv[0], argv);
     fprintf(stderr, "rayfarm: exec %s: %s\n", argv[0], strerror(errno));
@@ -79,7 +72,11 @@ static void farm_stop(local_farm_t *f)
                 waitpid(f->pids[i], NULL, 0);
                 break;
             }
-            sleep_ms(2);
+            /* Not sig_sleep_ms(): it returns at once after a stop
+             * signal, and this loop also runs after Ctrl-C, where it
+             * would spin. A signal cuts this sleep short: fine. */
+            struct timespec ts = {0, 2 * 1000000L};
+            nanosleep(&ts, NULL);
         }
         f->pids[i] = 0;
     }
@@ -160,7 +157,7 @@ int farm_render_local(const struct render_opts *o)
     /* Its workers must not pick up CURVE keys from the environment either
      * (the private master has none: the handshake would never complete). */
     unsetenv("RAYFARM_KEYS");
-    cli_catch_signals();
+    sig_catch_stop();
 
     char threads[16];
     snprintf(threads, sizeof threads, "%d", o->threads > 0 ? o->threads : 1);

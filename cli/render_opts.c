@@ -1,12 +1,12 @@
 /* render_opts.c - options shared by render, submit and bench. */
 #include "render_opts.h"
 
+#include <float.h>
 #include <limits.h>
-#include <math.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
+#include "base/opt.h"
 #include "load/scene_load.h"
 #include "scene/texture.h"
 
@@ -38,34 +38,25 @@ void render_opts_default(render_opts_t *o)
     o->bits = 8;
 }
 
-/* An integer option in lo..hi; the message names the option. */
+/* An integer or a number option in lo..hi (base/opt: INT_MIN..INT_MAX
+ * and -DBL_MAX..DBL_MAX when the range is the setting's, check_setting);
+ * the message names the option. 0 / -1, printed. */
 static int parse_int(const char *opt, const char *v, int lo, int hi, int *out)
 {
-    char *end;
-    long n = strtol(v, &end, 10);
-    if (*v == 0 || *end != 0 || n < lo || n > hi) {
-        if (lo == INT_MIN && hi == INT_MAX)
-            fprintf(stderr, "rayfarm: %s: expected an integer, got '%s'\n", opt, v);
-        else
-            fprintf(stderr, "rayfarm: %s: expected an integer in %d..%d, got '%s'\n", opt, lo,
-                    hi, v);
-        return -1;
-    }
-    *out = (int)n;
-    return 0;
+    char err[256];
+    if (opt_parse_int(opt, v, lo, hi, out, err, sizeof err) == 0)
+        return 0;
+    fprintf(stderr, "rayfarm: %s\n", err);
+    return -1;
 }
 
-/* A finite number (its range is the setting's: check_setting). */
 static int parse_number(const char *opt, const char *v, double *out)
 {
-    char *end;
-    double d = strtod(v, &end);
-    if (*v == 0 || *end != 0 || !isfinite(d)) {
-        fprintf(stderr, "rayfarm: %s: expected a number, got '%s'\n", opt, v);
-        return -1;
-    }
-    *out = d;
-    return 0;
+    char err[256];
+    if (opt_parse_double(opt, v, -DBL_MAX, DBL_MAX, out, err, sizeof err) == 0)
+        return 0;
+    fprintf(stderr, "rayfarm: %s\n", err);
+    return -1;
 }
 
 /* The setting an option has just set, checked by the one validator
