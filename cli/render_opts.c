@@ -38,9 +38,10 @@ void render_opts_default(render_opts_t *o)
     o->bits = 8;
 }
 
-/* An integer or a number option in lo..hi (base/opt: INT_MIN..INT_MAX
- * and -DBL_MAX..DBL_MAX when the range is the setting's, check_setting);
- * the message names the option. 0 / -1, printed. */
+/* An integer option in lo..hi, and a finite number option, parsed by
+ * base/opt; the message names the option and is printed. INT_MIN..INT_MAX
+ * (and every number) where the setting's validator checks the range next
+ * (check_setting). 0 / -1. */
 static int parse_int(const char *opt, const char *v, int lo, int hi, int *out)
 {
     char err[256];
