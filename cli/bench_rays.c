@@ -19,6 +19,7 @@
 
 #include "accel/accel.h"
 #include "accel/bvh.h"
+#include "base/opt.h"
 #include "cli.h"
 #include "render/render.h"
 #include "render_opts.h"
@@ -52,7 +53,11 @@ int bench_rays(int argc, char **argv)
     const char *scene = NULL;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--reps") == 0 && i + 1 < argc) {
-            reps = atoi(argv[++i]);
+            char err[256];
+            if (opt_parse_int("--reps", argv[++i], 1, 1000, &reps, err, sizeof err) < 0) {
+                fprintf(stderr, "rayfarm bench rays: %s\n", err);
+                return 2;
+            }
             continue;
         }
         int rc = render_opts_parse_one(&o, argc, argv, &i);

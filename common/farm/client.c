@@ -8,15 +8,10 @@
 #include <string.h>
 #include <time.h>
 
+#include "base/fileio.h"
+#include "base/sig.h"
 #include "base/stats.h"
 #include "farm/bundle.h"
-#include "render/report.h"
-
-static void sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL); /* a signal cuts it short: fine */
-}
 
 static bool interrupted(const client_t *cl)
 {
@@ -301,7 +296,7 @@ int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
     int rc = client_call(cl, &req, &rep, &fr, err, errlen);
     if (rc == 0) {
         if (rep.reply.ok && rep.blob && rep.blob_len > 0) {
-            rc = report_write_file(path, (const char *)rep.blob, rep.blob_len, err, errlen);
+            rc = fileio_write_atomic(path, rep.blob, rep.blob_len, 0644, err, errlen);
         } else if (partial) {
             rc = 1;
         } else {
@@ -351,7 +346,7 @@ int client_wait(client_t *cl, uint64_t id, const client_wait_t *w, proto_job_sta
             last_preview = now;
         }
         bool ending = st->height > 0 && (uint64_t)st->rows_done * 10 >= (uint64_t)st->height * 9;
-        sleep_ms(ending ? CLIENT_POLL_END_MS : CLIENT_POLL_MS);
+        sig_sleep_ms(ending ? CLIENT_POLL_END_MS : CLIENT_POLL_MS);
     }
     if (w->out && client_fetch(cl, id, false, w->out, st, err, errlen) != 0)
         return -1;
