@@ -17,6 +17,7 @@
 
 #include "load/assets.h"
 #include "load/scene_load.h"
+#include "base/colour.h"
 #include "render/image.h"
 #include "scene/texture.h"
 
@@ -199,6 +200,33 @@ static void test_minimal_and_defaults(void **state)
     scene_destroy(&s);
 }
 
+/* "colorspace": absent -> the PNG's chunks (none here: sRGB), "srgb",
+ * "linear" (data: the samples as they are). */
+static void test_texture_colorspace(void **state)
+{
+    (void)state;
+    static const char *const spaces[3] = {"", ", \"colorspace\": \"srgb\"",
+                                          ", \"colorspace\": \"linear\""};
+    static const enum tex_decoded want[3] = {TEX_DEC_SRGB, TEX_DEC_SRGB, TEX_DEC_LINEAR};
+    for (int i = 0; i < 3; i++) {
+        char text[512];
+        snprintf(text, sizeof text,
+                 "{" CAM ", \"materials\": {\"m\": {\"texture\": {\"type\": \"image\", "
+                 "\"file\": \"assets/t.png\"%s}}}, \"objects\": [{\"type\": \"sphere\", "
+                 "\"center\": [0,0,0], \"radius\": 1, \"material\": \"m\"}]}",
+                 spaces[i]);
+        scene_t *s = load_ok(text);
+        assert_int_equal(s->ntextures, 1);
+        const texture_t *t = s->textures[0];
+        assert_int_equal(t->decoded, want[i]);
+        /* texel 0, green: sample 10 (make_bundle) */
+        float expect = want[i] == TEX_DEC_LINEAR ? (float)(10 / 255.0)
+                                                 : (float)colour_srgb_to_linear(10 / 255.0);
+        assert_true(t->texels[1] == expect);
+        scene_destroy(&s);
+    }
+}
+
 static void test_limits(void **state)
 {
     (void)state;
@@ -290,6 +318,13 @@ static void test_malformed_table(void **state)
         {"{" CAM ", \"materials\": {\"m\": {\"texture\": {\"type\": \"image\", \"file\": "
          "\"assets/t.png\", \"filter\": \"cubic\"}}}}",
          "t.json: materials.m.texture.filter: unknown filter \"cubic\""},
+        {"{" CAM ", \"materials\": {\"m\": {\"texture\": {\"type\": \"image\", \"file\": "
+         "\"assets/t.png\", \"colorspace\": \"rec2020\"}}}}",
+         "t.json: materials.m.texture.colorspace: unknown colorspace \"rec2020\" (expected srgb or "
+         "linear)"},
+        {"{" CAM ", \"materials\": {\"m\": {\"texture\": {\"type\": \"image\", \"file\": "
+         "\"assets/t.png\", \"colorspace\": 1}}}}",
+         "t.json: materials.m.texture.colorspace: expected a non-empty string"},
         {"{" CAM ", \"materials\": {\"m\": {\"texture\": {\"type\": \"checker\", \"scale\": [1, 0]}}}}",
          "t.json: materials.m.texture.scale[1]: expected a number > 0"},
         {"{" CAM ", \"materials\": {\"m\": {\"texture\": {\"type\": \"image\", \"file\": "
@@ -525,6 +560,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_every_object_type),
         cmocka_unit_test(test_minimal_and_defaults),
+        cmocka_unit_test(test_texture_colorspace),
         cmocka_unit_test(test_limits),
         cmocka_unit_test(test_malformed_table),
         cmocka_unit_test(test_syntax_errors),

@@ -1,6 +1,8 @@
 /* test_texture.c - checker parity, texel centres, wrapping and seams,
- * filters, and PNG decoding of every colour type (PNGs built byte by byte
- * here, with stored deflate blocks, so each layout is exactly known). */
+ * filters, PNG decoding of every colour type (PNGs built byte by byte
+ * here, with stored deflate blocks, so each layout is exactly known), and
+ * the decoding of samples to linear: sRGB by default, the PNG's sRGB,
+ * gAMA and iCCP chunks, and "colorspace" linear data. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -16,6 +18,7 @@
 
 #include "support/rng.h"
 
+#include "base/colour.h"
 #include "render/image.h"
 #include "scene/texture.h"
 
@@ -87,9 +90,11 @@ static void zlib_stored(buf_t *z, const uint8_t *raw, size_t n)
 }
 
 /* PNG of w x h with the given colour type and depth; rows are packed
- * scanlines (without filter bytes), rowbytes each. */
-static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, size_t rowbytes,
-                      const uint8_t *plte, int npal, const uint8_t *trns, int ntrns)
+ * scanlines (without filter bytes), rowbytes each; anc (or NULL) holds
+ * whole ancillary chunks to put after IHDR. */
+static buf_t make_png_anc(int w, int h, int ctype, int depth, const uint8_t *rows,
+                          size_t rowbytes, const uint8_t *plte, int npal, const uint8_t *trns,
+                          int ntrns, const buf_t *anc)
 {
     buf_t b = {0}, raw = {0}, z = {0};
     const uint8_t sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
@@ -99,6 +104,8 @@ static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, s
                         (uint8_t)depth,     (uint8_t)ctype,     0,                  0,
                         0};
     chunk(&b, "IHDR", ihdr, 13);
+    if (anc && anc->n)
+        put(&b, anc->p, anc->n);
     if (npal)
         chunk(&b, "PLTE", plte, (size_t)npal * 3);
     if (ntrns)
@@ -114,6 +121,12 @@ static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, s
     free(raw.p);
     free(z.p);
     return b;
+}
+
+static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, size_t rowbytes,
+                      const uint8_t *plte, int npal, const uint8_t *trns, int ntrns)
+{
+    return make_png_anc(w, h, ctype, depth, rows, rowbytes, plte, npal, trns, ntrns, NULL);
 }
 
 /* Adam7-interlaced 8-bit RGB PNG of w x h from packed rgb (w * 3 bytes a
@@ -145,15 +158,21 @@ static buf_t make_png_adam7(int w, int h, const uint8_t *rgb)
     return b;
 }
 
-static texture_t *decode(buf_t b)
+static texture_t *decode_cs(buf_t b, enum tex_colorspace cs)
 {
     char err[256] = "";
-    texture_t *t = texture_new_png("t.png", b.p, b.n, 0, err, sizeof err);
+    texture_t *t = texture_new_png("t.png", b.p, b.n, 0, cs, err, sizeof err);
     if (!t)
         print_error("decode failed: %s\n", err);
     assert_non_null(t);
     free(b.p);
     return t;
+}
+
+/* Samples as they are: what the layout tests below check. */
+static texture_t *decode(buf_t b)
+{
+    return decode_cs(b, TEX_CS_LINEAR);
 }
 
 static void expect_texel(const texture_t *t, int i, int j, double r, double g, double bl)
@@ -512,7 +531,7 @@ static void test_png_from_image_writer(void **state)
         size_t len;
         char err[256];
         assert_int_equal(image_encode_png(img, bits, &png, &len, err, sizeof err), 0);
-        texture_t *t = texture_new_png("x.png", png, len, 0, err, sizeof err);
+        texture_t *t = texture_new_png("x.png", png, len, 0, TEX_CS_LINEAR, err, sizeof err);
         free(png);
         assert_non_null(t);
         for (int i = 0; i < 5 * 4 * 3; i++) {
@@ -531,18 +550,19 @@ static void test_png_corrupt(void **state)
     const uint8_t rgb[3 * 3 * 2] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18};
     buf_t good = make_png(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0);
     char err[256];
-    texture_t *t = texture_new_png("ok.png", good.p, good.n, 0, err, sizeof err);
+    texture_t *t = texture_new_png("ok.png", good.p, good.n, 0, TEX_CS_LINEAR, err, sizeof err);
     assert_non_null(t);
     texture_destroy(&t);
 
     /* every truncation fails cleanly */
     for (size_t n = 0; n < good.n; n++) {
         err[0] = 0;
-        assert_null(texture_new_png("cut.png", good.p, n, 0, err, sizeof err));
+        assert_null(texture_new_png("cut.png", good.p, n, 0, TEX_CS_LINEAR, err, sizeof err));
         assert_non_null(strstr(err, "cut.png: "));
     }
     /* not a PNG */
-    assert_null(texture_new_png("a.png", (const uint8_t *)"GIF89a....", 10, 0, err, sizeof err));
+    assert_null(texture_new_png("a.png", (const uint8_t *)"GIF89a....", 10, 0, TEX_CS_LINEAR, err,
+                                sizeof err));
     assert_string_equal(err, "a.png: not a PNG file");
     /* flipped bit in every byte after the signature: never a crash, and an
      * error whenever a critical chunk (IHDR, IDAT, IEND) is damaged */
@@ -550,7 +570,7 @@ static void test_png_corrupt(void **state)
     for (size_t i = 8; i < good.n; i++) {
         memcpy(bad, good.p, good.n);
         bad[i] ^= 0x10;
-        t = texture_new_png("bad.png", bad, good.n, 0, err, sizeof err);
+        t = texture_new_png("bad.png", bad, good.n, 0, TEX_CS_LINEAR, err, sizeof err);
         if (i < 8 + 25) /* IHDR: length, type, data, CRC */
             assert_null(t);
         texture_destroy(&t);
@@ -558,18 +578,369 @@ static void test_png_corrupt(void **state)
     free(bad);
     /* bad colour type / depth combination in IHDR (CRC recomputed) */
     buf_t odd = make_png(3, 2, 2, 4, rgb, 9, NULL, 0, NULL, 0);
-    assert_null(texture_new_png("odd.png", odd.p, odd.n, 0, err, sizeof err));
+    assert_null(texture_new_png("odd.png", odd.p, odd.n, 0, TEX_CS_LINEAR, err, sizeof err));
     assert_non_null(strstr(err, "odd.png: invalid PNG"));
     free(odd.p);
     /* palette image without PLTE */
     const uint8_t idx[2] = {0, 1};
     buf_t nopal = make_png(2, 1, 3, 8, idx, 2, NULL, 0, NULL, 0);
-    assert_null(texture_new_png("nopal.png", nopal.p, nopal.n, 0, err, sizeof err));
+    assert_null(texture_new_png("nopal.png", nopal.p, nopal.n, 0, TEX_CS_LINEAR, err, sizeof err));
     free(nopal.p);
     /* too many texels for the limit */
-    assert_null(texture_new_png("big.png", good.p, good.n, 5, err, sizeof err));
+    assert_null(texture_new_png("big.png", good.p, good.n, 5, TEX_CS_LINEAR, err, sizeof err));
     assert_non_null(strstr(err, "big.png: image 3x2 exceeds the limit of 5 texels"));
     free(good.p);
+}
+
+/* ---- decoding to linear ------------------------------------------------ */
+
+static void expect_near(double got, double want, double tol)
+{
+    if (!(fabs(got - want) <= tol)) {
+        print_error("got %.9g, want %.9g (+- %g)\n", got, want, tol);
+        fail();
+    }
+}
+
+/* A 1x1 8-bit RGB PNG of (r, g, b) with the ancillary chunks anc. */
+static buf_t png_1x1(uint8_t r, uint8_t g, uint8_t b, const buf_t *anc)
+{
+    const uint8_t rgb[3] = {r, g, b};
+    return make_png_anc(1, 1, 2, 8, rgb, 3, NULL, 0, NULL, 0, anc);
+}
+
+static void test_srgb_mid_grey(void **state)
+{
+    (void)state;
+    /* sRGB 128 is linear 0.2158605, at a texel centre with either filter */
+    for (int cs = TEX_CS_AUTO; cs <= TEX_CS_SRGB; cs++) {
+        const uint8_t grey[2 * 2 * 3] = {128, 128, 128, 128, 128, 128,
+                                         128, 128, 128, 128, 128, 128};
+        texture_t *t = decode_cs(make_png(2, 2, 2, 8, grey, 6, NULL, 0, NULL, 0),
+                                 (enum tex_colorspace)cs);
+        assert_int_equal(t->decoded, TEX_DEC_SRGB);
+        for (int f = TEX_BILINEAR; f <= TEX_NEAREST; f++) {
+            vec3 c = texture_eval(t, 0.25, 0.75, f);
+            expect_near(c.x, 0.2158605, 1e-6);
+            expect_near(c.y, 0.2158605, 1e-6);
+            expect_near(c.z, 0.2158605, 1e-6);
+        }
+        texture_destroy(&t);
+    }
+    /* as data it stays 128 / 255 */
+    texture_t *t = decode_cs(png_1x1(128, 128, 128, NULL), TEX_CS_LINEAR);
+    assert_int_equal(t->decoded, TEX_DEC_LINEAR);
+    expect_texel(t, 0, 0, 128 / 255.0, 128 / 255.0, 128 / 255.0);
+    texture_destroy(&t);
+}
+
+static void test_bilinear_in_linear_light(void **state)
+{
+    (void)state;
+    /* black and white texels: halfway between their centres is linear
+     * 0.5, not the sRGB code halfway (128, linear 0.216) */
+    const uint8_t bw[2 * 3] = {0, 0, 0, 255, 255, 255};
+    texture_t *t = decode_cs(make_png(2, 1, 2, 8, bw, 6, NULL, 0, NULL, 0), TEX_CS_AUTO);
+    vec3 c = texture_eval(t, 0.5, 0.5, TEX_BILINEAR);
+    expect_near(c.x, 0.5, 1e-7);
+    expect_near(c.y, 0.5, 1e-7);
+    expect_near(c.z, 0.5, 1e-7);
+    assert_true(fabs(c.x - colour_srgb_to_linear(128 / 255.0)) > 0.2);
+    /* a quarter of the way: linear 0.25 */
+    c = texture_eval(t, 0.375, 0.5, TEX_BILINEAR);
+    expect_near(c.x, 0.25, 1e-7);
+    texture_destroy(&t);
+}
+
+static void test_srgb_16bit(void **state)
+{
+    (void)state;
+    const uint8_t rgb[6] = {0x80, 0x00, 0x12, 0x34, 0xff, 0xff};
+    texture_t *t = decode_cs(make_png(1, 1, 2, 16, rgb, 6, NULL, 0, NULL, 0), TEX_CS_AUTO);
+    expect_texel(t, 0, 0, (float)colour_srgb_to_linear(0x8000 / 65535.0),
+                 (float)colour_srgb_to_linear(0x1234 / 65535.0), 1);
+    texture_destroy(&t);
+}
+
+/* A chunk of type with n bytes of data, appended to anc. */
+static void anc_chunk(buf_t *anc, const char *type, const uint8_t *data, size_t n)
+{
+    chunk(anc, type, data, n);
+}
+
+static void anc_gama(buf_t *anc, uint32_t g)
+{
+    const uint8_t d[4] = {(uint8_t)(g >> 24), (uint8_t)(g >> 16), (uint8_t)(g >> 8), (uint8_t)g};
+    anc_chunk(anc, "gAMA", d, 4);
+}
+
+static void anc_srgb(buf_t *anc)
+{
+    const uint8_t intent = 0;
+    anc_chunk(anc, "sRGB", &intent, 1);
+}
+
+static void put16(buf_t *b, uint16_t v)
+{
+    uint8_t x[2] = {(uint8_t)(v >> 8), (uint8_t)v};
+    put(b, x, 2);
+}
+
+/* An ICC profile of colour space cs ("RGB " or "GRAY") whose tags sigs[i]
+ * hold data[i] (each padded to 4 bytes), with the header fields libpng
+ * checks filled in. */
+static buf_t icc_profile(const char *cs, int ntags, const char *const *sigs, const buf_t *data)
+{
+    buf_t p = {0};
+    uint8_t hdr[128];
+    memset(hdr, 0, sizeof hdr);
+    memcpy(hdr + 8, "\x02\x10\x00\x00", 4); /* version 2.1 */
+    memcpy(hdr + 12, "mntr", 4);
+    memcpy(hdr + 16, cs, 4);
+    memcpy(hdr + 20, "XYZ ", 4);
+    memcpy(hdr + 36, "acsp", 4);
+    /* PCS illuminant D50 as s15Fixed16: 0.9642, 1.0, 0.8249 */
+    memcpy(hdr + 68, "\x00\x00\xf6\xd6\x00\x01\x00\x00\x00\x00\xd3\x2d", 12);
+    put(&p, hdr, sizeof hdr);
+    put32(&p, (uint32_t)ntags);
+    uint32_t off = 132 + 12 * (uint32_t)ntags;
+    for (int i = 0; i < ntags; i++) {
+        put(&p, sigs[i], 4);
+        put32(&p, off);
+        put32(&p, (uint32_t)data[i].n);
+        off += ((uint32_t)data[i].n + 3) & ~3u;
+    }
+    for (int i = 0; i < ntags; i++) {
+        put(&p, data[i].p, data[i].n);
+        const uint8_t zero[3] = {0, 0, 0};
+        put(&p, zero, (4 - data[i].n % 4) % 4);
+    }
+    uint32_t n = (uint32_t)p.n;
+    p.p[0] = (uint8_t)(n >> 24);
+    p.p[1] = (uint8_t)(n >> 16);
+    p.p[2] = (uint8_t)(n >> 8);
+    p.p[3] = (uint8_t)n;
+    return p;
+}
+
+/* curveType with n entries (n == 1: a u8Fixed8 gamma) */
+static buf_t icc_curv(int n, const uint16_t *v)
+{
+    buf_t c = {0};
+    put(&c, "curv\0\0\0\0", 8);
+    put32(&c, (uint32_t)n);
+    for (int i = 0; i < n; i++)
+        put16(&c, v[i]);
+    return c;
+}
+
+/* parametricCurveType of function type with its s15Fixed16 params */
+static buf_t icc_para(int type, int np, const double *params)
+{
+    buf_t c = {0};
+    put(&c, "para\0\0\0\0", 8);
+    put16(&c, (uint16_t)type);
+    put16(&c, 0);
+    for (int i = 0; i < np; i++)
+        put32(&c, (uint32_t)(int32_t)lround(params[i] * 65536));
+    return c;
+}
+
+static void anc_iccp(buf_t *anc, buf_t prof)
+{
+    buf_t d = {0}, z = {0};
+    put(&d, "icc\0\0", 5); /* name, compression method 0 */
+    zlib_stored(&z, prof.p, prof.n);
+    put(&d, z.p, z.n);
+    anc_chunk(anc, "iCCP", d.p, d.n);
+    free(d.p);
+    free(z.p);
+    free(prof.p);
+}
+
+/* An RGB profile whose three curves are c (freed here). */
+static buf_t icc_rgb(buf_t c)
+{
+    static const char *const sigs[3] = {"rTRC", "gTRC", "bTRC"};
+    const buf_t data[3] = {c, c, c};
+    buf_t p = icc_profile("RGB ", 3, sigs, data);
+    free(c.p);
+    return p;
+}
+
+static void test_png_gama(void **state)
+{
+    (void)state;
+    /* gAMA 1.0: linear, the samples as they are */
+    buf_t anc = {0};
+    anc_gama(&anc, 100000);
+    texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_LINEAR);
+    expect_texel(t, 0, 0, 200 / 255.0, 100 / 255.0, 50 / 255.0);
+    texture_destroy(&t);
+    /* ... unless the scene says srgb */
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_SRGB);
+    assert_int_equal(t->decoded, TEX_DEC_SRGB);
+    expect_near(t->texels[0], colour_srgb_to_linear(200 / 255.0), 1e-7);
+    texture_destroy(&t);
+    free(anc.p);
+    /* gAMA 0.45455: a pure power, linear = sample ^ (1 / 0.45455) */
+    anc = (buf_t){0};
+    anc_gama(&anc, 45455);
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_GAMMA);
+    expect_near(t->texels[0], pow(200 / 255.0, 100000.0 / 45455), 1e-7);
+    expect_near(t->texels[2], pow(50 / 255.0, 100000.0 / 45455), 1e-7);
+    texture_destroy(&t);
+    /* data ignores every chunk */
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_LINEAR);
+    assert_int_equal(t->decoded, TEX_DEC_LINEAR);
+    expect_texel(t, 0, 0, 200 / 255.0, 100 / 255.0, 50 / 255.0);
+    texture_destroy(&t);
+    free(anc.p);
+}
+
+static void test_png_srgb_chunk(void **state)
+{
+    (void)state;
+    /* sRGB (libpng may add the matching gAMA itself): sRGB */
+    buf_t anc = {0};
+    anc_srgb(&anc);
+    texture_t *t = decode_cs(png_1x1(10, 128, 255, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_SRGB);
+    expect_texel(t, 0, 0, (float)colour_srgb_to_linear(10 / 255.0),
+                 (float)colour_srgb_to_linear(128 / 255.0), 1);
+    texture_destroy(&t);
+    free(anc.p);
+}
+
+static void test_png_iccp(void **state)
+{
+    (void)state;
+    /* curv with one entry 1.0 (0x0100): linear */
+    const uint16_t one = 0x0100;
+    buf_t anc = {0};
+    anc_iccp(&anc, icc_rgb(icc_curv(1, &one)));
+    texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_LINEAR);
+    expect_texel(t, 0, 0, 200 / 255.0, 100 / 255.0, 50 / 255.0);
+    texture_destroy(&t);
+    free(anc.p);
+
+    /* curv gamma 2.2 (0x0233 = 2.19921875) */
+    const uint16_t g22 = 0x0233;
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_rgb(icc_curv(1, &g22)));
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_ICC);
+    expect_near(t->texels[1], pow(100 / 255.0, 0x0233 / 256.0), 1e-7);
+    texture_destroy(&t);
+    free(anc.p);
+
+    /* a sampled curve: 0, 0x4000, 0xffff over [0, 1/2, 1], interpolated */
+    const uint16_t tab[3] = {0, 0x4000, 0xffff};
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_rgb(icc_curv(3, tab)));
+    t = decode_cs(png_1x1(51, 204, 255, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_ICC);
+    expect_near(t->texels[0], 0.4 * 0x4000 / 65535.0, 1e-7);
+    expect_near(t->texels[1], (0x4000 + 0.6 * (0xffff - 0x4000)) / 65535.0, 1e-7);
+    expect_near(t->texels[2], 1, 1e-7);
+    texture_destroy(&t);
+    free(anc.p);
+
+    /* the sRGB curve as ICC writes it: para type 3, g 2.4, a 1/1.055,
+     * b 0.055/1.055, c 1/12.92, d 0.04045 (s15Fixed16: 1e-5 close) */
+    const double srgb[5] = {2.4, 1 / 1.055, 0.055 / 1.055, 1 / 12.92, 0.04045};
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_rgb(icc_para(3, 5, srgb)));
+    t = decode_cs(png_1x1(5, 128, 250, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_ICC);
+    expect_near(t->texels[0], colour_srgb_to_linear(5 / 255.0), 1e-5);
+    expect_near(t->texels[1], colour_srgb_to_linear(128 / 255.0), 1e-5);
+    expect_near(t->texels[2], colour_srgb_to_linear(250 / 255.0), 1e-5);
+    texture_destroy(&t);
+    free(anc.p);
+
+    /* one curve per channel: red linear (para type 0, g 1), green and
+     * blue gamma 2 */
+    const double g1 = 1, g2 = 2;
+    buf_t lin = icc_para(0, 1, &g1), sq = icc_para(0, 1, &g2);
+    static const char *const sigs[3] = {"rTRC", "gTRC", "bTRC"};
+    const buf_t data[3] = {lin, sq, sq};
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_profile("RGB ", 3, sigs, data));
+    free(lin.p);
+    free(sq.p);
+    t = decode_cs(png_1x1(128, 128, 64, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_ICC);
+    expect_near(t->texels[0], 128 / 255.0, 1e-7);
+    expect_near(t->texels[1], (128 / 255.0) * (128 / 255.0), 1e-7);
+    expect_near(t->texels[2], (64 / 255.0) * (64 / 255.0), 1e-7);
+    texture_destroy(&t);
+    free(anc.p);
+
+    /* a grey PNG with a grey profile (kTRC) */
+    static const char *const ksig[1] = {"kTRC"};
+    buf_t k = icc_curv(1, &g22);
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_profile("GRAY", 1, ksig, &k));
+    free(k.p);
+    const uint8_t g8 = 100;
+    t = decode_cs(make_png_anc(1, 1, 0, 8, &g8, 1, NULL, 0, NULL, 0, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_ICC);
+    expect_near(t->texels[2], pow(100 / 255.0, 0x0233 / 256.0), 1e-7);
+    texture_destroy(&t);
+    free(anc.p);
+}
+
+/* Profiles rayfarm cannot read count as absent: the next chunk (gAMA
+ * here), else sRGB, decides. */
+static void test_png_iccp_unreadable(void **state)
+{
+    (void)state;
+    /* no TRC tags at all (a LUT-based profile would look like this) */
+    static const char *const sigs[1] = {"A2B0"};
+    buf_t lut = {0};
+    put(&lut, "mft2\0\0\0\0\0\0\0\0", 12);
+    buf_t anc = {0};
+    anc_iccp(&anc, icc_profile("RGB ", 1, sigs, &lut));
+    free(lut.p);
+    texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_SRGB);
+    texture_destroy(&t);
+    anc_gama(&anc, 100000);
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_LINEAR);
+    texture_destroy(&t);
+    free(anc.p);
+    /* a curve of an unknown type, and a para of an unknown function */
+    buf_t odd = {0};
+    put(&odd, "sf32\0\0\0\0\0\0\0\0", 12);
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_rgb(odd));
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_SRGB);
+    texture_destroy(&t);
+    free(anc.p);
+    const double p7[7] = {1, 1, 0, 0, 0, 0, 0};
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_rgb(icc_para(9, 7, p7)));
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_SRGB);
+    texture_destroy(&t);
+    free(anc.p);
+    /* a table that claims more entries than its tag holds */
+    buf_t bad = {0};
+    put(&bad, "curv\0\0\0\0", 8);
+    put32(&bad, 1000);
+    put16(&bad, 7);
+    anc = (buf_t){0};
+    anc_iccp(&anc, icc_rgb(bad));
+    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, TEX_DEC_SRGB);
+    texture_destroy(&t);
+    free(anc.p);
 }
 
 int main(void)
@@ -588,6 +959,13 @@ int main(void)
         cmocka_unit_test(test_png_interlaced),
         cmocka_unit_test(test_png_from_image_writer),
         cmocka_unit_test(test_png_corrupt),
+        cmocka_unit_test(test_srgb_mid_grey),
+        cmocka_unit_test(test_bilinear_in_linear_light),
+        cmocka_unit_test(test_srgb_16bit),
+        cmocka_unit_test(test_png_gama),
+        cmocka_unit_test(test_png_srgb_chunk),
+        cmocka_unit_test(test_png_iccp),
+        cmocka_unit_test(test_png_iccp_unreadable),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -422,7 +422,8 @@ static int get_scale2(jctx_t *c, const cJSON *obj, double *su, double *sv)
 static int parse_texture(jctx_t *c, const cJSON *obj, int *index)
 {
     static const char *const checker_keys[] = {"type", "colors", "scale", NULL};
-    static const char *const image_keys[] = {"type", "file", "filter", "scale", NULL};
+    static const char *const image_keys[] = {"type", "file", "filter", "scale", "colorspace",
+                                             NULL};
     if (!cJSON_IsObject(obj))
         return fail(c, "expected a texture object {\"type\": \"checker\" | \"image\", ...}");
     const char *type = NULL;
@@ -457,10 +458,11 @@ static int parse_texture(jctx_t *c, const cJSON *obj, int *index)
         if (!t)
             return fail(c, "out of memory");
     } else if (strcmp(type, "image") == 0) {
-        const char *file = NULL, *filter = "bilinear";
+        const char *file = NULL, *filter = "bilinear", *space = NULL;
         if (check_keys(c, obj, "a texture object", image_keys) ||
             get_string(c, obj, "file", true, &file) ||
-            get_string(c, obj, "filter", false, &filter) || get_scale2(c, obj, &su, &sv))
+            get_string(c, obj, "filter", false, &filter) ||
+            get_string(c, obj, "colorspace", false, &space) || get_scale2(c, obj, &su, &sv))
             return -1;
         enum tex_filter f;
         if (strcmp(filter, "bilinear") == 0) {
@@ -472,6 +474,17 @@ static int parse_texture(jctx_t *c, const cJSON *obj, int *index)
             return fail_at(c, "filter", "unknown filter \"%s\" (expected bilinear or nearest)",
                            clean(filter, buf, sizeof buf));
         }
+        /* absent: the PNG's own colour chunks decide, else sRGB */
+        enum tex_colorspace cs = TEX_CS_AUTO;
+        if (space && strcmp(space, "srgb") == 0) {
+            cs = TEX_CS_SRGB;
+        } else if (space && strcmp(space, "linear") == 0) {
+            cs = TEX_CS_LINEAR;
+        } else if (space) {
+            char buf[64];
+            return fail_at(c, "colorspace", "unknown colorspace \"%s\" (expected srgb or linear)",
+                           clean(space, buf, sizeof buf));
+        }
         char msg[400];
         const uint8_t *data = NULL;
         size_t len = 0;
@@ -479,7 +492,7 @@ static int parse_texture(jctx_t *c, const cJSON *obj, int *index)
             return fail_at(c, "file", "no asset reader to load the texture");
         if (assets_read(c->assets, file, &data, &len, msg, sizeof msg))
             return fail_at(c, "file", "%s", msg);
-        t = texture_new_png(file, data, len, c->max_texels, msg, sizeof msg);
+        t = texture_new_png(file, data, len, c->max_texels, cs, msg, sizeof msg);
         if (!t)
             return fail_at(c, "file", "%s", msg);
         t->filter = f;

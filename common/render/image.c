@@ -331,7 +331,7 @@ int image_write_png(const image_t *img, const char *path, int bits, char *err, s
 
 image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t errlen)
 {
-    texture_t *t = texture_new_png("png", data, len, 0, err, errlen);
+    texture_t *t = texture_new_png("png", data, len, 0, TEX_CS_LINEAR, err, errlen);
     if (!t)
         return NULL;
     image_t *img = image_new(t->w, t->h);

@@ -8,7 +8,12 @@
  * row. Bilinear filtering interpolates between texel centres and wraps
  * around at the seams, so u = 0 and u = 1 (which wrap to the same x = 0)
  * return the same colour bit for bit.
+ *
+ * Decoding (texture.h): each channel gets a curve from the PNG's chunks,
+ * and a table of the linear value of every sample code (256 or 65536 of
+ * them) is computed from it once per texture.
  */
+#include "base/colour.h"
 #include "base/err.h"
 #include "scene/texture.h"
 
@@ -51,6 +56,224 @@ void texture_destroy(texture_t **t)
     *t = NULL;
 }
 
+/* ---- transfer curves ---------------------------------------------------- */
+
+enum curve_kind { CURVE_IDENTITY, CURVE_SRGB, CURVE_POWER, CURVE_PARA, CURVE_TABLE };
+
+/* One channel's curve from sample (in [0, 1]) to linear. */
+typedef struct curve {
+    enum curve_kind kind;
+    /* POWER: p[0] is the exponent. PARA: g, a, b, c, d, e, f of the ICC
+     * parametric curve y = (a x + b)^g + e for x >= d, else c x + f
+     * (ICC function type 4; types 0 to 3 are written in its terms). */
+    double p[7];
+    const uint8_t *table; /* TABLE: n big-endian 16-bit samples of the curve over [0, 1] */
+    uint32_t n;
+} curve_t;
+
+static double curve_eval(const curve_t *c, double x)
+{
+    double y;
+    switch (c->kind) {
+    case CURVE_IDENTITY:
+        return x;
+    case CURVE_SRGB:
+        return colour_srgb_to_linear(x);
+    case CURVE_POWER:
+        y = colour_pow(x, c->p[0]);
+        break;
+    case CURVE_PARA:
+        y = x >= c->p[4] ? colour_pow(c->p[1] * x + c->p[2], c->p[0]) + c->p[5]
+                         : c->p[3] * x + c->p[6];
+        break;
+    case CURVE_TABLE: {
+        double pos = x * (double)(c->n - 1);
+        uint32_t i = pos >= (double)(c->n - 1) ? c->n - 2 : (uint32_t)pos;
+        double w = pos - (double)i;
+        const uint8_t *q = c->table + 2 * (size_t)i;
+        double y0 = (q[0] << 8) | q[1], y1 = (q[2] << 8) | q[3];
+        y = (y0 + (y1 - y0) * w) / 65535.0;
+        break;
+    }
+    default:
+        y = 0;
+        break;
+    }
+    return y > 0 ? (y < 1 ? y : 1) : 0; /* also NaN -> 0 */
+}
+
+static uint32_t be32(const uint8_t *p)
+{
+    return ((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8) | p[3];
+}
+
+static double s15f16(const uint8_t *p)
+{
+    uint32_t u = be32(p);
+    int64_t v = u >= 0x80000000u ? (int64_t)u - ((int64_t)1 << 32) : (int64_t)u;
+    return (double)v / 65536.0;
+}
+
+/* The data and size of tag sig of an ICC profile, bounds-checked; NULL
+ * when absent or out of bounds. */
+static const uint8_t *icc_tag(const uint8_t *prof, uint32_t len, const char *sig, uint32_t *size)
+{
+    uint32_t count = be32(prof + 128);
+    if (count > (len - 132) / 12)
+        return NULL;
+    for (uint32_t i = 0; i < count; i++) {
+        const uint8_t *t = prof + 132 + 12 * (size_t)i;
+        if (memcmp(t, sig, 4) != 0)
+            continue;
+        uint32_t off = be32(t + 4), sz = be32(t + 8);
+        if (off > len || sz > len - off)
+            return NULL;
+        *size = sz;
+        return prof + off;
+    }
+    return NULL;
+}
+
+/* An ICC curveType ('curv') or parametricCurveType ('para') -> *c.
+ * 0, or -1 when it is neither or malformed. */
+static int icc_curve(const uint8_t *d, uint32_t sz, curve_t *c)
+{
+    memset(c, 0, sizeof *c);
+    if (!d || sz < 12)
+        return -1;
+    if (memcmp(d, "curv", 4) == 0) {
+        uint32_t n = be32(d + 8);
+        if (n > (sz - 12) / 2)
+            return -1;
+        if (n == 0) {
+            c->kind = CURVE_IDENTITY;
+        } else if (n == 1) {
+            double g = ((d[12] << 8) | d[13]) / 256.0; /* u8Fixed8Number */
+            if (!(g > 0))
+                return -1;
+            c->kind = g == 1 ? CURVE_IDENTITY : CURVE_POWER;
+            c->p[0] = g;
+        } else {
+            c->kind = CURVE_TABLE;
+            c->table = d + 12;
+            c->n = n;
+        }
+        return 0;
+    }
+    if (memcmp(d, "para", 4) == 0) {
+        static const int nparams[5] = {1, 3, 4, 5, 7};
+        unsigned type = (unsigned)((d[8] << 8) | d[9]);
+        if (type > 4 || sz < 12 + 4 * (uint32_t)nparams[type])
+            return -1;
+        double q[7] = {0, 1, 0, 0, 0, 0, 0};
+        for (int i = 0; i < nparams[type]; i++)
+            q[i] = s15f16(d + 12 + 4 * i);
+        double g = q[0];
+        if (!(g > 0) || (type > 0 && q[1] == 0))
+            return -1;
+        c->kind = CURVE_PARA;
+        c->p[0] = g;
+        c->p[1] = q[1];
+        c->p[2] = q[2];
+        switch (type) {
+        case 0: /* x^g */
+            c->p[1] = 1;
+            c->p[2] = 0;
+            break;
+        case 1: /* (a x + b)^g for x >= -b/a, else 0 */
+            c->p[4] = -q[2] / q[1];
+            break;
+        case 2: /* (a x + b)^g + c for x >= -b/a, else c */
+            c->p[4] = -q[2] / q[1];
+            c->p[5] = c->p[6] = q[3];
+            break;
+        case 3: /* (a x + b)^g for x >= d, else c x */
+            c->p[3] = q[3];
+            c->p[4] = q[4];
+            break;
+        default: /* (a x + b)^g + e for x >= d, else c x + f */
+            c->p[3] = q[3];
+            c->p[4] = q[4];
+            c->p[5] = q[5];
+            c->p[6] = q[6];
+            break;
+        }
+        return 0;
+    }
+    return -1;
+}
+
+/* The per-channel curves of an ICC profile: rTRC, gTRC, bTRC of an RGB
+ * profile, kTRC of a grey one. 0, or -1 when the profile has none rayfarm
+ * can read (for instance a LUT-based one): then it counts as absent. */
+static int icc_curves(const uint8_t *prof, uint32_t len, curve_t cv[3])
+{
+    if (!prof || len < 132 || be32(prof) > len || memcmp(prof + 36, "acsp", 4) != 0)
+        return -1;
+    uint32_t sz = 0;
+    if (memcmp(prof + 16, "GRAY", 4) == 0) {
+        const uint8_t *k = icc_tag(prof, len, "kTRC", &sz);
+        if (icc_curve(k, sz, &cv[0]))
+            return -1;
+        cv[1] = cv[2] = cv[0];
+        return 0;
+    }
+    if (memcmp(prof + 16, "RGB ", 4) != 0)
+        return -1;
+    static const char *const tags[3] = {"rTRC", "gTRC", "bTRC"};
+    for (int i = 0; i < 3; i++) {
+        const uint8_t *d = icc_tag(prof, len, tags[i], &sz);
+        if (icc_curve(d, sz, &cv[i]))
+            return -1;
+    }
+    return 0;
+}
+
+/* The curves for a PNG's samples (read_info done), as cs and the chunks
+ * say; the curves may point into libpng's copy of the profile. */
+static enum tex_decoded choose_curves(png_structp png, png_infop info, enum tex_colorspace cs,
+                                      curve_t cv[3])
+{
+    memset(cv, 0, 3 * sizeof *cv);
+    enum tex_decoded dec = TEX_DEC_SRGB;
+    curve_t c;
+    memset(&c, 0, sizeof c);
+    c.kind = CURVE_SRGB;
+    if (cs == TEX_CS_LINEAR) {
+        c.kind = CURVE_IDENTITY;
+        dec = TEX_DEC_LINEAR;
+    } else if (cs == TEX_CS_AUTO) {
+        png_charp name = NULL;
+        int comp = 0;
+        png_bytep prof = NULL;
+        png_uint_32 plen = 0;
+        png_fixed_point gamma = 0;
+        if (png_get_valid(png, info, PNG_INFO_iCCP) &&
+            png_get_iCCP(png, info, &name, &comp, &prof, &plen) && icc_curves(prof, plen, cv) == 0) {
+            bool identity = true;
+            for (int i = 0; i < 3; i++)
+                identity = identity && cv[i].kind == CURVE_IDENTITY;
+            return identity ? TEX_DEC_LINEAR : TEX_DEC_ICC;
+        }
+        if (png_get_valid(png, info, PNG_INFO_sRGB)) {
+            /* the default: c is sRGB */
+        } else if (png_get_valid(png, info, PNG_INFO_gAMA) &&
+                   png_get_gAMA_fixed(png, info, &gamma) && gamma > 0) {
+            /* file gamma g: sample = linear^g, so linear = sample^(1/g) */
+            if (gamma == PNG_FP_1) {
+                c.kind = CURVE_IDENTITY;
+                dec = TEX_DEC_LINEAR;
+            } else {
+                c.kind = CURVE_POWER;
+                c.p[0] = (double)PNG_FP_1 / (double)gamma;
+                dec = TEX_DEC_GAMMA;
+            }
+        }
+    }
+    cv[0] = cv[1] = cv[2] = c;
+    return dec;
+}
+
 /* ---- PNG decoding (libpng; its setjmp lives only here) ------------------ */
 
 typedef struct png_src {
@@ -87,7 +310,7 @@ static void png_on_warning(png_structp png, png_const_charp msg)
 /* The decoder proper: arguments already checked, none changed after the
  * setjmp. */
 static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
-                             size_t max_texels, char *err, size_t errlen)
+                             size_t max_texels, enum tex_colorspace cs, char *err, size_t errlen)
 {
     png_src_t src;
     memset(&src, 0, sizeof src);
@@ -110,6 +333,7 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     uint8_t *volatile pixels = NULL;
     png_bytep *volatile rows = NULL;
     texture_t *volatile tex = NULL;
+    float *volatile lut = NULL;
 
     if (setjmp(png_jmpbuf(png))) {
         err_set(err, errlen, "%s: invalid PNG: %s", name, src.msg[0] ? src.msg : "decode error");
@@ -171,14 +395,35 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     png_read_image(png, rows);
     png_read_end(png, NULL);
 
-    /* to floats in [0, 1]; 16-bit samples keep all 16 bits */
+    /* to linear floats in [0, 1] through a table per channel (16-bit
+     * samples keep all 16 bits); a channel whose curve is channel 0's
+     * shares its table */
+    curve_t cv[3];
+    tex->decoded = choose_curves(png, info, cs, cv);
+    size_t ncodes = bpc == 2 ? 65536 : 256;
+    lut = malloc(3 * ncodes * sizeof(float));
+    if (!lut) {
+        err_set(err, errlen, "%s: out of memory", name);
+        goto fail;
+    }
+    const float *chan[3];
+    for (int c = 0; c < 3; c++) {
+        float *t = lut + (size_t)c * ncodes;
+        chan[c] = t;
+        if (c > 0 && memcmp(&cv[c], &cv[0], sizeof cv[0]) == 0) {
+            chan[c] = chan[0];
+            continue;
+        }
+        for (size_t k = 0; k < ncodes; k++)
+            t[k] = (float)curve_eval(&cv[c], (double)k / (double)(ncodes - 1));
+    }
     float *out = tex->texels;
     if (bpc == 2) {
         for (size_t i = 0; i < ntex * 3; i++)
-            out[i] = (float)((double)((pixels[2 * i] << 8) | pixels[2 * i + 1]) / 65535.0);
+            out[i] = chan[i % 3][(pixels[2 * i] << 8) | pixels[2 * i + 1]];
     } else {
         for (size_t i = 0; i < ntex * 3; i++)
-            out[i] = (float)((double)pixels[i] / 255.0);
+            out[i] = chan[i % 3][pixels[i]];
     }
     tex->kind = TEX_IMAGE;
     tex->filter = TEX_BILINEAR;
@@ -191,12 +436,14 @@ static texture_t *decode_png(const char *name, const uint8_t *data, size_t len,
     png_destroy_read_struct(&png, &info, NULL);
     free(pixels);
     free(rows);
+    free(lut);
     return tex;
 
 fail:
     png_destroy_read_struct(&png, &info, NULL);
     free(pixels);
     free(rows);
+    free(lut);
     if (tex) {
         texture_t *t = tex;
         texture_destroy(&t);
@@ -205,7 +452,7 @@ fail:
 }
 
 texture_t *texture_new_png(const char *name, const uint8_t *data, size_t len, size_t max_texels,
-                           char *err, size_t errlen)
+                           enum tex_colorspace cs, char *err, size_t errlen)
 {
     if (!name)
         name = "texture";
@@ -213,7 +460,7 @@ texture_t *texture_new_png(const char *name, const uint8_t *data, size_t len, si
         err_set(err, errlen, "%s: not a PNG file", name);
         return NULL;
     }
-    return decode_png(name, data, len, max_texels ? max_texels : TEX_DEFAULT_MAX_TEXELS, err,
+    return decode_png(name, data, len, max_texels ? max_texels : TEX_DEFAULT_MAX_TEXELS, cs, err,
                       errlen);
 }
 

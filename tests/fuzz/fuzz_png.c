@@ -13,7 +13,8 @@
 int fuzz_png_input(const uint8_t *data, size_t len, char *err, size_t errlen)
 {
     err[0] = 0;
-    texture_t *t = texture_new_png(FUZZ_PNG_NAME, data, len, FUZZ_PNG_MAX_TEXELS, err, errlen);
+    texture_t *t = texture_new_png(FUZZ_PNG_NAME, data, len, FUZZ_PNG_MAX_TEXELS, TEX_CS_AUTO, err,
+                                   errlen);
     if (!t)
         return fuzz_refused(FUZZ_PNG_NAME ":", err, errlen);
     int rc = FUZZ_ACCEPTED;
