@@ -33,6 +33,13 @@ ifeq ($(HAVE_EMBREE),1)
   CFLAGS += -DRF_HAVE_EMBREE
   LDLIBS += -lembree3
 endif
+# Optional OpenEXR output (-o FRAME.exr) through the OpenEXR C library
+# (OpenEXRCore): used when libopenexr-dev is installed; HAVE_OPENEXR= builds without it.
+HAVE_OPENEXR ?= $(shell test -f /usr/include/OpenEXR/openexr.h && echo 1)
+ifeq ($(HAVE_OPENEXR),1)
+  CFLAGS += -DRF_HAVE_OPENEXR
+  LDLIBS += -lOpenEXRCore
+endif
 
 LAYERS := base scene load accel render farm
 COMMON_SRC := $(foreach l,$(LAYERS),$(wildcard common/$(l)/*.c))
@@ -85,10 +92,11 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
 # the deploy-files test parses YAML (docker/compose.yaml, docker/k8s/)
 $(BUILD)/tests/test_deploy_files: LDLIBS += -lyaml
 
-# Debian packages: build (zmq, png, cjson, sodium), tests (cmocka),
-# tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
-DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
-            valgrind iproute2
+# Debian packages: build (zmq, png, cjson, sodium; openexr, optional but
+# tested), tests (cmocka), tools the tests and benchmarks call (valgrind,
+# gnuplot, iproute2).
+DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libopenexr-dev libcmocka-dev \
+            libyaml-dev valgrind iproute2
 deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)

@@ -1,5 +1,6 @@
-/* test_image.c - framebuffer, PNG encode/decode round trips, atomic write,
- * heat map. */
+/* test_image.c - framebuffer, PNG encode/decode round trips, sRGB PNGs
+ * and their chunks, OpenEXR frames read back through the OpenEXR library
+ * (skipped in a build without it), atomic write, heat map. */
 #include <dirent.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -15,8 +16,14 @@
 
 #include <cmocka.h>
 
+#ifdef RF_HAVE_OPENEXR
+#include <OpenEXR/openexr.h>
+#endif
+
+#include "base/colour.h"
 #include "load/assets.h"
 #include "render/image.h"
+#include "scene/texture.h"
 
 /* Number of entries in dir other than "." and "..". */
 static int count_entries(const char *dir)
@@ -233,6 +240,316 @@ static void test_heatmap(void **state)
     image_destroy(&img);
 }
 
+/* ---- sRGB PNGs ----------------------------------------------------------- */
+
+/* Offset of the first chunk of type in a PNG, or 0 when there is none. */
+static size_t find_chunk(const uint8_t *png, size_t len, const char *type)
+{
+    size_t off = 8;
+    while (off + 8 <= len) {
+        uint32_t n = ((uint32_t)png[off] << 24) | ((uint32_t)png[off + 1] << 16) |
+                     ((uint32_t)png[off + 2] << 8) | png[off + 3];
+        if (memcmp(png + off + 4, type, 4) == 0)
+            return off;
+        off += 12 + (size_t)n;
+    }
+    return 0;
+}
+
+/* A w x 1 image of every 8-bit code's linear value and of linear values
+ * in between. */
+static image_t *srgb_ramp(int w)
+{
+    image_t *img = image_new(w, 1);
+    assert_non_null(img);
+    for (int x = 0; x < w; x++)
+        for (int c = 0; c < 3; c++)
+            img->rgb[x * 3 + c] = (float)((x + c / 3.0) / (w - 1));
+    return img;
+}
+
+static void test_srgb_png(void **state)
+{
+    (void)state;
+    image_t *img = srgb_ramp(1000);
+    for (int bits = 8; bits <= 16; bits += 8) {
+        image_opts_t o;
+        image_opts_default(&o);
+        o.bits = bits;
+        o.transfer = IMAGE_SRGB;
+        uint8_t *png = NULL;
+        size_t len = 0;
+        char err[256];
+        assert_int_equal(image_encode(img, &o, NULL, NULL, &png, &len, err, sizeof err), 0);
+        /* the sRGB chunk, and gAMA and cHRM for readers without sRGB */
+        size_t at = find_chunk(png, len, "sRGB");
+        assert_true(at > 0);
+        assert_int_equal(png[at + 3], 1); /* one byte: the rendering intent */
+        assert_int_equal(png[at + 8], 0); /* perceptual */
+        at = find_chunk(png, len, "gAMA");
+        assert_true(at > 0);
+        const uint8_t g45455[4] = {0, 0, 0xb1, 0x8f}; /* 1 / 2.2 as 100000 * gamma */
+        assert_memory_equal(png + at + 8, g45455, 4);
+        assert_true(find_chunk(png, len, "cHRM") > 0);
+        /* the samples are the sRGB codes */
+        image_t *back = image_decode_png(png, len, err, sizeof err);
+        assert_non_null(back);
+        double maxv = bits == 16 ? 65535.0 : 255.0;
+        for (int i = 0; i < 1000 * 3; i++) {
+            unsigned want = bits == 16 ? colour_srgb_encode16(img->rgb[i])
+                                       : colour_srgb_encode8(img->rgb[i]);
+            assert_true(back->rgb[i] == (float)(want / maxv));
+        }
+        image_destroy(&back);
+        /* and a texture reader sees sRGB from the chunk */
+        texture_t *t = texture_new_png("srgb.png", png, len, 0, TEX_CS_AUTO, err, sizeof err);
+        assert_non_null(t);
+        assert_int_equal(t->decoded, TEX_DEC_SRGB);
+        texture_destroy(&t);
+        free(png);
+    }
+    image_destroy(&img);
+}
+
+/* A linear PNG has no colour chunk at all: the bytes of the classic
+ * output are what they always were. */
+static void test_linear_png_has_no_colour_chunk(void **state)
+{
+    (void)state;
+    image_t *img = srgb_ramp(64);
+    uint8_t *png = NULL;
+    size_t len = 0;
+    char err[256];
+    assert_int_equal(image_encode_png(img, 8, &png, &len, err, sizeof err), 0);
+    assert_int_equal(find_chunk(png, len, "sRGB"), 0);
+    assert_int_equal(find_chunk(png, len, "gAMA"), 0);
+    assert_int_equal(find_chunk(png, len, "cHRM"), 0);
+    assert_int_equal(find_chunk(png, len, "iCCP"), 0);
+    /* image_encode with the defaults makes the same bytes */
+    image_opts_t o;
+    image_opts_default(&o);
+    uint8_t *png2 = NULL;
+    size_t len2 = 0;
+    assert_int_equal(image_encode(img, &o, NULL, NULL, &png2, &len2, err, sizeof err), 0);
+    assert_int_equal(len, len2);
+    assert_memory_equal(png, png2, len);
+    free(png);
+    free(png2);
+    image_destroy(&img);
+}
+
+static void test_format_of_path(void **state)
+{
+    (void)state;
+    assert_int_equal(image_format_of_path("a.exr"), IMAGE_EXR);
+    assert_int_equal(image_format_of_path("dir/F0001.EXR"), IMAGE_EXR);
+    assert_int_equal(image_format_of_path("a.png"), IMAGE_PNG);
+    assert_int_equal(image_format_of_path("exr"), IMAGE_PNG);
+    assert_int_equal(image_format_of_path(".exrx"), IMAGE_PNG);
+    assert_int_equal(image_format_of_path(NULL), IMAGE_PNG);
+}
+
+/* ---- OpenEXR ------------------------------------------------------------ */
+
+/* Skips the calling test, saying why, in a build without OpenEXR. */
+static void skip_without_exr(void)
+{
+    if (image_have_exr())
+        return;
+    print_message("built without OpenEXR (install libopenexr-dev and rebuild): skipped\n");
+    skip();
+}
+
+/* IEEE binary16 rounding of x (round to nearest even), in double, for
+ * comparison with what the writer stored. */
+static double ref_half(double x)
+{
+    if (x != x)
+        return 0;
+    double a = fabs(x);
+    double q;
+    if (a < 0x1p-14) {
+        q = ldexp(nearbyint(ldexp(a, 24)), -24);
+    } else {
+        int e;
+        frexp(a, &e); /* a = m 2^e, m in [1/2, 1): 11 significant bits */
+        q = ldexp(nearbyint(ldexp(a, 11 - e)), e - 11);
+        if (q > 65504)
+            q = INFINITY;
+    }
+    return x < 0 ? -q : q;
+}
+
+static const float exr_values[] = {
+    0.0f, 0.5f, 1.0f, 2.5f, 1e-5f, 3e-8f, 0x1p-25f, 0x1.8p-24f, 0.1f, 0.7f, 1000.3f, 65504.0f,
+    65519.0f, 65520.0f, 1e6f, INFINITY, -0.25f, 0x1.ffcp-15f, 0x1.ffep-15f,
+};
+#define N_EXR_VALUES ((int)(sizeof exr_values / sizeof exr_values[0]))
+
+static image_t *exr_test_image(void)
+{
+    image_t *img = image_new(N_EXR_VALUES, 37); /* 37 rows: 2 full ZIP chunks and a part */
+    assert_non_null(img);
+    for (int y = 0; y < img->h; y++)
+        for (int x = 0; x < img->w; x++)
+            for (int c = 0; c < 3; c++)
+                img->rgb[((size_t)y * img->w + x) * 3 + c] =
+                    exr_values[(x + y + c) % N_EXR_VALUES];
+    img->rgb[5] = NAN; /* stored as 0 */
+    return img;
+}
+
+static void test_exr_round_trip(void **state)
+{
+    (void)state;
+    image_t *img = exr_test_image();
+    image_opts_t o;
+    image_opts_default(&o);
+    o.format = IMAGE_EXR;
+    char err[256] = "";
+    uint8_t *data = NULL;
+    size_t len = 0;
+    if (!image_have_exr()) {
+        assert_int_equal(image_encode(img, &o, NULL, NULL, &data, &len, err, sizeof err), -1);
+        assert_non_null(strstr(err, "libopenexr-dev"));
+        image_destroy(&img);
+        skip_without_exr();
+    }
+    for (int pt = IMAGE_EXR_HALF; pt <= IMAGE_EXR_FLOAT; pt++) {
+        o.exr_pixel = (enum image_exr_pixel)pt;
+        assert_int_equal(image_encode(img, &o, NULL, NULL, &data, &len, err, sizeof err), 0);
+        image_t *back = image_decode_exr(data, len, err, sizeof err);
+        if (!back)
+            fail_msg("decode: %s", err);
+        assert_int_equal(back->w, img->w);
+        assert_int_equal(back->h, img->h);
+        for (size_t i = 0; i < (size_t)img->w * img->h * 3; i++) {
+            double v = img->rgb[i] == img->rgb[i] ? img->rgb[i] : 0;
+            double want = pt == IMAGE_EXR_FLOAT ? v : ref_half(v);
+            if (!((double)back->rgb[i] == want))
+                fail_msg("sample %zu: %a stored as %a, want %a", i, v, (double)back->rgb[i], want);
+        }
+        image_destroy(&back);
+        /* the same image gives the same bytes */
+        uint8_t *again = NULL;
+        size_t alen = 0;
+        assert_int_equal(image_encode(img, &o, NULL, NULL, &again, &alen, err, sizeof err), 0);
+        assert_int_equal(alen, len);
+        assert_memory_equal(again, data, len);
+        free(again);
+        free(data);
+    }
+    image_destroy(&img);
+}
+
+#ifdef RF_HAVE_OPENEXR
+static void count_tick(void *ctx)
+{
+    (*(int *)ctx)++;
+}
+
+/* The header, read with the library itself: channels, compression,
+ * chromaticities, scene name and counters. */
+static void test_exr_header(void **state)
+{
+    (void)state;
+    char dir[] = "/tmp/rf-exr-XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    char path[128], err[256];
+    snprintf(path, sizeof path, "%s/frame.exr", dir);
+    image_t *img = exr_test_image();
+    counters_t c;
+    memset(&c, 0, sizeof c);
+    c.primary = 12345;
+    c.shadow = 5000000000ull; /* above 2^32: a double holds it exactly */
+    c.reflected = 7;
+    c.texture_lookups = 99;
+    image_opts_t o;
+    image_opts_default(&o);
+    o.format = IMAGE_EXR;
+    o.exr_pixel = IMAGE_EXR_FLOAT;
+    o.scene = "seed.json";
+    o.counters = &c;
+    int ticks = 0;
+    uint8_t *data = NULL;
+    size_t len = 0;
+    assert_int_equal(image_encode(img, &o, count_tick, &ticks, &data, &len, err, sizeof err), 0);
+    assert_int_equal(ticks, 3); /* one per chunk of 16 rows */
+    free(data);
+    assert_int_equal(image_write(img, path, &o, err, sizeof err), 0);
+    assert_int_equal(count_entries(dir), 1);
+
+    exr_context_t ex = NULL;
+    assert_int_equal(exr_start_read(&ex, path, NULL), EXR_ERR_SUCCESS);
+    const exr_attr_chlist_t *ch = NULL;
+    assert_int_equal(exr_get_channels(ex, 0, &ch), EXR_ERR_SUCCESS);
+    assert_int_equal(ch->num_channels, 3);
+    assert_string_equal(ch->entries[0].name.str, "B");
+    assert_string_equal(ch->entries[2].name.str, "R");
+    assert_int_equal(ch->entries[1].pixel_type, EXR_PIXEL_FLOAT);
+    exr_compression_t comp;
+    assert_int_equal(exr_get_compression(ex, 0, &comp), EXR_ERR_SUCCESS);
+    assert_int_equal(comp, EXR_COMPRESSION_ZIP);
+    exr_attr_chromaticities_t chroma;
+    assert_int_equal(exr_attr_get_chromaticities(ex, 0, "chromaticities", &chroma),
+                     EXR_ERR_SUCCESS);
+    assert_true(chroma.red_x == 0.64f && chroma.white_y == 0.3290f);
+    const char *scene = NULL;
+    int32_t slen = 0;
+    assert_int_equal(exr_attr_get_string(ex, 0, "rayfarm/scene", &slen, &scene), EXR_ERR_SUCCESS);
+    assert_int_equal(slen, 9);
+    assert_memory_equal(scene, "seed.json", 9);
+    double v = 0;
+    assert_int_equal(exr_attr_get_double(ex, 0, "rayfarm/primary", &v), EXR_ERR_SUCCESS);
+    assert_true(v == 12345);
+    assert_int_equal(exr_attr_get_double(ex, 0, "rayfarm/shadow", &v), EXR_ERR_SUCCESS);
+    assert_true(v == 5000000000.0);
+    assert_int_equal(exr_attr_get_double(ex, 0, "rayfarm/texture_lookups", &v), EXR_ERR_SUCCESS);
+    assert_true(v == 99);
+    assert_int_equal(exr_attr_get_double(ex, 0, "rayfarm/rays", &v), EXR_ERR_SUCCESS);
+    assert_true(v == 12345 + 5000000000.0 + 7);
+    exr_finish(&ex);
+    unlink(path);
+    rmdir(dir);
+    image_destroy(&img);
+}
+#else
+static void test_exr_header(void **state)
+{
+    (void)state;
+    skip_without_exr();
+}
+#endif
+
+static void test_exr_garbage(void **state)
+{
+    (void)state;
+    char err[256] = "";
+    const uint8_t junk[] = "definitely not an exr file";
+    assert_null(image_decode_exr(junk, sizeof junk, err, sizeof err));
+    assert_true(err[0] != 0);
+    skip_without_exr();
+    image_t *img = exr_test_image();
+    image_opts_t o;
+    image_opts_default(&o);
+    o.format = IMAGE_EXR;
+    uint8_t *data = NULL;
+    size_t len = 0;
+    assert_int_equal(image_encode(img, &o, NULL, NULL, &data, &len, err, sizeof err), 0);
+    /* cut anywhere: refused with a message, never a crash */
+    for (size_t n = 0; n < len; n += len / 23 + 1) {
+        err[0] = 0;
+        image_t *back = image_decode_exr(data, n, err, sizeof err);
+        if (back) {
+            image_destroy(&back);
+            continue; /* the cut fell after everything the reader needs */
+        }
+        assert_true(err[0] != 0);
+    }
+    free(data);
+    image_destroy(&img);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -244,6 +561,12 @@ int main(void)
         cmocka_unit_test(test_write_atomic),
         cmocka_unit_test(test_decode_garbage),
         cmocka_unit_test(test_heatmap),
+        cmocka_unit_test(test_srgb_png),
+        cmocka_unit_test(test_linear_png_has_no_colour_chunk),
+        cmocka_unit_test(test_format_of_path),
+        cmocka_unit_test(test_exr_round_trip),
+        cmocka_unit_test(test_exr_header),
+        cmocka_unit_test(test_exr_garbage),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

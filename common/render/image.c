@@ -1,10 +1,11 @@
 /*
  * image.c - float framebuffer, PNG encoding and atomic writing; the only
- * PNG writer. See image.h.
+ * PNG writer (OpenEXR: image_exr.c). See image.h.
  *
  * Decoding goes through texture_new_png() so that libpng's reader (and its
  * setjmp) stays in texture.c.
  */
+#include "base/colour.h"
 #include "base/err.h"
 #include "render/image.h"
 
@@ -120,10 +121,10 @@ static void png_on_warning(png_structp png, png_const_charp msg)
     (void)msg;
 }
 
-/* Encodes img into sink, calling tick(ctx) (if set) after every row.
- * 0 / -1 with the reason in sink->msg. */
-static int encode(const image_t *img, int bits, png_sink_t *sink, void (*tick)(void *),
-                  void *ctx)
+/* Encodes img into sink with the given transfer, calling tick(ctx) (if
+ * set) after every row. 0 / -1 with the reason in sink->msg. */
+static int encode(const image_t *img, int bits, enum image_transfer transfer, png_sink_t *sink,
+                  void (*tick)(void *), void *ctx)
 {
     size_t bpc = bits == 16 ? 2 : 1;
     size_t rowbytes = (size_t)img->w * 3 * bpc;
@@ -154,13 +155,19 @@ static int encode(const image_t *img, int bits, png_sink_t *sink, void (*tick)(v
     png_set_IHDR(png, info, (png_uint_32)img->w, (png_uint_32)img->h, bits,
                  PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                  PNG_FILTER_TYPE_DEFAULT);
+    /* sRGB samples say so: the sRGB chunk and the gAMA (1/2.2) and cHRM
+     * (Rec. 709 primaries, D65) that PNG readers without sRGB support use */
+    if (transfer == IMAGE_SRGB)
+        png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
     png_write_info(png, info);
     unsigned maxv = bits == 16 ? 65535u : 255u;
     for (int y = 0; y < img->h; y++) {
         const float *src = img->rgb + (size_t)y * (size_t)img->w * 3;
         uint8_t *r = row;
         for (size_t i = 0; i < (size_t)img->w * 3; i++) {
-            unsigned q = quantise(src[i], maxv);
+            unsigned q = transfer != IMAGE_SRGB ? quantise(src[i], maxv)
+                         : bpc == 2             ? colour_srgb_encode16(src[i])
+                                                : colour_srgb_encode8(src[i]);
             if (bpc == 2) {
                 r[2 * i] = (uint8_t)(q >> 8);
                 r[2 * i + 1] = (uint8_t)(q & 0xff);
@@ -178,17 +185,68 @@ static int encode(const image_t *img, int bits, png_sink_t *sink, void (*tick)(v
     return 0;
 }
 
-static int check_args(const image_t *img, int bits, char *err, size_t errlen, const char *who)
+static int check_args(const image_t *img, const image_opts_t *o, char *err, size_t errlen,
+                      const char *who)
 {
     if (!img || !img->rgb || img->w < 1 || img->h < 1) {
         err_set(err, errlen, "%s: empty image", who);
         return -1;
     }
-    if (bits != 8 && bits != 16) {
-        err_set(err, errlen, "%s: bits per channel must be 8 or 16, got %d", who, bits);
+    if (o->format == IMAGE_PNG && o->bits != 8 && o->bits != 16) {
+        err_set(err, errlen, "%s: bits per channel must be 8 or 16, got %d", who, o->bits);
+        return -1;
+    }
+    if (o->format == IMAGE_PNG && o->transfer != IMAGE_LINEAR && o->transfer != IMAGE_SRGB) {
+        err_set(err, errlen, "%s: unknown transfer %d", who, (int)o->transfer);
         return -1;
     }
     return 0;
+}
+
+void image_opts_default(image_opts_t *o)
+{
+    memset(o, 0, sizeof *o);
+    o->format = IMAGE_PNG;
+    o->bits = 8;
+    o->transfer = IMAGE_LINEAR;
+    o->exr_pixel = IMAGE_EXR_HALF;
+}
+
+enum image_format image_format_of_path(const char *path)
+{
+    size_t n = path ? strlen(path) : 0;
+    if (n >= 4 && path[n - 4] == '.' && (path[n - 3] | 0x20) == 'e' &&
+        (path[n - 2] | 0x20) == 'x' && (path[n - 1] | 0x20) == 'r')
+        return IMAGE_EXR;
+    return IMAGE_PNG;
+}
+
+int image_encode(const image_t *img, const image_opts_t *o, void (*tick)(void *ctx), void *ctx,
+                 uint8_t **out, size_t *len, char *err, size_t errlen)
+{
+    if (o->format == IMAGE_EXR)
+        return image_encode_exr(img, o, tick, ctx, out, len, err, errlen);
+    if (check_args(img, o, err, errlen, "png"))
+        return -1;
+    png_sink_t sink;
+    memset(&sink, 0, sizeof sink);
+    if (encode(img, o->bits, o->transfer, &sink, tick, ctx)) {
+        free(sink.buf);
+        err_set(err, errlen, "png: encoding failed: %s", sink.msg);
+        return -1;
+    }
+    *out = sink.buf;
+    *len = sink.len;
+    return 0;
+}
+
+/* The options of a linear PNG of the given bits. */
+static image_opts_t linear_png(int bits)
+{
+    image_opts_t o;
+    image_opts_default(&o);
+    o.bits = bits;
+    return o;
 }
 
 int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, char *err,
@@ -200,18 +258,8 @@ int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, c
 int image_encode_png_tick(const image_t *img, int bits, uint8_t **out, size_t *len,
                           void (*tick)(void *ctx), void *ctx, char *err, size_t errlen)
 {
-    if (check_args(img, bits, err, errlen, "png"))
-        return -1;
-    png_sink_t sink;
-    memset(&sink, 0, sizeof sink);
-    if (encode(img, bits, &sink, tick, ctx)) {
-        free(sink.buf);
-        err_set(err, errlen, "png: encoding failed: %s", sink.msg);
-        return -1;
-    }
-    *out = sink.buf;
-    *len = sink.len;
-    return 0;
+    image_opts_t o = linear_png(bits);
+    return image_encode(img, &o, tick, ctx, out, len, err, errlen);
 }
 
 /* ---- atomic file write -------------------------------------------------- */
@@ -307,24 +355,31 @@ static int write_atomic(const char *path, const uint8_t *data, size_t len, char 
     return 0;
 }
 
-int image_write_png(const image_t *img, const char *path, int bits, char *err, size_t errlen)
+int image_write(const image_t *img, const char *path, const image_opts_t *o, char *err,
+                size_t errlen)
 {
     if (!path || !path[0]) {
         err_set(err, errlen, "empty output path");
         return -1;
     }
-    if (check_args(img, bits, err, errlen, path))
+    if (check_args(img, o, err, errlen, path))
         return -1;
-    uint8_t *png = NULL;
+    uint8_t *data = NULL;
     size_t len = 0;
-    char why[200];
-    if (image_encode_png(img, bits, &png, &len, why, sizeof why)) {
+    char why[300];
+    if (image_encode(img, o, NULL, NULL, &data, &len, why, sizeof why)) {
         err_set(err, errlen, "%s: %s", path, why);
         return -1;
     }
-    int rc = write_atomic(path, png, len, err, errlen);
-    free(png);
+    int rc = write_atomic(path, data, len, err, errlen);
+    free(data);
     return rc;
+}
+
+int image_write_png(const image_t *img, const char *path, int bits, char *err, size_t errlen)
+{
+    image_opts_t o = linear_png(bits);
+    return image_write(img, path, &o, err, errlen);
 }
 
 /* ---- decoding (through texture.c) --------------------------------------- */

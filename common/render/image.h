@@ -1,17 +1,35 @@
 /*
- * image.h - float framebuffer and PNG output.
+ * image.h - float framebuffer and its output: PNG and OpenEXR.
  *
- * This is the only file that writes PNG. Pixels are linear RGB floats,
- * written clamped to [0, 1] and quantised with round-to-nearest, 8 or 16
- * bits per channel, no gamma (as the classic tracers did). Writing is
- * atomic: a temporary file in the same directory, fsync, rename, so a
- * reader never sees a partial PNG and nothing is left behind on error.
+ * This is the only file that writes images (the PNG encoder is image.c,
+ * the OpenEXR one image_exr.c). Pixels are linear RGB floats. A PNG
+ * stores them clamped to [0, 1] as 8- or 16-bit samples, with one of two
+ * transfers:
+ *
+ * - IMAGE_SRGB: sRGB codes (base/colour.h: the IEC 61966-2-1 curve, the
+ *   same bits on every machine), and the PNG's sRGB chunk with the gAMA
+ *   and cHRM values that go with it, so that every viewer shows what the
+ *   renderer computed.
+ * - IMAGE_LINEAR: the linear value itself, rounded to nearest, and no
+ *   colour chunk: the classic tracers' output (a viewer takes the samples
+ *   for sRGB, so the image looks darker than the light it shows). The SPD
+ *   procedure and the timing tables use it.
+ *
+ * An OpenEXR file (when built with libopenexr-dev: RF_HAVE_OPENEXR)
+ * stores the linear values unclamped as half or float R, G, B, ZIP
+ * compressed, with the scene's name and the render's counters as header
+ * attributes. Writing a file is atomic: a temporary file in the same
+ * directory, fsync, rename, so a reader never sees a partial image and
+ * nothing is left behind on error.
  */
 #ifndef RF_IMAGE_H
 #define RF_IMAGE_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+
+#include "base/stats.h"
 
 typedef struct image {
     int w, h;
@@ -22,6 +40,56 @@ typedef struct image {
 image_t *image_new(int w, int h);
 void image_destroy(image_t **img);
 
+enum image_format { IMAGE_PNG = 0, IMAGE_EXR = 1 };
+/* How a PNG stores linear values (see the top of this file). */
+enum image_transfer { IMAGE_LINEAR = 0, IMAGE_SRGB = 1 };
+/* The channel type of an OpenEXR file. */
+enum image_exr_pixel { IMAGE_EXR_HALF = 0, IMAGE_EXR_FLOAT = 1 };
+
+/* How to store an image. */
+typedef struct image_opts {
+    enum image_format format;
+    int bits;                       /* PNG: bits per channel, 8 or 16 */
+    enum image_transfer transfer;   /* PNG: linear or sRGB samples */
+    enum image_exr_pixel exr_pixel; /* EXR: half or float channels */
+    const char *scene;              /* EXR: header attribute rayfarm/scene, or NULL */
+    const counters_t *counters;     /* EXR: header attributes rayfarm/..., or NULL */
+} image_opts_t;
+
+/* PNG, 8 bits, linear; EXR half; no attributes. */
+void image_opts_default(image_opts_t *o);
+
+/* IMAGE_EXR for a path ending in ".exr" (any case), else IMAGE_PNG. */
+enum image_format image_format_of_path(const char *path);
+
+/* True when this build writes OpenEXR (built with RF_HAVE_OPENEXR). */
+bool image_have_exr(void);
+
+/* Encodes img as o says into a malloc'd buffer (*out, *len), calling
+ * tick(ctx) (when not NULL) after every row or block of rows: a long
+ * encode lets its caller keep other duties going, such as the master's
+ * heartbeats; tick must not touch img. 0 / -1 with the reason in err
+ * (also for EXR in a build without OpenEXR). */
+int image_encode(const image_t *img, const image_opts_t *o, void (*tick)(void *ctx), void *ctx,
+                 uint8_t **out, size_t *len, char *err, size_t errlen);
+
+/* image_encode(), then an atomic write to path. 0 / -1 with "PATH:
+ * reason" in err. */
+int image_write(const image_t *img, const char *path, const image_opts_t *o, char *err,
+                size_t errlen);
+
+/* The OpenEXR encoder behind image_encode() (image_exr.c). */
+int image_encode_exr(const image_t *img, const image_opts_t *o, void (*tick)(void *ctx),
+                     void *ctx, uint8_t **out, size_t *len, char *err, size_t errlen);
+
+/* Decodes an OpenEXR file's R, G, B channels (half, float or uint) into a
+ * float image, through the same library: for tests and tools. NULL with
+ * err on failure, or in a build without OpenEXR. */
+image_t *image_decode_exr(const uint8_t *data, size_t len, char *err, size_t errlen);
+
+/* The linear PNG shorthands: image_encode() / image_write() with
+ * IMAGE_PNG, IMAGE_LINEAR and the given bits. */
+
 /* Writes img as PNG (bits 8 or 16). 0 / -1 with "PATH: reason" in err. */
 int image_write_png(const image_t *img, const char *path, int bits, char *err, size_t errlen);
 
@@ -29,14 +97,13 @@ int image_write_png(const image_t *img, const char *path, int bits, char *err, s
 int image_encode_png(const image_t *img, int bits, uint8_t **out, size_t *len, char *err,
                      size_t errlen);
 
-/* The same, calling tick(ctx) after every row: a long encode (a large
- * image) lets its caller keep other duties going, such as the master's
- * heartbeats. tick must not touch img. */
+/* The same, calling tick(ctx) after every row (see image_encode). */
 int image_encode_png_tick(const image_t *img, int bits, uint8_t **out, size_t *len,
                           void (*tick)(void *ctx), void *ctx, char *err, size_t errlen);
 
 /* Decodes a PNG (8-bit RGB/RGBA as written here, or any) into a float
- * image, for tests and comparisons. NULL with err on failure. */
+ * image of its samples (code / 255 or / 65535, whatever the PNG's colour
+ * chunks say), for tests and comparisons. NULL with err on failure. */
 image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t errlen);
 
 /* Heat map: maps v[i] (w*h values >= 0) linearly from 0..max to a
