@@ -617,6 +617,9 @@ int cmd_submit(int argc, char **argv)
         submit_usage(stderr);
         return 2;
     }
+    image_opts_t io;
+    if (render_opts_output(&o, &io) < 0 || render_opts_farm_output(&io) < 0)
+        return 2;
     if (so.detach && (so.preview || o.stats_json)) {
         fprintf(stderr, "rayfarm submit: --detach does not wait: use rayfarm wait for "
                         "--preview and --stats-json\n");

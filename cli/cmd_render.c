@@ -1,7 +1,8 @@
 /*
  * cmd_render.c - `rayfarm render SCENE -o OUT.png [options]`.
  *
- * In-process: load, commit, render_image() on N threads, write the PNG.
+ * In-process: load, commit, render_image() on N threads, write the PNG or
+ * OpenEXR frame.
  * With --workers N the same job goes through a local farm instead
  * (farm_render_local, cli/cmd_farm.c).
  */
@@ -47,9 +48,9 @@ static void on_progress(void *ctx, int done, int total, const counters_t *c)
     fflush(stderr);
 }
 
-/* Writes the image (or debug view) and the stats. 0 / -1. */
-static int finish(const render_opts_t *o, const render_settings_t *rs, image_t *img,
-                  const counters_t *c, const render_times_t *t, const scene_t *s,
+/* Writes the image (or debug view) as io says and the stats. 0 / -1. */
+static int finish(const render_opts_t *o, image_opts_t io, const render_settings_t *rs,
+                  image_t *img, const counters_t *c, const render_times_t *t, const scene_t *s,
                   const accel_t *a)
 {
     char err[512];
@@ -72,7 +73,13 @@ static int finish(const render_opts_t *o, const render_settings_t *rs, image_t *
         }
         out = heat;
     }
-    int rc = image_write_png(out, o->out, o->bits, err, sizeof err);
+    /* a debug view is false colour: its values are what is shown */
+    if (rs->debug != DEBUG_NONE)
+        io.transfer = IMAGE_LINEAR;
+    const char *slash = strrchr(o->scene, '/');
+    io.scene = slash ? slash + 1 : o->scene;
+    io.counters = c;
+    int rc = image_write(out, o->out, &io, err, sizeof err);
     image_destroy(&heat);
     if (rc) {
         fprintf(stderr, "rayfarm: %s\n", err);
@@ -114,8 +121,11 @@ int cmd_render(int argc, char **argv)
         usage(stderr);
         return 2;
     }
+    image_opts_t io;
+    if (render_opts_output(&o, &io) < 0)
+        return 2;
     if (o.workers > 0)
-        return farm_render_local(&o);
+        return render_opts_farm_output(&io) < 0 ? 2 : farm_render_local(&o);
 
     char err[1024];
     render_times_t t = {0};
@@ -150,7 +160,7 @@ int cmd_render(int argc, char **argv)
                           show ? on_progress : NULL, &p);
     t.render_s = stats_now() - t0;
     if (rc == 0)
-        rc = finish(&o, &rs, img, &c, &t, s, a);
+        rc = finish(&o, io, &rs, img, &c, &t, s, a);
     else
         fprintf(stderr, "rayfarm: render failed\n");
     image_destroy(&img);

@@ -9,7 +9,7 @@
 #include "scene/texture.h"
 
 const char render_opts_usage[] =
-    "  -o, --output FILE      output PNG (required)\n"
+    "  -o, --output FILE      output image (required): PNG, or OpenEXR for FILE.exr\n"
     "  --size WxH             image size (default: the scene's)\n"
     "  --aa none|whitted|grid:N  anti-aliasing (default none)\n"
     "  --aa-threshold T       whitted: subdivide where corners differ by more (0.1)\n"
@@ -25,6 +25,9 @@ const char render_opts_usage[] =
     "  --workers N            render with a local farm of N worker processes\n"
     "  --band-rows N          rows per band (default automatic)\n"
     "  --16bit                write a 16-bit PNG\n"
+    "  --output-transfer srgb|linear  PNG samples: sRGB-encoded (what viewers\n"
+    "                         assume) or the linear values (default linear)\n"
+    "  --exr-pixel half|float OpenEXR channel type (half)\n"
     "  --stats-json FILE      write statistics as JSON\n"
     "  -q, --quiet            no progress bar and no summary line\n";
 
@@ -34,6 +37,46 @@ void render_opts_default(render_opts_t *o)
     render_settings_default(&o->rs);
     o->accel = ACCEL_BVH;
     o->bits = 8;
+    o->transfer = -1;
+    o->exr_pixel = IMAGE_EXR_HALF;
+}
+
+int render_opts_output(const render_opts_t *o, image_opts_t *io)
+{
+    image_opts_default(io);
+    io->format = image_format_of_path(o->out);
+    io->bits = o->bits;
+    io->exr_pixel = o->exr_pixel;
+    io->transfer = o->transfer >= 0 ? (enum image_transfer)o->transfer : IMAGE_LINEAR;
+    if (io->format != IMAGE_EXR)
+        return 0;
+    if (o->bits != 8) {
+        fprintf(stderr, "rayfarm: --16bit is for PNG output; an OpenEXR frame takes "
+                        "--exr-pixel half|float\n");
+        return -1;
+    }
+    if (o->transfer == IMAGE_SRGB) {
+        fprintf(stderr, "rayfarm: --output-transfer srgb is for PNG output; an OpenEXR frame "
+                        "holds linear values\n");
+        return -1;
+    }
+    if (!image_have_exr()) {
+        fprintf(stderr, "rayfarm: %s: OpenEXR support is not built in: install "
+                        "libopenexr-dev (make deps) and rebuild\n", o->out);
+        return -1;
+    }
+    return 0;
+}
+
+int render_opts_farm_output(const image_opts_t *io)
+{
+    if (io->format == IMAGE_EXR || io->transfer != IMAGE_LINEAR) {
+        fprintf(stderr, "rayfarm: a farm writes PNGs of linear samples only, for now: render "
+                        "%s in-process (without --workers)\n",
+                io->format == IMAGE_EXR ? "OpenEXR frames" : "sRGB output");
+        return -1;
+    }
+    return 0;
 }
 
 static int parse_int(const char *opt, const char *v, int lo, int hi, int *out)
@@ -66,7 +109,7 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     static const char *const with_value[] = {
         "-o", "--output", "--size", "--aa", "--aa-threshold", "--aa-depth", "--depth",
         "--cutoff", "--accel", "--texture-filter", "--debug", "--threads", "--workers",
-        "--band-rows", "--stats-json", NULL};
+        "--band-rows", "--stats-json", "--output-transfer", "--exr-pixel", NULL};
     const char *v = NULL;
     for (int k = 0; with_value[k]; k++) {
         if (strcmp(a, with_value[k]) == 0) {
@@ -140,6 +183,24 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
             o->rs.debug = DEBUG_NORMALS;
         else {
             fprintf(stderr, "rayfarm: --debug: expected cost or normals, got '%s'\n", v);
+            return -1;
+        }
+    } else if (strcmp(a, "--output-transfer") == 0) {
+        if (strcmp(v, "srgb") == 0)
+            o->transfer = IMAGE_SRGB;
+        else if (strcmp(v, "linear") == 0)
+            o->transfer = IMAGE_LINEAR;
+        else {
+            fprintf(stderr, "rayfarm: --output-transfer: expected srgb or linear, got '%s'\n", v);
+            return -1;
+        }
+    } else if (strcmp(a, "--exr-pixel") == 0) {
+        if (strcmp(v, "half") == 0)
+            o->exr_pixel = IMAGE_EXR_HALF;
+        else if (strcmp(v, "float") == 0)
+            o->exr_pixel = IMAGE_EXR_FLOAT;
+        else {
+            fprintf(stderr, "rayfarm: --exr-pixel: expected half or float, got '%s'\n", v);
             return -1;
         }
     } else if (strcmp(a, "--threads") == 0) {

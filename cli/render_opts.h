@@ -6,12 +6,13 @@
 
 #include <stdbool.h>
 
+#include "render/image.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
 typedef struct render_opts {
     const char *scene;       /* scene file path */
-    const char *out;         /* output PNG path */
+    const char *out;         /* output image path: .exr for OpenEXR, else PNG */
     const char *stats_json;  /* --stats-json FILE or NULL */
     render_settings_t rs;    /* --size --aa --aa-threshold --aa-depth --depth --cutoff --spd ... */
     enum accel_kind accel;   /* --accel */
@@ -19,6 +20,8 @@ typedef struct render_opts {
     int workers;             /* --workers N (0 = in-process) */
     int band_rows;           /* --band-rows N (0 = automatic) */
     int bits;                /* --16bit -> 16, else 8 */
+    int transfer;            /* --output-transfer: enum image_transfer, -1 = the default */
+    enum image_exr_pixel exr_pixel; /* --exr-pixel half|float */
     bool quiet;              /* --quiet: no progress, no summary line */
 } render_opts_t;
 
@@ -28,6 +31,18 @@ void render_opts_default(render_opts_t *o);
  * if it was a render option, 0 if not one, -1 on a bad value (message
  * printed). Positional arguments are not handled here. */
 int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i);
+
+/* How to store the image o asks for (-o, --16bit, --output-transfer,
+ * --exr-pixel) -> *io, without counters or scene name. An unset transfer
+ * is linear: the classic output, what --spd and the timing tables use;
+ * sRGB is one flag away. 0, or -1 with a message printed for options that
+ * do not go together (EXR with --16bit or sRGB). */
+int render_opts_output(const render_opts_t *o, image_opts_t *io);
+
+/* 0 when a farm (submit, render --workers) can store the image io
+ * describes: a PNG of linear samples, as jobs carry no more today; else -1
+ * with a message printed. */
+int render_opts_farm_output(const image_opts_t *io);
 
 /* The usage text of the render options, for --help. */
 extern const char render_opts_usage[];
