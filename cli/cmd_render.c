@@ -20,7 +20,7 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: rayfarm render SCENE -o OUT.png [options]\n\noptions:\n%s",
+    fprintf(f, "usage: rayfarm render SCENE -o OUT.png|OUT.exr [options]\n\noptions:\n%s",
             render_opts_usage);
 }
 
