@@ -103,6 +103,18 @@ static int parse_double(const char *opt, const char *v, double lo, double hi, do
     return 0;
 }
 
+/* The index of v in the NULL-terminated names, or -1 with a message
+ * saying what was expected. */
+static int parse_name(const char *opt, const char *v, const char *const *names,
+                      const char *expected)
+{
+    for (int k = 0; names[k]; k++)
+        if (strcmp(v, names[k]) == 0)
+            return k;
+    fprintf(stderr, "rayfarm: %s: expected %s, got '%s'\n", opt, expected, v);
+    return -1;
+}
+
 int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
 {
     const char *a = argv[*i];
@@ -186,23 +198,15 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
             return -1;
         }
     } else if (strcmp(a, "--output-transfer") == 0) {
-        if (strcmp(v, "srgb") == 0)
-            o->transfer = IMAGE_SRGB;
-        else if (strcmp(v, "linear") == 0)
-            o->transfer = IMAGE_LINEAR;
-        else {
-            fprintf(stderr, "rayfarm: --output-transfer: expected srgb or linear, got '%s'\n", v);
-            return -1;
-        }
+        /* names in the order of enum image_transfer */
+        static const char *const names[] = {"linear", "srgb", NULL};
+        return (o->transfer = parse_name(a, v, names, "srgb or linear")) < 0 ? -1 : 1;
     } else if (strcmp(a, "--exr-pixel") == 0) {
-        if (strcmp(v, "half") == 0)
-            o->exr_pixel = IMAGE_EXR_HALF;
-        else if (strcmp(v, "float") == 0)
-            o->exr_pixel = IMAGE_EXR_FLOAT;
-        else {
-            fprintf(stderr, "rayfarm: --exr-pixel: expected half or float, got '%s'\n", v);
+        static const char *const names[] = {"half", "float", NULL}; /* enum image_exr_pixel */
+        int k = parse_name(a, v, names, "half or float");
+        if (k < 0)
             return -1;
-        }
+        o->exr_pixel = (enum image_exr_pixel)k;
     } else if (strcmp(a, "--threads") == 0) {
         return parse_int(a, v, 1, 256, &o->threads) ? -1 : 1;
     } else if (strcmp(a, "--workers") == 0) {

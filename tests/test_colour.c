@@ -173,21 +173,38 @@ static void test_encode8_monotone_all_codes(void **state)
         prev = c;
     }
     assert_int_equal(prev, 255);
-    assert_int_equal(colour_srgb_encode8(0), 0);
-    assert_int_equal(colour_srgb_encode8(-1), 0);
-    assert_int_equal(colour_srgb_encode8(NAN), 0);
-    assert_int_equal(colour_srgb_encode8(1), 255);
-    assert_int_equal(colour_srgb_encode8(3), 255);
-    assert_int_equal(colour_srgb_encode8(INFINITY), 255);
+}
+
+/* An encoder's clamping, and code -> linear (float) -> code for every
+ * code up to maxc. */
+static void check_edges_and_round_trip(unsigned (*encode)(float), unsigned maxc)
+{
+    assert_int_equal(encode(0), 0);
+    assert_int_equal(encode(-1), 0);
+    assert_int_equal(encode(NAN), 0);
+    assert_int_equal(encode(1), maxc);
+    assert_int_equal(encode(3), maxc);
+    assert_int_equal(encode(INFINITY), maxc);
+    for (unsigned k = 0; k <= maxc; k++) {
+        float l = (float)colour_srgb_to_linear(k / (double)maxc);
+        assert_int_equal(encode(l), k);
+    }
 }
 
 static void test_round_trip8(void **state)
 {
     (void)state;
-    for (unsigned k = 0; k < 256; k++) {
-        float l = (float)colour_srgb_to_linear(k / 255.0);
-        assert_int_equal(colour_srgb_encode8(l), k);
-    }
+    check_edges_and_round_trip(colour_srgb_encode8, 255);
+}
+
+/* encode(x) is exact rounding of maxc times the encoded value of x,
+ * where that is not too close to a midpoint to call in long double. */
+static void check_rounding(unsigned (*encode)(float), unsigned maxc, float x)
+{
+    long double v = maxc * ref_from_linear(x);
+    long double f = floorl(v + 0.5L);
+    if (fabsl(v + 0.5L - f) > 1e-6L)
+        assert_int_equal(encode(x), (unsigned)f);
 }
 
 /* Random linear values: the code is exact rounding of 255 * encoded. */
@@ -195,14 +212,8 @@ static void test_encode8_is_rounding(void **state)
 {
     (void)state;
     uint64_t s = 8;
-    for (int i = 0; i < 200000; i++) {
-        float x = (float)rng_unit(&s);
-        long double v = 255 * ref_from_linear(x);
-        long double f = floorl(v + 0.5L);
-        if (fabsl(v + 0.5L - f) < 1e-9L) /* too close to a midpoint to call */
-            continue;
-        assert_int_equal(colour_srgb_encode8(x), (unsigned)f);
-    }
+    for (int i = 0; i < 200000; i++)
+        check_rounding(colour_srgb_encode8, 255, (float)rng_unit(&s));
 }
 
 /* ---- the 16-bit encoder ------------------------------------------------ */
@@ -232,20 +243,12 @@ static void test_encode16_monotone_all_codes(void **state)
         assert_int_equal(colour_srgb_encode16(up), c + 1);
         assert_int_equal(colour_srgb_encode16(down), c);
     }
-    assert_int_equal(colour_srgb_encode16(0), 0);
-    assert_int_equal(colour_srgb_encode16(-1), 0);
-    assert_int_equal(colour_srgb_encode16(NAN), 0);
-    assert_int_equal(colour_srgb_encode16(1), 65535);
-    assert_int_equal(colour_srgb_encode16(INFINITY), 65535);
 }
 
 static void test_round_trip16(void **state)
 {
     (void)state;
-    for (unsigned c = 0; c < 65536; c++) {
-        float l = (float)colour_srgb_to_linear(c / 65535.0);
-        assert_int_equal(colour_srgb_encode16(l), c);
-    }
+    check_edges_and_round_trip(colour_srgb_encode16, 65535);
 }
 
 /* Random linear values: the walk from the guess gives what a binary
@@ -265,10 +268,7 @@ static void test_encode16_is_search_and_rounding(void **state)
                 hi = mid;
         }
         assert_int_equal(colour_srgb_encode16(x), lo);
-        long double v = 65535 * ref_from_linear(x);
-        long double f = floorl(v + 0.5L);
-        if (fabsl(v + 0.5L - f) > 1e-6L)
-            assert_int_equal(lo, (unsigned)f);
+        check_rounding(colour_srgb_encode16, 65535, x);
     }
 }
 

@@ -311,6 +311,19 @@ static void test_srgb_png(void **state)
     image_destroy(&img);
 }
 
+/* image_encode(img, o) makes exactly the len bytes of data. */
+static void assert_encodes_to(const image_t *img, const image_opts_t *o, const uint8_t *data,
+                              size_t len)
+{
+    uint8_t *again = NULL;
+    size_t alen = 0;
+    char err[256];
+    assert_int_equal(image_encode(img, o, NULL, NULL, &again, &alen, err, sizeof err), 0);
+    assert_int_equal(alen, len);
+    assert_memory_equal(again, data, len);
+    free(again);
+}
+
 /* A linear PNG has no colour chunk at all: the bytes of the classic
  * output are what they always were. */
 static void test_linear_png_has_no_colour_chunk(void **state)
@@ -328,13 +341,8 @@ static void test_linear_png_has_no_colour_chunk(void **state)
     /* image_encode with the defaults makes the same bytes */
     image_opts_t o;
     image_opts_default(&o);
-    uint8_t *png2 = NULL;
-    size_t len2 = 0;
-    assert_int_equal(image_encode(img, &o, NULL, NULL, &png2, &len2, err, sizeof err), 0);
-    assert_int_equal(len, len2);
-    assert_memory_equal(png, png2, len);
+    assert_encodes_to(img, &o, png, len);
     free(png);
-    free(png2);
     image_destroy(&img);
 }
 
@@ -431,12 +439,7 @@ static void test_exr_round_trip(void **state)
         }
         image_destroy(&back);
         /* the same image gives the same bytes */
-        uint8_t *again = NULL;
-        size_t alen = 0;
-        assert_int_equal(image_encode(img, &o, NULL, NULL, &again, &alen, err, sizeof err), 0);
-        assert_int_equal(alen, len);
-        assert_memory_equal(again, data, len);
-        free(again);
+        assert_encodes_to(img, &o, data, len);
         free(data);
     }
     image_destroy(&img);

@@ -87,24 +87,15 @@ static uint8_t *slurp(const char *path, size_t *len)
     return d;
 }
 
-static image_t *read_png(const char *path)
+/* The image in the PNG or EXR file at path (by its name). */
+static image_t *read_image(const char *path)
 {
     size_t len;
     uint8_t *d = slurp(path, &len);
     char err[256];
-    image_t *img = image_decode_png(d, len, err, sizeof err);
-    free(d);
-    if (!img)
-        fail_msg("%s: %s", path, err);
-    return img;
-}
-
-static image_t *read_exr(const char *path)
-{
-    size_t len;
-    uint8_t *d = slurp(path, &len);
-    char err[256];
-    image_t *img = image_decode_exr(d, len, err, sizeof err);
+    image_t *img = image_format_of_path(path) == IMAGE_EXR
+                       ? image_decode_exr(d, len, err, sizeof err)
+                       : image_decode_png(d, len, err, sizeof err);
     free(d);
     if (!img)
         fail_msg("%s: %s", path, err);
@@ -171,9 +162,9 @@ static void test_pngs_encode_the_frame(void **state)
     assert_int_equal(render(in_tmp("s8.png"), s8), 0);
     assert_int_equal(render(in_tmp("s16.png"), s16), 0);
     assert_int_equal(render(in_tmp("l16.png"), l16), 0);
-    image_t *frame = read_exr(in_tmp("f.exr"));
-    image_t *a = read_png(in_tmp("s8.png")), *b = read_png(in_tmp("s16.png")),
-            *c = read_png(in_tmp("l16.png"));
+    image_t *frame = read_image(in_tmp("f.exr"));
+    image_t *a = read_image(in_tmp("s8.png")), *b = read_image(in_tmp("s16.png")),
+            *c = read_image(in_tmp("l16.png"));
     assert_int_equal(frame->w, 96);
     assert_int_equal(frame->h, 72);
     size_t n = (size_t)frame->w * frame->h * 3, above1 = 0;
@@ -200,7 +191,7 @@ static void test_half_exr_matches_16bit_png(void **state)
     const char *l16[] = {"--16bit", NULL};
     assert_int_equal(render(in_tmp("h.exr"), NULL), 0);
     assert_int_equal(render(in_tmp("p16.png"), l16), 0);
-    image_t *h = read_exr(in_tmp("h.exr")), *p = read_png(in_tmp("p16.png"));
+    image_t *h = read_image(in_tmp("h.exr")), *p = read_image(in_tmp("p16.png"));
     size_t n = (size_t)h->w * h->h * 3;
     for (size_t i = 0; i < n; i++) {
         double hv = h->rgb[i], pv = p->rgb[i];

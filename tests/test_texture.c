@@ -894,6 +894,18 @@ static void test_png_iccp(void **state)
     free(anc.p);
 }
 
+/* A 1x1 PNG with the ICC profile prof (freed here) decodes with curve
+ * want. */
+static void expect_iccp_decoded(buf_t prof, enum tex_decoded want)
+{
+    buf_t anc = {0};
+    anc_iccp(&anc, prof);
+    texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
+    assert_int_equal(t->decoded, want);
+    texture_destroy(&t);
+    free(anc.p);
+}
+
 /* Profiles rayfarm cannot read count as absent: the next chunk (gAMA
  * here), else sRGB, decides. */
 static void test_png_iccp_unreadable(void **state)
@@ -917,30 +929,19 @@ static void test_png_iccp_unreadable(void **state)
     /* a curve of an unknown type, and a para of an unknown function */
     buf_t odd = {0};
     put(&odd, "sf32\0\0\0\0\0\0\0\0", 12);
-    anc = (buf_t){0};
-    anc_iccp(&anc, icc_rgb(odd));
-    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
-    assert_int_equal(t->decoded, TEX_DEC_SRGB);
-    texture_destroy(&t);
-    free(anc.p);
+    expect_iccp_decoded(icc_rgb(odd), TEX_DEC_SRGB);
     const double p7[7] = {1, 1, 0, 0, 0, 0, 0};
-    anc = (buf_t){0};
-    anc_iccp(&anc, icc_rgb(icc_para(9, 7, p7)));
-    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
-    assert_int_equal(t->decoded, TEX_DEC_SRGB);
-    texture_destroy(&t);
-    free(anc.p);
+    expect_iccp_decoded(icc_rgb(icc_para(9, 7, p7)), TEX_DEC_SRGB);
     /* a table that claims more entries than its tag holds */
     buf_t bad = {0};
     put(&bad, "curv\0\0\0\0", 8);
     put32(&bad, 1000);
     put16(&bad, 7);
-    anc = (buf_t){0};
-    anc_iccp(&anc, icc_rgb(bad));
-    t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
-    assert_int_equal(t->decoded, TEX_DEC_SRGB);
-    texture_destroy(&t);
-    free(anc.p);
+    expect_iccp_decoded(icc_rgb(bad), TEX_DEC_SRGB);
+    /* a para whose a is 0 (x >= -b/a undefined), a zero gamma */
+    const double a0[3] = {2.2, 0, 0.1}, g0 = 0;
+    expect_iccp_decoded(icc_rgb(icc_para(1, 3, a0)), TEX_DEC_SRGB);
+    expect_iccp_decoded(icc_rgb(icc_para(0, 1, &g0)), TEX_DEC_SRGB);
 }
 
 int main(void)
