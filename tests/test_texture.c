@@ -586,6 +586,16 @@ static void test_png_corrupt(void **state)
     buf_t nopal = make_png(2, 1, 3, 8, idx, 2, NULL, 0, NULL, 0);
     assert_null(texture_new_png("nopal.png", nopal.p, nopal.n, 0, TEX_CS_LINEAR, err, sizeof err));
     free(nopal.p);
+    /* a chunk that claims more bytes than the file holds (2 GB of text):
+     * refused before libpng would allocate them */
+    buf_t anc = {0};
+    put32(&anc, 0x76000011u);
+    put(&anc, "tEXtComment\0fuzz", 16);
+    buf_t huge = make_png_anc(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0, &anc);
+    free(anc.p);
+    assert_null(texture_new_png("long.png", huge.p, huge.n, 0, TEX_CS_LINEAR, err, sizeof err));
+    assert_non_null(strstr(err, "long.png: invalid PNG: truncated PNG data (a chunk is longer"));
+    free(huge.p);
     /* too many texels for the limit */
     assert_null(texture_new_png("big.png", good.p, good.n, 5, TEX_CS_LINEAR, err, sizeof err));
     assert_non_null(strstr(err, "big.png: image 3x2 exceeds the limit of 5 texels"));

@@ -451,6 +451,25 @@ fail:
     return NULL;
 }
 
+/* False when a chunk claims more bytes than the data holds. libpng
+ * allocates a chunk's buffer from its declared length before it reads the
+ * chunk, so a 100-byte file that declares a 2 GB text chunk would cost
+ * 2 GB of memory before the read fails; such a file is cut short or
+ * corrupt either way. */
+static bool chunk_lengths_fit(const uint8_t *data, size_t len)
+{
+    size_t off = 8; /* after the signature */
+    while (len - off >= 8) {
+        uint32_t n = be32(data + off);
+        if (n > len - off - 8 || len - off - 8 - n < 4) /* data and CRC */
+            return false;
+        if (memcmp(data + off + 4, "IEND", 4) == 0)
+            return true;
+        off += 12 + (size_t)n;
+    }
+    return true; /* ends between chunks: libpng reports what is missing */
+}
+
 texture_t *texture_new_png(const char *name, const uint8_t *data, size_t len, size_t max_texels,
                            enum tex_colorspace cs, char *err, size_t errlen)
 {
@@ -458,6 +477,11 @@ texture_t *texture_new_png(const char *name, const uint8_t *data, size_t len, si
         name = "texture";
     if (!data || len < 8 || png_sig_cmp((png_const_bytep)data, 0, 8) != 0) {
         err_set(err, errlen, "%s: not a PNG file", name);
+        return NULL;
+    }
+    if (!chunk_lengths_fit(data, len)) {
+        err_set(err, errlen, "%s: invalid PNG: truncated PNG data (a chunk is longer than the file)",
+                name);
         return NULL;
     }
     return decode_png(name, data, len, max_texels ? max_texels : TEX_DEFAULT_MAX_TEXELS, cs, err,
