@@ -71,9 +71,9 @@ int render_opts_output(const render_opts_t *o, image_opts_t *io)
 int render_opts_farm_output(const image_opts_t *io)
 {
     if (io->format == IMAGE_EXR || io->transfer != IMAGE_LINEAR) {
-        fprintf(stderr, "rayfarm: a farm writes PNGs of linear samples only, for now: render "
-                        "%s in-process (without --workers)\n",
-                io->format == IMAGE_EXR ? "OpenEXR frames" : "sRGB output");
+        fprintf(stderr, "rayfarm: a farm writes PNGs of linear samples only, for now: %s "
+                        "with rayfarm render, without --workers\n",
+                io->format == IMAGE_EXR ? "render OpenEXR frames" : "encode sRGB");
         return -1;
     }
     return 0;
