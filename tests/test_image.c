@@ -1,7 +1,6 @@
 /* test_image.c - framebuffer, PNG encode/decode round trips, sRGB PNGs
  * and their chunks, OpenEXR frames read back through the OpenEXR library
  * (skipped in a build without it), atomic write, heat map. */
-#include <dirent.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -25,19 +24,7 @@
 #include "render/image.h"
 #include "scene/texture.h"
 
-/* Number of entries in dir other than "." and "..". */
-static int count_entries(const char *dir)
-{
-    DIR *d = opendir(dir);
-    assert_non_null(d);
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)) != NULL)
-        if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
-            n++;
-    closedir(d);
-    return n;
-}
+#include "support/files.h"
 
 static image_t *round_trip(const image_t *img, int bits)
 {

@@ -1,8 +1,9 @@
 /* test_texture.c - checker parity, texel centres, wrapping and seams,
  * filters, PNG decoding of every colour type (PNGs built byte by byte
- * here, with stored deflate blocks, so each layout is exactly known), and
- * the decoding of samples to linear: sRGB by default, the PNG's sRGB,
- * gAMA and iCCP chunks, and "colorspace" linear data. */
+ * by tests/support/png.h, with stored deflate blocks, so each layout is
+ * exactly known), and the decoding of samples to linear: sRGB by
+ * default, the PNG's sRGB, gAMA and iCCP chunks, and "colorspace" linear
+ * data. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -16,149 +17,37 @@
 
 #include <cmocka.h>
 
+#include "support/png.h"
 #include "support/rng.h"
 
 #include "base/colour.h"
 #include "render/image.h"
 #include "scene/texture.h"
 
-/* ---- a tiny PNG writer (stored deflate, no compression) ----------------- */
-
-typedef struct buf {
-    uint8_t *p;
-    size_t n, cap;
-} buf_t;
-
-static void put(buf_t *b, const void *data, size_t n)
-{
-    if (b->n + n > b->cap) {
-        b->cap = (b->n + n) * 2 + 64;
-        b->p = realloc(b->p, b->cap);
-        assert_non_null(b->p);
-    }
-    memcpy(b->p + b->n, data, n);
-    b->n += n;
-}
-
-static void put32(buf_t *b, uint32_t v)
-{
-    uint8_t x[4] = {(uint8_t)(v >> 24), (uint8_t)(v >> 16), (uint8_t)(v >> 8), (uint8_t)v};
-    put(b, x, 4);
-}
-
-static uint32_t crc32_of(const uint8_t *p, size_t n)
-{
-    uint32_t c = 0xffffffffu;
-    for (size_t i = 0; i < n; i++) {
-        c ^= p[i];
-        for (int k = 0; k < 8; k++)
-            c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
-    }
-    return c ^ 0xffffffffu;
-}
-
-static void chunk(buf_t *b, const char *type, const uint8_t *data, size_t n)
-{
-    put32(b, (uint32_t)n);
-    size_t start = b->n;
-    put(b, type, 4);
-    if (n)
-        put(b, data, n);
-    put32(b, crc32_of(b->p + start, n + 4));
-}
-
-/* zlib stream of stored blocks */
-static void zlib_stored(buf_t *z, const uint8_t *raw, size_t n)
-{
-    const uint8_t hdr[2] = {0x78, 0x01};
-    put(z, hdr, 2);
-    size_t off = 0;
-    do {
-        size_t k = n - off > 65535 ? 65535 : n - off;
-        uint8_t bh[5] = {(uint8_t)(off + k == n), (uint8_t)k, (uint8_t)(k >> 8),
-                         (uint8_t)~k, (uint8_t)(~k >> 8)};
-        put(z, bh, 5);
-        put(z, raw + off, k);
-        off += k;
-    } while (off < n);
-    uint32_t a = 1, s = 0;
-    for (size_t i = 0; i < n; i++) {
-        a = (a + raw[i]) % 65521;
-        s = (s + a) % 65521;
-    }
-    put32(z, (s << 16) | a);
-}
-
-/* PNG of w x h with the given colour type and depth; rows are packed
- * scanlines (without filter bytes), rowbytes each; anc (or NULL) holds
- * whole ancillary chunks to put after IHDR. */
-static buf_t make_png_anc(int w, int h, int ctype, int depth, const uint8_t *rows,
-                          size_t rowbytes, const uint8_t *plte, int npal, const uint8_t *trns,
-                          int ntrns, const buf_t *anc)
-{
-    buf_t b = {0}, raw = {0}, z = {0};
-    const uint8_t sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-    put(&b, sig, 8);
-    uint8_t ihdr[13] = {(uint8_t)(w >> 24), (uint8_t)(w >> 16), (uint8_t)(w >> 8), (uint8_t)w,
-                        (uint8_t)(h >> 24), (uint8_t)(h >> 16), (uint8_t)(h >> 8), (uint8_t)h,
-                        (uint8_t)depth,     (uint8_t)ctype,     0,                  0,
-                        0};
-    chunk(&b, "IHDR", ihdr, 13);
-    if (anc && anc->n)
-        put(&b, anc->p, anc->n);
-    if (npal)
-        chunk(&b, "PLTE", plte, (size_t)npal * 3);
-    if (ntrns)
-        chunk(&b, "tRNS", trns, (size_t)ntrns);
-    for (int y = 0; y < h; y++) {
-        const uint8_t f = 0;
-        put(&raw, &f, 1);
-        put(&raw, rows + (size_t)y * rowbytes, rowbytes);
-    }
-    zlib_stored(&z, raw.p, raw.n);
-    chunk(&b, "IDAT", z.p, z.n);
-    chunk(&b, "IEND", NULL, 0);
-    free(raw.p);
-    free(z.p);
-    return b;
-}
-
-static buf_t make_png(int w, int h, int ctype, int depth, const uint8_t *rows, size_t rowbytes,
-                      const uint8_t *plte, int npal, const uint8_t *trns, int ntrns)
-{
-    return make_png_anc(w, h, ctype, depth, rows, rowbytes, plte, npal, trns, ntrns, NULL);
-}
-
 /* Adam7-interlaced 8-bit RGB PNG of w x h from packed rgb (w * 3 bytes a
  * row): each of the 7 passes is a reduced image with its own scanlines. */
-static buf_t make_png_adam7(int w, int h, const uint8_t *rgb)
+static png_buf_t make_png_adam7(int w, int h, const uint8_t *rgb)
 {
     static const int x0[7] = {0, 4, 0, 2, 0, 1, 0}, dx[7] = {8, 8, 4, 4, 2, 2, 1};
     static const int y0[7] = {0, 0, 4, 0, 2, 0, 1}, dy[7] = {8, 8, 8, 4, 4, 2, 2};
-    buf_t b = {0}, raw = {0}, z = {0};
-    const uint8_t sig[8] = {137, 80, 78, 71, 13, 10, 26, 10};
-    put(&b, sig, 8);
-    uint8_t ihdr[13] = {0, 0, 0, (uint8_t)w, 0, 0, 0, (uint8_t)h, 8, 2, 0, 0, 1};
-    chunk(&b, "IHDR", ihdr, 13);
+    png_buf_t b = {0}, raw = {0};
+    png_start(&b, (uint32_t)w, (uint32_t)h, 8, 2, 1);
     for (int p = 0; p < 7; p++) {
         if (x0[p] >= w || y0[p] >= h)
             continue; /* empty pass: no scanlines at all */
         for (int y = y0[p]; y < h; y += dy[p]) {
             const uint8_t f = 0;
-            put(&raw, &f, 1);
+            png_put(&raw, &f, 1);
             for (int x = x0[p]; x < w; x += dx[p])
-                put(&raw, rgb + ((size_t)y * w + x) * 3, 3);
+                png_put(&raw, rgb + ((size_t)y * w + x) * 3, 3);
         }
     }
-    zlib_stored(&z, raw.p, raw.n);
-    chunk(&b, "IDAT", z.p, z.n);
-    chunk(&b, "IEND", NULL, 0);
+    png_finish(&b, raw.p, raw.n);
     free(raw.p);
-    free(z.p);
     return b;
 }
 
-static texture_t *decode_cs(buf_t b, enum tex_colorspace cs)
+static texture_t *decode_cs(png_buf_t b, enum tex_colorspace cs)
 {
     char err[256] = "";
     texture_t *t = texture_new_png("t.png", b.p, b.n, 0, cs, err, sizeof err);
@@ -170,7 +59,7 @@ static texture_t *decode_cs(buf_t b, enum tex_colorspace cs)
 }
 
 /* Samples as they are: what the layout tests below check. */
-static texture_t *decode(buf_t b)
+static texture_t *decode(png_buf_t b)
 {
     return decode_cs(b, TEX_CS_LINEAR);
 }
@@ -184,7 +73,7 @@ static void expect_texel(const texture_t *t, int i, int j, double r, double g, d
 }
 
 /* An image texture of w x h with distinct pseudo-random texels. */
-static texture_t *make_tex(int w, int h, unsigned seed)
+static texture_t *make_tex(int w, int h, uint64_t seed)
 {
     texture_t *t = calloc(1, sizeof *t);
     assert_non_null(t);
@@ -196,8 +85,7 @@ static texture_t *make_tex(int w, int h, unsigned seed)
     t->texels = malloc(sizeof(float) * 3 * (size_t)w * (size_t)h);
     assert_non_null(t->texels);
     for (int i = 0; i < w * h * 3; i++) {
-        seed = seed * 1103515245u + 12345u;
-        t->texels[i] = (float)((seed >> 8) % 1000) / 999.0f;
+        t->texels[i] = (float)(rng_next(&seed) % 1000) / 999.0f;
     }
     return t;
 }
@@ -262,7 +150,7 @@ static void test_texel_centres_exact(void **state)
     static const int sizes[][2] = {{1, 1}, {3, 5}, {7, 49}, {49, 3}, {64, 64}, {100, 1}, {13, 97}};
     for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) {
         int w = sizes[k][0], h = sizes[k][1];
-        texture_t *t = make_tex(w, h, (unsigned)k + 1);
+        texture_t *t = make_tex(w, h, k + 1);
         for (int j = 0; j < h; j++) {
             for (int i = 0; i < w; i++) {
                 double u = (i + 0.5) / w, v = (j + 0.5) / h;
@@ -386,7 +274,7 @@ static void test_png_rgb8_rgba8(void **state)
 {
     (void)state;
     const uint8_t rgb[2 * 3 * 2] = {255, 0, 0, 0, 128, 7, 1, 2, 3, 250, 251, 252};
-    texture_t *t = decode(make_png(2, 2, 2, 8, rgb, 6, NULL, 0, NULL, 0));
+    texture_t *t = decode(png_make(2, 2, 2, 8, rgb, 6, NULL, 0, NULL, 0));
     assert_int_equal(t->w, 2);
     assert_int_equal(t->h, 2);
     expect_texel(t, 0, 0, 1, 0, 0);
@@ -399,7 +287,7 @@ static void test_png_rgb8_rgba8(void **state)
     texture_destroy(&t);
 
     const uint8_t rgba[2 * 4] = {10, 20, 30, 0, 40, 50, 60, 255};
-    t = decode(make_png(2, 1, 6, 8, rgba, 8, NULL, 0, NULL, 0));
+    t = decode(png_make(2, 1, 6, 8, rgba, 8, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 10 / 255.0, 20 / 255.0, 30 / 255.0); /* alpha dropped, not applied */
     expect_texel(t, 1, 0, 40 / 255.0, 50 / 255.0, 60 / 255.0);
     texture_destroy(&t);
@@ -410,7 +298,7 @@ static void test_png_16bit(void **state)
     (void)state;
     /* RGB16: 0x1234 0xfffe 0x0001 | 0x8000 0x00ff 0xff00 */
     const uint8_t rgb[12] = {0x12, 0x34, 0xff, 0xfe, 0x00, 0x01, 0x80, 0x00, 0x00, 0xff, 0xff, 0x00};
-    texture_t *t = decode(make_png(2, 1, 2, 16, rgb, 12, NULL, 0, NULL, 0));
+    texture_t *t = decode(png_make(2, 1, 2, 16, rgb, 12, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0x1234 / 65535.0, 0xfffe / 65535.0, 1 / 65535.0);
     expect_texel(t, 1, 0, 0x8000 / 65535.0, 0xff / 65535.0, 0xff00 / 65535.0);
     /* 16-bit precision kept: 0x1234 and 0x1200 (what 8 bits would keep) differ */
@@ -418,16 +306,16 @@ static void test_png_16bit(void **state)
     texture_destroy(&t);
     /* RGBA16 and gray16 and gray-alpha 16 */
     const uint8_t rgba[8] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x00, 0x00};
-    t = decode(make_png(1, 1, 6, 16, rgba, 8, NULL, 0, NULL, 0));
+    t = decode(png_make(1, 1, 6, 16, rgba, 8, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0x0102 / 65535.0, 0x0304 / 65535.0, 0x0506 / 65535.0);
     texture_destroy(&t);
     const uint8_t g16[4] = {0xab, 0xcd, 0x00, 0x10};
-    t = decode(make_png(2, 1, 0, 16, g16, 4, NULL, 0, NULL, 0));
+    t = decode(png_make(2, 1, 0, 16, g16, 4, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0xabcd / 65535.0, 0xabcd / 65535.0, 0xabcd / 65535.0);
     expect_texel(t, 1, 0, 0x10 / 65535.0, 0x10 / 65535.0, 0x10 / 65535.0);
     texture_destroy(&t);
     const uint8_t ga16[4] = {0x40, 0x01, 0xff, 0xff};
-    t = decode(make_png(1, 1, 4, 16, ga16, 4, NULL, 0, NULL, 0));
+    t = decode(png_make(1, 1, 4, 16, ga16, 4, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 0x4001 / 65535.0, 0x4001 / 65535.0, 0x4001 / 65535.0);
     texture_destroy(&t);
 }
@@ -437,34 +325,34 @@ static void test_png_gray_depths(void **state)
     (void)state;
     /* 1, 2, 4 bits: 8 pixels in one row; 8 bits; gray-alpha 8 */
     const uint8_t g1[1] = {0xa5}; /* 1010 0101 */
-    texture_t *t = decode(make_png(8, 1, 0, 1, g1, 1, NULL, 0, NULL, 0));
+    texture_t *t = decode(png_make(8, 1, 0, 1, g1, 1, NULL, 0, NULL, 0));
     const int bits1[8] = {1, 0, 1, 0, 0, 1, 0, 1};
     for (int i = 0; i < 8; i++)
         expect_texel(t, i, 0, bits1[i], bits1[i], bits1[i]);
     texture_destroy(&t);
 
     const uint8_t g2[2] = {0x1b, 0xe4}; /* 0 1 2 3 | 3 2 1 0 */
-    t = decode(make_png(8, 1, 0, 2, g2, 2, NULL, 0, NULL, 0));
+    t = decode(png_make(8, 1, 0, 2, g2, 2, NULL, 0, NULL, 0));
     const int lv2[8] = {0, 1, 2, 3, 3, 2, 1, 0};
     for (int i = 0; i < 8; i++)
         expect_texel(t, i, 0, lv2[i] * 85 / 255.0, lv2[i] * 85 / 255.0, lv2[i] * 85 / 255.0);
     texture_destroy(&t);
 
     const uint8_t g4[2] = {0x0f, 0x7a}; /* 0 15 7 10 */
-    t = decode(make_png(4, 1, 0, 4, g4, 2, NULL, 0, NULL, 0));
+    t = decode(png_make(4, 1, 0, 4, g4, 2, NULL, 0, NULL, 0));
     const int lv4[4] = {0, 15, 7, 10};
     for (int i = 0; i < 4; i++)
         expect_texel(t, i, 0, lv4[i] * 17 / 255.0, lv4[i] * 17 / 255.0, lv4[i] * 17 / 255.0);
     texture_destroy(&t);
 
     const uint8_t g8[3] = {0, 77, 255};
-    t = decode(make_png(3, 1, 0, 8, g8, 3, NULL, 0, NULL, 0));
+    t = decode(png_make(3, 1, 0, 8, g8, 3, NULL, 0, NULL, 0));
     expect_texel(t, 1, 0, 77 / 255.0, 77 / 255.0, 77 / 255.0);
     expect_texel(t, 2, 0, 1, 1, 1);
     texture_destroy(&t);
 
     const uint8_t ga8[4] = {200, 0, 100, 255};
-    t = decode(make_png(2, 1, 4, 8, ga8, 4, NULL, 0, NULL, 0));
+    t = decode(png_make(2, 1, 4, 8, ga8, 4, NULL, 0, NULL, 0));
     expect_texel(t, 0, 0, 200 / 255.0, 200 / 255.0, 200 / 255.0);
     expect_texel(t, 1, 0, 100 / 255.0, 100 / 255.0, 100 / 255.0);
     texture_destroy(&t);
@@ -477,27 +365,27 @@ static void test_png_palette(void **state)
     const uint8_t trns[2] = {0, 128}; /* transparency is dropped like alpha */
     /* 8-bit indices */
     const uint8_t i8[4] = {3, 2, 1, 0};
-    texture_t *t = decode(make_png(4, 1, 3, 8, i8, 4, plte, 4, trns, 2));
+    texture_t *t = decode(png_make(4, 1, 3, 8, i8, 4, plte, 4, trns, 2));
     expect_texel(t, 0, 0, 9 / 255.0, 99 / 255.0, 199 / 255.0);
     expect_texel(t, 1, 0, 0, 0, 1);
     expect_texel(t, 3, 0, 1, 0, 0);
     texture_destroy(&t);
     /* 2-bit indices: 0 1 2 3 */
     const uint8_t i2[1] = {0x1b};
-    t = decode(make_png(4, 1, 3, 2, i2, 1, plte, 4, NULL, 0));
+    t = decode(png_make(4, 1, 3, 2, i2, 1, plte, 4, NULL, 0));
     expect_texel(t, 1, 0, 0, 1, 0);
     expect_texel(t, 3, 0, 9 / 255.0, 99 / 255.0, 199 / 255.0);
     texture_destroy(&t);
     /* 1-bit, 2 rows of 3 pixels: 101 / 010 */
     const uint8_t i1[2] = {0xa0, 0x40};
-    t = decode(make_png(3, 2, 3, 1, i1, 1, plte, 2, NULL, 0));
+    t = decode(png_make(3, 2, 3, 1, i1, 1, plte, 2, NULL, 0));
     expect_texel(t, 0, 0, 0, 1, 0);
     expect_texel(t, 1, 0, 1, 0, 0);
     expect_texel(t, 1, 1, 0, 1, 0);
     texture_destroy(&t);
     /* 4-bit */
     const uint8_t i4[1] = {0x30};
-    t = decode(make_png(2, 1, 3, 4, i4, 1, plte, 4, NULL, 0));
+    t = decode(png_make(2, 1, 3, 4, i4, 1, plte, 4, NULL, 0));
     expect_texel(t, 0, 0, 9 / 255.0, 99 / 255.0, 199 / 255.0);
     expect_texel(t, 1, 0, 1, 0, 0);
     texture_destroy(&t);
@@ -548,7 +436,7 @@ static void test_png_corrupt(void **state)
 {
     (void)state;
     const uint8_t rgb[3 * 3 * 2] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18};
-    buf_t good = make_png(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0);
+    png_buf_t good = png_make(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0);
     char err[256];
     texture_t *t = texture_new_png("ok.png", good.p, good.n, 0, TEX_CS_LINEAR, err, sizeof err);
     assert_non_null(t);
@@ -577,21 +465,21 @@ static void test_png_corrupt(void **state)
     }
     free(bad);
     /* bad colour type / depth combination in IHDR (CRC recomputed) */
-    buf_t odd = make_png(3, 2, 2, 4, rgb, 9, NULL, 0, NULL, 0);
+    png_buf_t odd = png_make(3, 2, 2, 4, rgb, 9, NULL, 0, NULL, 0);
     assert_null(texture_new_png("odd.png", odd.p, odd.n, 0, TEX_CS_LINEAR, err, sizeof err));
     assert_non_null(strstr(err, "odd.png: invalid PNG"));
     free(odd.p);
     /* palette image without PLTE */
     const uint8_t idx[2] = {0, 1};
-    buf_t nopal = make_png(2, 1, 3, 8, idx, 2, NULL, 0, NULL, 0);
+    png_buf_t nopal = png_make(2, 1, 3, 8, idx, 2, NULL, 0, NULL, 0);
     assert_null(texture_new_png("nopal.png", nopal.p, nopal.n, 0, TEX_CS_LINEAR, err, sizeof err));
     free(nopal.p);
     /* a chunk that claims more bytes than the file holds (2 GB of text):
      * refused before libpng would allocate them */
-    buf_t anc = {0};
-    put32(&anc, 0x76000011u);
-    put(&anc, "tEXtComment\0fuzz", 16);
-    buf_t huge = make_png_anc(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0, &anc);
+    png_buf_t anc = {0};
+    png_put32(&anc, 0x76000011u);
+    png_put(&anc, "tEXtComment\0fuzz", 16);
+    png_buf_t huge = png_make_anc(3, 2, 2, 8, rgb, 9, NULL, 0, NULL, 0, &anc);
     free(anc.p);
     assert_null(texture_new_png("long.png", huge.p, huge.n, 0, TEX_CS_LINEAR, err, sizeof err));
     assert_non_null(strstr(err, "long.png: invalid PNG: truncated PNG data (a chunk is longer"));
@@ -613,10 +501,10 @@ static void expect_near(double got, double want, double tol)
 }
 
 /* A 1x1 8-bit RGB PNG of (r, g, b) with the ancillary chunks anc. */
-static buf_t png_1x1(uint8_t r, uint8_t g, uint8_t b, const buf_t *anc)
+static png_buf_t png_1x1(uint8_t r, uint8_t g, uint8_t b, const png_buf_t *anc)
 {
     const uint8_t rgb[3] = {r, g, b};
-    return make_png_anc(1, 1, 2, 8, rgb, 3, NULL, 0, NULL, 0, anc);
+    return png_make_anc(1, 1, 2, 8, rgb, 3, NULL, 0, NULL, 0, anc);
 }
 
 static void test_srgb_mid_grey(void **state)
@@ -626,7 +514,7 @@ static void test_srgb_mid_grey(void **state)
     for (int cs = TEX_CS_AUTO; cs <= TEX_CS_SRGB; cs++) {
         const uint8_t grey[2 * 2 * 3] = {128, 128, 128, 128, 128, 128,
                                          128, 128, 128, 128, 128, 128};
-        texture_t *t = decode_cs(make_png(2, 2, 2, 8, grey, 6, NULL, 0, NULL, 0),
+        texture_t *t = decode_cs(png_make(2, 2, 2, 8, grey, 6, NULL, 0, NULL, 0),
                                  (enum tex_colorspace)cs);
         assert_int_equal(t->decoded, TEX_DEC_SRGB);
         for (int f = TEX_BILINEAR; f <= TEX_NEAREST; f++) {
@@ -650,7 +538,7 @@ static void test_bilinear_in_linear_light(void **state)
     /* black and white texels: halfway between their centres is linear
      * 0.5, not the sRGB code halfway (128, linear 0.216) */
     const uint8_t bw[2 * 3] = {0, 0, 0, 255, 255, 255};
-    texture_t *t = decode_cs(make_png(2, 1, 2, 8, bw, 6, NULL, 0, NULL, 0), TEX_CS_AUTO);
+    texture_t *t = decode_cs(png_make(2, 1, 2, 8, bw, 6, NULL, 0, NULL, 0), TEX_CS_AUTO);
     vec3 c = texture_eval(t, 0.5, 0.5, TEX_BILINEAR);
     expect_near(c.x, 0.5, 1e-7);
     expect_near(c.y, 0.5, 1e-7);
@@ -666,42 +554,36 @@ static void test_srgb_16bit(void **state)
 {
     (void)state;
     const uint8_t rgb[6] = {0x80, 0x00, 0x12, 0x34, 0xff, 0xff};
-    texture_t *t = decode_cs(make_png(1, 1, 2, 16, rgb, 6, NULL, 0, NULL, 0), TEX_CS_AUTO);
+    texture_t *t = decode_cs(png_make(1, 1, 2, 16, rgb, 6, NULL, 0, NULL, 0), TEX_CS_AUTO);
     expect_texel(t, 0, 0, (float)colour_srgb_to_linear(0x8000 / 65535.0),
                  (float)colour_srgb_to_linear(0x1234 / 65535.0), 1);
     texture_destroy(&t);
 }
 
-/* A chunk of type with n bytes of data, appended to anc. */
-static void anc_chunk(buf_t *anc, const char *type, const uint8_t *data, size_t n)
-{
-    chunk(anc, type, data, n);
-}
-
-static void anc_gama(buf_t *anc, uint32_t g)
+static void anc_gama(png_buf_t *anc, uint32_t g)
 {
     const uint8_t d[4] = {(uint8_t)(g >> 24), (uint8_t)(g >> 16), (uint8_t)(g >> 8), (uint8_t)g};
-    anc_chunk(anc, "gAMA", d, 4);
+    png_chunk(anc, "gAMA", d, 4);
 }
 
-static void anc_srgb(buf_t *anc)
+static void anc_srgb(png_buf_t *anc)
 {
     const uint8_t intent = 0;
-    anc_chunk(anc, "sRGB", &intent, 1);
+    png_chunk(anc, "sRGB", &intent, 1);
 }
 
-static void put16(buf_t *b, uint16_t v)
+static void put16(png_buf_t *b, uint16_t v)
 {
     uint8_t x[2] = {(uint8_t)(v >> 8), (uint8_t)v};
-    put(b, x, 2);
+    png_put(b, x, 2);
 }
 
 /* An ICC profile of colour space cs ("RGB " or "GRAY") whose tags sigs[i]
  * hold data[i] (each padded to 4 bytes), with the header fields libpng
  * checks filled in. */
-static buf_t icc_profile(const char *cs, int ntags, const char *const *sigs, const buf_t *data)
+static png_buf_t icc_profile(const char *cs, int ntags, const char *const *sigs, const png_buf_t *data)
 {
-    buf_t p = {0};
+    png_buf_t p = {0};
     uint8_t hdr[128];
     memset(hdr, 0, sizeof hdr);
     memcpy(hdr + 8, "\x02\x10\x00\x00", 4); /* version 2.1 */
@@ -711,19 +593,19 @@ static buf_t icc_profile(const char *cs, int ntags, const char *const *sigs, con
     memcpy(hdr + 36, "acsp", 4);
     /* PCS illuminant D50 as s15Fixed16: 0.9642, 1.0, 0.8249 */
     memcpy(hdr + 68, "\x00\x00\xf6\xd6\x00\x01\x00\x00\x00\x00\xd3\x2d", 12);
-    put(&p, hdr, sizeof hdr);
-    put32(&p, (uint32_t)ntags);
+    png_put(&p, hdr, sizeof hdr);
+    png_put32(&p, (uint32_t)ntags);
     uint32_t off = 132 + 12 * (uint32_t)ntags;
     for (int i = 0; i < ntags; i++) {
-        put(&p, sigs[i], 4);
-        put32(&p, off);
-        put32(&p, (uint32_t)data[i].n);
+        png_put(&p, sigs[i], 4);
+        png_put32(&p, off);
+        png_put32(&p, (uint32_t)data[i].n);
         off += ((uint32_t)data[i].n + 3) & ~3u;
     }
     for (int i = 0; i < ntags; i++) {
-        put(&p, data[i].p, data[i].n);
+        png_put(&p, data[i].p, data[i].n);
         const uint8_t zero[3] = {0, 0, 0};
-        put(&p, zero, (4 - data[i].n % 4) % 4);
+        png_put(&p, zero, (4 - data[i].n % 4) % 4);
     }
     uint32_t n = (uint32_t)p.n;
     p.p[0] = (uint8_t)(n >> 24);
@@ -734,46 +616,46 @@ static buf_t icc_profile(const char *cs, int ntags, const char *const *sigs, con
 }
 
 /* curveType with n entries (n == 1: a u8Fixed8 gamma) */
-static buf_t icc_curv(int n, const uint16_t *v)
+static png_buf_t icc_curv(int n, const uint16_t *v)
 {
-    buf_t c = {0};
-    put(&c, "curv\0\0\0\0", 8);
-    put32(&c, (uint32_t)n);
+    png_buf_t c = {0};
+    png_put(&c, "curv\0\0\0\0", 8);
+    png_put32(&c, (uint32_t)n);
     for (int i = 0; i < n; i++)
         put16(&c, v[i]);
     return c;
 }
 
 /* parametricCurveType of function type with its s15Fixed16 params */
-static buf_t icc_para(int type, int np, const double *params)
+static png_buf_t icc_para(int type, int np, const double *params)
 {
-    buf_t c = {0};
-    put(&c, "para\0\0\0\0", 8);
+    png_buf_t c = {0};
+    png_put(&c, "para\0\0\0\0", 8);
     put16(&c, (uint16_t)type);
     put16(&c, 0);
     for (int i = 0; i < np; i++)
-        put32(&c, (uint32_t)(int32_t)lround(params[i] * 65536));
+        png_put32(&c, (uint32_t)(int32_t)lround(params[i] * 65536));
     return c;
 }
 
-static void anc_iccp(buf_t *anc, buf_t prof)
+static void anc_iccp(png_buf_t *anc, png_buf_t prof)
 {
-    buf_t d = {0}, z = {0};
-    put(&d, "icc\0\0", 5); /* name, compression method 0 */
-    zlib_stored(&z, prof.p, prof.n);
-    put(&d, z.p, z.n);
-    anc_chunk(anc, "iCCP", d.p, d.n);
+    png_buf_t d = {0}, z = {0};
+    png_put(&d, "icc\0\0", 5); /* name, compression method 0 */
+    png_zlib_stored(&z, prof.p, prof.n);
+    png_put(&d, z.p, z.n);
+    png_chunk(anc, "iCCP", d.p, d.n);
     free(d.p);
     free(z.p);
     free(prof.p);
 }
 
 /* An RGB profile whose three curves are c (freed here). */
-static buf_t icc_rgb(buf_t c)
+static png_buf_t icc_rgb(png_buf_t c)
 {
     static const char *const sigs[3] = {"rTRC", "gTRC", "bTRC"};
-    const buf_t data[3] = {c, c, c};
-    buf_t p = icc_profile("RGB ", 3, sigs, data);
+    const png_buf_t data[3] = {c, c, c};
+    png_buf_t p = icc_profile("RGB ", 3, sigs, data);
     free(c.p);
     return p;
 }
@@ -782,7 +664,7 @@ static void test_png_gama(void **state)
 {
     (void)state;
     /* gAMA 1.0: linear, the samples as they are */
-    buf_t anc = {0};
+    png_buf_t anc = {0};
     anc_gama(&anc, 100000);
     texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_LINEAR);
@@ -795,7 +677,7 @@ static void test_png_gama(void **state)
     texture_destroy(&t);
     free(anc.p);
     /* gAMA 0.45455: a pure power, linear = sample ^ (1 / 0.45455) */
-    anc = (buf_t){0};
+    anc = (png_buf_t){0};
     anc_gama(&anc, 45455);
     t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_GAMMA);
@@ -814,7 +696,7 @@ static void test_png_srgb_chunk(void **state)
 {
     (void)state;
     /* sRGB (libpng may add the matching gAMA itself): sRGB */
-    buf_t anc = {0};
+    png_buf_t anc = {0};
     anc_srgb(&anc);
     texture_t *t = decode_cs(png_1x1(10, 128, 255, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_SRGB);
@@ -829,7 +711,7 @@ static void test_png_iccp(void **state)
     (void)state;
     /* curv with one entry 1.0 (0x0100): linear */
     const uint16_t one = 0x0100;
-    buf_t anc = {0};
+    png_buf_t anc = {0};
     anc_iccp(&anc, icc_rgb(icc_curv(1, &one)));
     texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_LINEAR);
@@ -839,7 +721,7 @@ static void test_png_iccp(void **state)
 
     /* curv gamma 2.2 (0x0233 = 2.19921875) */
     const uint16_t g22 = 0x0233;
-    anc = (buf_t){0};
+    anc = (png_buf_t){0};
     anc_iccp(&anc, icc_rgb(icc_curv(1, &g22)));
     t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_ICC);
@@ -849,7 +731,7 @@ static void test_png_iccp(void **state)
 
     /* a sampled curve: 0, 0x4000, 0xffff over [0, 1/2, 1], interpolated */
     const uint16_t tab[3] = {0, 0x4000, 0xffff};
-    anc = (buf_t){0};
+    anc = (png_buf_t){0};
     anc_iccp(&anc, icc_rgb(icc_curv(3, tab)));
     t = decode_cs(png_1x1(51, 204, 255, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_ICC);
@@ -862,7 +744,7 @@ static void test_png_iccp(void **state)
     /* the sRGB curve as ICC writes it: para type 3, g 2.4, a 1/1.055,
      * b 0.055/1.055, c 1/12.92, d 0.04045 (s15Fixed16: 1e-5 close) */
     const double srgb[5] = {2.4, 1 / 1.055, 0.055 / 1.055, 1 / 12.92, 0.04045};
-    anc = (buf_t){0};
+    anc = (png_buf_t){0};
     anc_iccp(&anc, icc_rgb(icc_para(3, 5, srgb)));
     t = decode_cs(png_1x1(5, 128, 250, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_ICC);
@@ -875,10 +757,10 @@ static void test_png_iccp(void **state)
     /* one curve per channel: red linear (para type 0, g 1), green and
      * blue gamma 2 */
     const double g1 = 1, g2 = 2;
-    buf_t lin = icc_para(0, 1, &g1), sq = icc_para(0, 1, &g2);
+    png_buf_t lin = icc_para(0, 1, &g1), sq = icc_para(0, 1, &g2);
     static const char *const sigs[3] = {"rTRC", "gTRC", "bTRC"};
-    const buf_t data[3] = {lin, sq, sq};
-    anc = (buf_t){0};
+    const png_buf_t data[3] = {lin, sq, sq};
+    anc = (png_buf_t){0};
     anc_iccp(&anc, icc_profile("RGB ", 3, sigs, data));
     free(lin.p);
     free(sq.p);
@@ -892,12 +774,12 @@ static void test_png_iccp(void **state)
 
     /* a grey PNG with a grey profile (kTRC) */
     static const char *const ksig[1] = {"kTRC"};
-    buf_t k = icc_curv(1, &g22);
-    anc = (buf_t){0};
+    png_buf_t k = icc_curv(1, &g22);
+    anc = (png_buf_t){0};
     anc_iccp(&anc, icc_profile("GRAY", 1, ksig, &k));
     free(k.p);
     const uint8_t g8 = 100;
-    t = decode_cs(make_png_anc(1, 1, 0, 8, &g8, 1, NULL, 0, NULL, 0, &anc), TEX_CS_AUTO);
+    t = decode_cs(png_make_anc(1, 1, 0, 8, &g8, 1, NULL, 0, NULL, 0, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, TEX_DEC_ICC);
     expect_near(t->texels[2], pow(100 / 255.0, 0x0233 / 256.0), 1e-7);
     texture_destroy(&t);
@@ -906,9 +788,9 @@ static void test_png_iccp(void **state)
 
 /* A 1x1 PNG with the ICC profile prof (freed here) decodes with curve
  * want. */
-static void expect_iccp_decoded(buf_t prof, enum tex_decoded want)
+static void expect_iccp_decoded(png_buf_t prof, enum tex_decoded want)
 {
-    buf_t anc = {0};
+    png_buf_t anc = {0};
     anc_iccp(&anc, prof);
     texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
     assert_int_equal(t->decoded, want);
@@ -923,9 +805,9 @@ static void test_png_iccp_unreadable(void **state)
     (void)state;
     /* no TRC tags at all (a LUT-based profile would look like this) */
     static const char *const sigs[1] = {"A2B0"};
-    buf_t lut = {0};
-    put(&lut, "mft2\0\0\0\0\0\0\0\0", 12);
-    buf_t anc = {0};
+    png_buf_t lut = {0};
+    png_put(&lut, "mft2\0\0\0\0\0\0\0\0", 12);
+    png_buf_t anc = {0};
     anc_iccp(&anc, icc_profile("RGB ", 1, sigs, &lut));
     free(lut.p);
     texture_t *t = decode_cs(png_1x1(200, 100, 50, &anc), TEX_CS_AUTO);
@@ -937,15 +819,15 @@ static void test_png_iccp_unreadable(void **state)
     texture_destroy(&t);
     free(anc.p);
     /* a curve of an unknown type, and a para of an unknown function */
-    buf_t odd = {0};
-    put(&odd, "sf32\0\0\0\0\0\0\0\0", 12);
+    png_buf_t odd = {0};
+    png_put(&odd, "sf32\0\0\0\0\0\0\0\0", 12);
     expect_iccp_decoded(icc_rgb(odd), TEX_DEC_SRGB);
     const double p7[7] = {1, 1, 0, 0, 0, 0, 0};
     expect_iccp_decoded(icc_rgb(icc_para(9, 7, p7)), TEX_DEC_SRGB);
     /* a table that claims more entries than its tag holds */
-    buf_t bad = {0};
-    put(&bad, "curv\0\0\0\0", 8);
-    put32(&bad, 1000);
+    png_buf_t bad = {0};
+    png_put(&bad, "curv\0\0\0\0", 8);
+    png_put32(&bad, 1000);
     put16(&bad, 7);
     expect_iccp_decoded(icc_rgb(bad), TEX_DEC_SRGB);
     /* a para whose a is 0 (x >= -b/a undefined), a zero gamma */

@@ -18,9 +18,9 @@
  * An OpenEXR file (when built with libopenexr-dev: RF_HAVE_OPENEXR)
  * stores the linear values unclamped as half or float R, G, B, ZIP
  * compressed, with the scene's name and the render's counters as header
- * attributes. Writing a file is atomic: a temporary file in the same
- * directory, fsync, rename, so a reader never sees a partial image and
- * nothing is left behind on error.
+ * attributes. Writing a file is atomic (fileio_write_atomic: a temporary
+ * file in the same directory, fsync, rename, directory fsync), so a reader
+ * never sees a partial image and nothing is left behind on error.
  */
 #ifndef RF_IMAGE_H
 #define RF_IMAGE_H

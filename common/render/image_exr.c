@@ -33,6 +33,8 @@
 
 #include <OpenEXR/openexr.h>
 
+#include "base/array.h"
+
 /* Largest side of an EXR read back (the header says; this caps memory). */
 #define EXR_MAX_SIDE 65536
 #define EXR_ZIP_LEVEL 6
@@ -103,17 +105,9 @@ static int64_t io_write(exr_const_context_t ctxt, void *ud, const void *buffer, 
         return -1;
     }
     size_t end = (size_t)(offset + sz);
-    if (end > io->cap) {
-        size_t nc = io->cap ? io->cap : 65536;
-        while (nc < end)
-            nc *= 2;
-        uint8_t *p = realloc(io->buf, nc);
-        if (!p) {
-            error_cb(ctxt, EXR_ERR_OUT_OF_MEMORY, "out of memory");
-            return -1;
-        }
-        io->buf = p;
-        io->cap = nc;
+    if (ARRAY_RESERVE(io->buf, io->cap, end, 65536, ARRAY_NO_MAX) != 0) {
+        error_cb(ctxt, EXR_ERR_OUT_OF_MEMORY, "out of memory");
+        return -1;
     }
     if (offset > io->len)
         memset(io->buf + io->len, 0, (size_t)offset - io->len);
