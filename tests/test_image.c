@@ -25,6 +25,7 @@
 #include "scene/texture.h"
 
 #include "support/files.h"
+#include "support/skip.h"
 
 static image_t *round_trip(const image_t *img, int bits)
 {
@@ -349,10 +350,8 @@ static void test_format_of_path(void **state)
 /* Skips the calling test, saying why, in a build without OpenEXR. */
 static void skip_without_exr(void)
 {
-    if (image_have_exr())
-        return;
-    print_message("built without OpenEXR (install libopenexr-dev and rebuild): skipped\n");
-    skip();
+    if (!image_have_exr())
+        skip_test("built without OpenEXR (install libopenexr-dev and rebuild)");
 }
 
 /* IEEE binary16 rounding of x (round to nearest even), in double, for
@@ -558,5 +557,5 @@ int main(void)
         cmocka_unit_test(test_exr_header),
         cmocka_unit_test(test_exr_garbage),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return tests_status(cmocka_run_group_tests(tests, NULL, NULL), TESTS_COUNT(tests));
 }

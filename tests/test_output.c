@@ -13,8 +13,8 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <signal.h>
 #include <string.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <math.h>
@@ -23,21 +23,23 @@
 #include <cmocka.h>
 
 #include "base/colour.h"
-#include "load/assets.h"
 #include "render/image.h"
+
+#include "support/files.h"
+#include "support/proc.h"
+#include "support/skip.h"
 
 #define SCENE "scenes/seed.json"
 #define SIZE "96x72"
+#define RENDER_TIMEOUT_S 300
 
 static char tmpdir[64];
 
 /* Skips the calling test, saying why, in a build without OpenEXR. */
 static void skip_without_exr(void)
 {
-    if (image_have_exr())
-        return;
-    print_message("built without OpenEXR (install libopenexr-dev and rebuild): skipped\n");
-    skip();
+    if (!image_have_exr())
+        skip_test("built without OpenEXR (install libopenexr-dev and rebuild)");
 }
 
 static const char *bin(void)
@@ -58,7 +60,7 @@ static const char *in_tmp(const char *name)
 }
 
 /* Runs `rayfarm render SCENE -o out --size SIZE -q args...` (NULL ends
- * args); its exit status. */
+ * args); its exit status (-1 when it outlived RENDER_TIMEOUT_S). */
 static int render(const char *out, const char *const *args)
 {
     const char *argv[32] = {bin(), "render", SCENE, "-o", out, "--size", SIZE, "-q"};
@@ -66,32 +68,19 @@ static int render(const char *out, const char *const *args)
     for (int i = 0; args && args[i] && n < 31; i++)
         argv[n++] = args[i];
     argv[n] = NULL;
-    fflush(NULL);
-    pid_t pid = fork();
-    assert_true(pid >= 0);
-    if (pid == 0) {
-        execv(argv[0], (char *const *)argv);
-        _exit(127);
-    }
-    int st;
-    assert_int_equal(waitpid(pid, &st, 0), pid);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return proc_reap(proc_spawn(argv, NULL, NULL, SIGKILL), RENDER_TIMEOUT_S);
 }
 
-static uint8_t *slurp(const char *path, size_t *len)
+static uint8_t *slurp_bytes(const char *path, size_t *len)
 {
-    char err[256];
-    uint8_t *d = assets_slurp(path, len, 0, err, sizeof err);
-    if (!d)
-        fail_msg("%s", err);
-    return d;
+    return (uint8_t *)slurp_or_fail(path, len);
 }
 
 /* The image in the PNG or EXR file at path (by its name). */
 static image_t *read_image(const char *path)
 {
     size_t len;
-    uint8_t *d = slurp(path, &len);
+    uint8_t *d = slurp_bytes(path, &len);
     char err[256];
     image_t *img = image_format_of_path(path) == IMAGE_EXR
                        ? image_decode_exr(d, len, err, sizeof err)
@@ -105,7 +94,7 @@ static image_t *read_image(const char *path)
 static bool same_file(const char *a, const char *b)
 {
     size_t la, lb;
-    uint8_t *da = slurp(a, &la), *db = slurp(b, &lb);
+    uint8_t *da = slurp_bytes(a, &la), *db = slurp_bytes(b, &lb);
     bool same = la == lb && memcmp(da, db, la) == 0;
     free(da);
     free(db);
@@ -126,9 +115,8 @@ static int setup(void **state)
 static int teardown(void **state)
 {
     (void)state;
-    char cmd[128];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
-    return system(cmd) == 0 ? 0 : -1;
+    remove_tree(tmpdir);
+    return 0;
 }
 
 /* The default PNG is the classic linear one, with and without --spd. */
@@ -218,8 +206,8 @@ static void test_exr_header_and_threads(void **state)
     assert_int_equal(render(in_tmp("t2.exr"), t2), 0);
     assert_true(same_file(in_tmp("t1.exr"), in_tmp("t2.exr")));
     size_t len, jlen;
-    uint8_t *d = slurp(in_tmp("t1.exr"), &len);
-    char *js = (char *)slurp(in_tmp("s1.json"), &jlen);
+    uint8_t *d = slurp_bytes(in_tmp("t1.exr"), &len);
+    char *js = slurp_or_fail(in_tmp("s1.json"), &jlen);
     cJSON *j = cJSON_ParseWithLength(js, jlen);
     assert_non_null(j);
     const cJSON *rays = cJSON_GetObjectItem(cJSON_GetObjectItem(j, "rays"), "total");
@@ -262,5 +250,5 @@ int main(void)
         cmocka_unit_test(test_half_exr_matches_16bit_png),
         cmocka_unit_test(test_exr_header_and_threads),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return tests_status(cmocka_run_group_tests(tests, setup, teardown), TESTS_COUNT(tests));
 }
