@@ -73,9 +73,6 @@ static int finish(const render_opts_t *o, image_opts_t io, const render_settings
         }
         out = heat;
     }
-    /* a debug view is false colour: its values are what is shown */
-    if (rs->debug != DEBUG_NONE)
-        io.transfer = IMAGE_LINEAR;
     const char *slash = strrchr(o->scene, '/');
     io.scene = slash ? slash + 1 : o->scene;
     io.counters = c;
@@ -125,7 +122,7 @@ int cmd_render(int argc, char **argv)
     if (render_opts_output(&o, &io) < 0)
         return 2;
     if (o.workers > 0)
-        return render_opts_farm_output(&io) < 0 ? 2 : farm_render_local(&o);
+        return farm_render_local(&o);
 
     char err[1024];
     render_times_t t = {0};

@@ -1,8 +1,9 @@
 /*
- * cmd_submit.c - `rayfarm submit --master EP SCENE -o OUT.png [options]`:
- * load the scene here (which validates it and collects every file it
- * reads), submit it with those files to a running master, wait for the
- * PNG. submit_run() is the same for the local farm of `render --workers`.
+ * cmd_submit.c - `rayfarm submit --master EP SCENE -o OUT.png|OUT.exr
+ * [options]`: load the scene here (which validates it and collects every
+ * file it reads), submit it with those files to a running master, wait for
+ * the image (the job says how the master stores it: render_opts_output()).
+ * submit_run() is the same for the local farm of `render --workers`.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -38,7 +39,13 @@ int submit_run(const submit_opts_t *so)
         goto out_scene;
     }
     j.accel = o->accel;
-    j.bits = o->bits;
+    image_opts_t io;
+    if (render_opts_output(o, &io) < 0)
+        goto out_scene;
+    j.format = io.format;
+    j.bits = io.bits;
+    j.transfer = io.transfer;
+    j.exr_pixel = io.exr_pixel;
     j.band_rows = o->band_rows > j.rs.height ? j.rs.height : o->band_rows;
     j.priority = so->priority;
     if (assets.nitems == 0 || snprintf(j.scene, sizeof j.scene, "%s", assets.items[0].name) >=
@@ -75,7 +82,7 @@ out_scene:
 static void submit_usage(FILE *f)
 {
     fprintf(f,
-            "usage: rayfarm submit --master ENDPOINT SCENE -o OUT.png [options]\n\n"
+            "usage: rayfarm submit --master ENDPOINT SCENE -o OUT.png|OUT.exr [options]\n\n"
             "farm options:\n"
             "  --master ENDPOINT      the master (or $RAYFARM_MASTER)\n"
             "  --detach               print the job id and return at once\n"
@@ -138,7 +145,7 @@ int cmd_submit(int argc, char **argv)
         return 2;
     }
     image_opts_t io;
-    if (render_opts_output(&o, &io) < 0 || render_opts_farm_output(&io) < 0)
+    if (render_opts_output(&o, &io) < 0)
         return 2;
     if (so.detach && (so.preview || o.stats_json)) {
         fprintf(stderr, "rayfarm submit: --detach does not wait: use rayfarm wait for "

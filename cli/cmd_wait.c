@@ -1,10 +1,11 @@
 /*
- * cmd_wait.c - `rayfarm wait --master EP JOB -o OUT.png`, and the wait
+ * cmd_wait.c - `rayfarm wait --master EP JOB -o OUT.png|OUT.exr`, and the wait
  * with a progress bar that `submit` and `render --workers N` end with
  * (cli_wait_job, farm_cli.h).
  *
- * Progress is polled with STATUS (client_wait); the PNG is fetched with
- * FETCH and written atomically.
+ * Progress is polled with STATUS (client_wait); the image (PNG or OpenEXR,
+ * as the job says: -o must name the same) is fetched with FETCH and
+ * written atomically.
  */
 #include <stdio.h>
 #include <string.h>
@@ -100,8 +101,8 @@ int cmd_wait(int argc, char **argv)
                *stats = NULL, *keys_dir = NULL;
     double timeout = CLIENT_TIMEOUT_S;
     bool quiet = false;
-    const char *usage = "rayfarm wait --master ENDPOINT JOB -o OUT.png [--preview FILE] "
-                        "[--stats-json FILE] [-q]";
+    const char *usage = "rayfarm wait --master ENDPOINT JOB -o OUT.png|OUT.exr "
+                        "[--preview FILE] [--stats-json FILE] [-q]";
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         bool has = i + 1 < argc;

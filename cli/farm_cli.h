@@ -5,7 +5,7 @@
  * `submit`, `wait` and `render --workers N` end with.
  *
  *   farm_cli.c     signals, option values, cli_open()
- *   cmd_wait.c     cli_wait_job(): progress, PNG, stats JSON, summary line
+ *   cmd_wait.c     cli_wait_job(): progress, image, stats JSON, summary line
  *   cmd_submit.c   submit_run(): load, pack, submit, wait
  *
  * Like every command, these print their messages to stderr ("rayfarm:
@@ -50,7 +50,7 @@ int cli_open(client_t *cl, const char *endpoint, const char *keys_dir, bool no_k
 /* ---- cmd_wait.c ------------------------------------------------------------ */
 
 typedef struct cli_wait {
-    const char *out;               /* PNG path */
+    const char *out;               /* image path: *.exr for an OpenEXR job, else PNG */
     const char *preview;           /* partial PNG path or NULL */
     const char *stats_json;        /* or NULL */
     const scene_t *scene;          /* for the stats JSON (NULL: not at hand) */
@@ -60,7 +60,7 @@ typedef struct cli_wait {
     void *alive_ctx;
 } cli_wait_t;
 
-/* Waits for job id with a progress bar on stderr, writes its PNG (and the
+/* Waits for job id with a progress bar on stderr, writes its image (and the
  * stats JSON), prints the summary line. The exit status: 0, 1 (message
  * printed), 130 when interrupted (the job goes on on the master). */
 int cli_wait_job(client_t *cl, uint64_t id, const cli_wait_t *w);

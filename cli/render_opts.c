@@ -27,8 +27,9 @@ const char render_opts_usage[] =
     "  --workers N            render with a local farm of N worker processes\n"
     "  --band-rows N          rows per band (default automatic)\n"
     "  --16bit                write a 16-bit PNG\n"
-    "  --output-transfer srgb|linear  PNG samples: sRGB-encoded (what viewers\n"
-    "                         assume) or the linear values (default linear)\n"
+    "  --output-transfer srgb|linear  PNG samples: sRGB-encoded, what viewers\n"
+    "                         assume (default), or the linear values (default\n"
+    "                         with --spd and --debug)\n"
     "  --exr-pixel half|float OpenEXR channel type (half)\n"
     "  --stats-json FILE      write statistics as JSON\n"
     "  -q, --quiet            no progress bar and no summary line\n";
@@ -49,33 +50,21 @@ int render_opts_output(const render_opts_t *o, image_opts_t *io)
     io->format = image_format_of_path(o->out);
     io->bits = o->bits;
     io->exr_pixel = o->exr_pixel;
-    io->transfer = o->transfer >= 0 ? (enum image_transfer)o->transfer : IMAGE_LINEAR;
-    if (io->format != IMAGE_EXR)
-        return 0;
-    if (o->bits != 8) {
-        fprintf(stderr, "rayfarm: --16bit is for PNG output; an OpenEXR frame takes "
-                        "--exr-pixel half|float\n");
+    if (o->transfer >= 0)
+        io->transfer = (enum image_transfer)o->transfer;
+    else /* an OpenEXR frame, the SPD procedure and false colour: the values themselves */
+        io->transfer = io->format == IMAGE_EXR || o->rs.spd || o->rs.debug != DEBUG_NONE
+                           ? IMAGE_LINEAR
+                           : IMAGE_SRGB;
+    const char *name = o->out ? o->out : "output";
+    char err[256];
+    if (render_output_check(io, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm: %s: %s\n", name, err);
         return -1;
     }
-    if (o->transfer == IMAGE_SRGB) {
-        fprintf(stderr, "rayfarm: --output-transfer srgb is for PNG output; an OpenEXR frame "
-                        "holds linear values\n");
-        return -1;
-    }
-    if (!image_have_exr()) {
+    if (io->format == IMAGE_EXR && !image_have_exr()) {
         fprintf(stderr, "rayfarm: %s: OpenEXR support is not built in: install "
-                        "libopenexr-dev (make deps) and rebuild\n", o->out);
-        return -1;
-    }
-    return 0;
-}
-
-int render_opts_farm_output(const image_opts_t *io)
-{
-    if (io->format == IMAGE_EXR || io->transfer != IMAGE_LINEAR) {
-        fprintf(stderr, "rayfarm: a farm writes PNGs of linear samples only, for now: %s "
-                        "with rayfarm render, without --workers\n",
-                io->format == IMAGE_EXR ? "render OpenEXR frames" : "encode sRGB");
+                        "libopenexr-dev (make deps) and rebuild\n", name);
         return -1;
     }
     return 0;
@@ -109,18 +98,6 @@ static int parse_number(const char *opt, const char *v, double *out)
     }
     *out = d;
     return 0;
-}
-
-/* The index of v in the NULL-terminated names, or -1 with a message
- * saying what was expected. */
-static int parse_name(const char *opt, const char *v, const char *const *names,
-                      const char *expected)
-{
-    for (int k = 0; names[k]; k++)
-        if (strcmp(v, names[k]) == 0)
-            return k;
-    fprintf(stderr, "rayfarm: %s: expected %s, got '%s'\n", opt, expected, v);
-    return -1;
 }
 
 /* The setting an option has just set, checked by the one validator
@@ -223,15 +200,17 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
             return -1;
         }
     } else if (strcmp(a, "--output-transfer") == 0) {
-        /* names in the order of enum image_transfer */
-        static const char *const names[] = {"linear", "srgb", NULL};
-        return (o->transfer = parse_name(a, v, names, "srgb or linear")) < 0 ? -1 : 1;
-    } else if (strcmp(a, "--exr-pixel") == 0) {
-        static const char *const names[] = {"half", "float", NULL}; /* enum image_exr_pixel */
-        int k = parse_name(a, v, names, "half or float");
-        if (k < 0)
+        enum image_transfer t;
+        if (render_transfer_parse(v, &t)) {
+            fprintf(stderr, "rayfarm: --output-transfer: expected srgb or linear, got '%s'\n", v);
             return -1;
-        o->exr_pixel = (enum image_exr_pixel)k;
+        }
+        o->transfer = (int)t;
+    } else if (strcmp(a, "--exr-pixel") == 0) {
+        if (render_exr_pixel_parse(v, &o->exr_pixel)) {
+            fprintf(stderr, "rayfarm: --exr-pixel: expected half or float, got '%s'\n", v);
+            return -1;
+        }
     } else if (strcmp(a, "--threads") == 0) {
         return parse_int(a, v, 1, 256, &o->threads) ? -1 : 1;
     } else if (strcmp(a, "--workers") == 0) {

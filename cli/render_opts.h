@@ -33,16 +33,14 @@ void render_opts_default(render_opts_t *o);
 int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i);
 
 /* How to store the image o asks for (-o, --16bit, --output-transfer,
- * --exr-pixel) -> *io, without counters or scene name. An unset transfer
- * is linear: the classic output, what --spd and the timing tables use;
- * sRGB is one flag away. 0, or -1 with a message printed for options that
- * do not go together (EXR with --16bit or sRGB). */
+ * --exr-pixel) -> *io, without counters or scene name, for a render here
+ * and for a farm job alike. An unset transfer is sRGB, what viewers
+ * assume, except for the SPD procedure and the debug views (false colour),
+ * which keep the classic linear samples, and for an OpenEXR frame
+ * (linear values). 0, or -1 with a message printed for what
+ * render_output_check() refuses (EXR with --16bit or sRGB) and for EXR in
+ * a build without OpenEXR. */
 int render_opts_output(const render_opts_t *o, image_opts_t *io);
-
-/* 0 when a farm (submit, render --workers) can store the image io
- * describes: a PNG of linear samples, as jobs carry no more today; else -1
- * with a message printed. */
-int render_opts_farm_output(const image_opts_t *io);
 
 /* The usage text of the render options, for --help. */
 extern const char render_opts_usage[];

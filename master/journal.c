@@ -16,6 +16,8 @@
 #include "base/fileio.h"
 #include "farm/bundle.h"
 #include "load/assets.h"
+#include "render/image.h"
+#include "render/settings.h"
 
 #define REC_MAGIC "RFB2"
 #define REC_HEAD_LEN (20 + 8 * COUNTERS_NFIELDS + 8)
@@ -121,16 +123,24 @@ int journal_band(const char *dir, uint64_t id, uint32_t y0, uint32_t y1, uint32_
     return rc;
 }
 
+/* The file name of a done job's image: result.png or result.exr. */
+static const char *result_name(enum image_format f)
+{
+    return f == IMAGE_EXR ? "result.exr" : "result.png";
+}
+
 int journal_job_end(const char *dir, uint64_t id, int state, const char *error,
                     const uint8_t *png, size_t png_len, char *err, size_t errlen)
 {
     char p[4096], text[PROTO_MAX_TEXT + 32];
     if (state == JOB_DONE) {
-        job_path(p, sizeof p, dir, id, "result.png");
+        enum image_format f = image_format_of_data(png, png_len);
+        job_path(p, sizeof p, dir, id, result_name(f));
         if (fileio_write_atomic(p, png, png_len, 0644, err, errlen) < 0)
             return -1;
         char pub[4096];
-        snprintf(pub, sizeof pub, "%s/job-%llu.png", dir, (unsigned long long)id);
+        snprintf(pub, sizeof pub, "%s/job-%llu.%s", dir, (unsigned long long)id,
+                 render_format_name(f));
         if (fileio_write_atomic(pub, png, png_len, 0644, err, errlen) < 0)
             return -1;
     }
@@ -147,7 +157,8 @@ int journal_job_end(const char *dir, uint64_t id, int state, const char *error,
 
 void journal_job_remove(const char *dir, uint64_t id)
 {
-    static const char *const files[] = {"job.json", "bundle", "bands", "end", "result.png"};
+    static const char *const files[] = {"job.json", "bundle", "bands", "end", "result.png",
+                                        "result.exr"};
     char p[4096];
     for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
         job_path(p, sizeof p, dir, id, files[i]);
@@ -199,7 +210,7 @@ static int load_one(const char *dir, uint64_t id, journal_job_t *jj, char *err, 
         free(end);
     }
     if (jj->state == JOB_DONE) {
-        job_path(p, sizeof p, dir, id, "result.png");
+        job_path(p, sizeof p, dir, id, result_name(jj->spec.format));
         jj->png = assets_slurp(p, &jj->png_len, MAX_FILE, err, errlen);
         if (!jj->png)
             return -1;

@@ -12,8 +12,8 @@
  *              each record is written with one write() and fdatasync'd
  *              before the band counts as done
  *   end        "done", "failed\nREASON" or "cancelled" once the job ended
- *   result.png the image of a done job
- * and a finished image is also copied to DIR/job-ID.png for people.
+ *   result.png the image of a done job (result.exr for an OpenEXR job)
+ * and a finished image is also copied to DIR/job-ID.png (.exr) for people.
  *
  * A restarted master reads the directory back (journal_load): finished jobs
  * are served again, running ones resume with only the rows not in their
@@ -43,7 +43,8 @@ int journal_band(const char *dir, uint64_t id, uint32_t y0, uint32_t y1, uint32_
                  const counters_t *c, double render_s, const uint8_t *pixels, char *err,
                  size_t errlen);
 
-/* Records the end of a job: state JOB_DONE (png required), JOB_FAILED or
+/* Records the end of a job: state JOB_DONE (png required: the image file,
+ * PNG or OpenEXR, told by image_format_of_data()), JOB_FAILED or
  * JOB_CANCELLED. 0 / -1 with err. */
 int journal_job_end(const char *dir, uint64_t id, int state, const char *error,
                     const uint8_t *png, size_t png_len, char *err, size_t errlen);
@@ -61,7 +62,7 @@ typedef struct journal_job {
     size_t bundle_len;
     int state;            /* JOB_QUEUED (still to render), JOB_DONE, JOB_FAILED, JOB_CANCELLED */
     char error[PROTO_MAX_TEXT + 1];
-    uint8_t *png;         /* JOB_DONE */
+    uint8_t *png;         /* JOB_DONE: the image file (PNG or OpenEXR, as spec.format) */
     size_t png_len;
 } journal_job_t;
 

@@ -229,6 +229,7 @@ static void job_status(const master_t *m, const job_t *j, double now, proto_job_
     s->width = j->spec.rs.width;
     s->height = j->spec.rs.height;
     s->priority = j->spec.priority;
+    s->format = j->spec.format;
     s->bands_done = j->bands_done;
     s->bands_total = sched_job_bands_total(m->sched, j->sj);
     s->rows_done = j->rows_done;
@@ -243,7 +244,7 @@ static void job_status(const master_t *m, const job_t *j, double now, proto_job_
 
 static void heartbeat_due(master_t *m);
 
-/* Row by row during a PNG encode: a large image takes seconds, longer
+/* Row by row during an encode: a large image takes seconds, longer
  * than the workers wait for a silent master, so the heartbeats go on. */
 static void encode_tick(void *ctx)
 {
@@ -251,9 +252,11 @@ static void encode_tick(void *ctx)
 }
 
 /* Encodes the image the way `rayfarm render` writes it (the cost view as
- * a heat map). malloc'd PNG in *out. 0 / -1 with err. */
-static int encode_image(master_t *m, const job_t *j, uint8_t **out, size_t *len, char *err,
-                        size_t errlen)
+ * a heat map): the job's PNG or OpenEXR frame, with the scene's name and
+ * the counters of the bands so far; preview: a PNG however the job is
+ * stored (image_opts_preview()). malloc'd file in *out. 0 / -1 with err. */
+static int encode_image(master_t *m, const job_t *j, bool preview, uint8_t **out, size_t *len,
+                        char *err, size_t errlen)
 {
     const image_t *img = j->img;
     image_t *heat = NULL;
@@ -274,7 +277,12 @@ static int encode_image(master_t *m, const job_t *j, uint8_t **out, size_t *len,
         }
         img = heat;
     }
-    int rc = image_encode_png_tick(img, j->spec.bits, out, len, encode_tick, m, err, errlen);
+    image_opts_t io;
+    proto_job_image_opts(&j->spec, &io);
+    io.counters = &j->counters;
+    if (preview)
+        image_opts_preview(&io, &io);
+    int rc = image_encode(img, &io, encode_tick, m, out, len, err, errlen);
     image_destroy(&heat);
     return rc;
 }
@@ -293,8 +301,8 @@ static void job_finish(master_t *m, job_t *j, int state, double now)
 static void job_complete(master_t *m, job_t *j, double now)
 {
     char err[512];
-    if (encode_image(m, j, &j->png, &j->png_len, err, sizeof err) < 0) {
-        snprintf(j->error, sizeof j->error, "encoding the PNG: %.200s", err);
+    if (encode_image(m, j, false, &j->png, &j->png_len, err, sizeof err) < 0) {
+        snprintf(j->error, sizeof j->error, "encoding the image: %.200s", err);
         job_finish(m, j, JOB_FAILED, now);
         logf_(m, "job %llu failed: %s", (unsigned long long)j->id, j->error);
         return;
@@ -555,6 +563,11 @@ static void on_submit(master_t *m, const uint8_t *ident, size_t ilen, const prot
                     "(--max-bundle)", msg->blob_len, m->max_bundle);
         return;
     }
+    if (msg->jobspec.format == IMAGE_EXR && !image_have_exr()) {
+        reply_error(m, ident, ilen, "refused: this master is built without OpenEXR "
+                                    "(libopenexr-dev): it writes PNG only");
+        return;
+    }
     bundle_hash(msg->blob, msg->blob_len, h);
     if (memcmp(h, msg->hash, PROTO_HASH_LEN) != 0) {
         reply_error(m, ident, ilen, "bundle does not match its hash");
@@ -704,7 +717,7 @@ static void on_fetch(master_t *m, const uint8_t *ident, size_t ilen, const proto
         uint8_t *png = NULL;
         size_t len = 0;
         char err[256];
-        if (encode_image(m, j, &png, &len, err, sizeof err) == 0) {
+        if (encode_image(m, j, true, &png, &len, err, sizeof err) == 0) {
             r.ok = true;
             reply_status(m, ident, ilen, &r, j, now, png, len);
             free(png);

@@ -20,6 +20,7 @@
 #include <sodium.h>
 
 #include <dirent.h>
+#include <math.h>
 #include <netinet/in.h>
 #include <pthread.h>
 #include <sys/socket.h>
@@ -36,8 +37,11 @@
 #include "farm/net.h"
 #include "farm/proto.h"
 #include "load/assets.h"
+#include "load/scene_load.h"
 #include "render/image.h"
+#include "render/render.h"
 
+#include "support/commit.h"
 #include "support/farm.h"
 #include "support/files.h"
 #include "support/proc.h"
@@ -504,6 +508,105 @@ static void test_submit_identical(void **state)
     assert_int_equal(stop(f, f->master), 0);
 }
 
+/* Skips the calling test in a build without OpenEXR. */
+static void skip_without_exr(void)
+{
+    if (!image_have_exr())
+        skip_test("built without OpenEXR (install libopenexr-dev and rebuild)");
+}
+
+/* The image in the PNG or OpenEXR file at path (by its name). */
+static image_t *read_image(const char *path)
+{
+    size_t len;
+    char *d = slurp_or_fail(path, &len);
+    char err[256];
+    image_t *img = image_format_of_path(path) == IMAGE_EXR
+                       ? image_decode_exr((const uint8_t *)d, len, err, sizeof err)
+                       : image_decode_png((const uint8_t *)d, len, err, sizeof err);
+    free(d);
+    if (!img)
+        fail_msg("%s: %s", path, err);
+    return img;
+}
+
+/* (1b) the other outputs on a farm of 2 workers: OpenEXR (half and float)
+ * and the 16-bit linear PNG byte-identical to --threads 1 (so are the
+ * EXR's header attributes: the scene's name, the counters); an EXR job's
+ * preview is an 8-bit sRGB PNG; `rayfarm wait -o` must name the job's
+ * format. */
+static void test_submit_outputs(void **state)
+{
+    farm_t *f = *state;
+    skip_without_exr();
+    start_master(f, "200", NULL);
+    start_worker(f, "1");
+    start_worker(f, "2");
+    static const struct {
+        const char *file, *opt, *val;
+    } outs[] = {
+        {"half.exr", NULL, NULL},
+        {"float.exr", "--exr-pixel", "float"},
+        {"linear16.png", "--output-transfer", "linear"},
+    };
+    for (size_t i = 0; i < sizeof outs / sizeof outs[0]; i++) {
+        char ref[64], farm[64];
+        snprintf(ref, sizeof ref, "ref-%s", outs[i].file);
+        snprintf(farm, sizeof farm, "farm-%s", outs[i].file);
+        const char *opts[] = {"--size", "240x180", "--aa", "whitted", outs[i].opt, outs[i].val,
+                              outs[i].opt ? "--16bit" : NULL, NULL};
+        if (image_format_of_path(outs[i].file) == IMAGE_EXR)
+            opts[6] = NULL; /* --16bit is a PNG's */
+        reference(f, path_in(f, ref), opts);
+        const char *argv[24] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                                path_in(f, farm), "--preview", path_in(f, "preview.png")};
+        int n = 9;
+        for (int k = 0; opts[k]; k++)
+            argv[n++] = opts[k];
+        argv[n] = NULL;
+        assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+        assert_same_file(path_in(f, ref), path_in(f, farm));
+    }
+    /* the half frame's preview: a PNG within one 8-bit sRGB code of the
+     * float render's (the half values are rounded) */
+    const char *srgb[] = {"--size", "240x180", "--aa", "whitted", NULL};
+    reference(f, path_in(f, "ref-srgb.png"), srgb);
+    const char *argv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o",
+                          path_in(f, "again.exr"), "--preview", path_in(f, "preview.png"),
+                          "--size", "240x180", "--aa", "whitted", NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+    image_t *p = read_image(path_in(f, "preview.png")), *r = read_image(path_in(f, "ref-srgb.png"));
+    assert_int_equal(p->w, 240);
+    assert_int_equal(p->h, 180);
+    size_t differ = 0;
+    for (size_t i = 0; i < (size_t)p->w * p->h * 3; i++) {
+        assert_true(fabsf(p->rgb[i] - r->rgb[i]) <= 1.0f / 255 + 1e-6f);
+        differ += p->rgb[i] != r->rgb[i];
+    }
+    print_message("preview: %zu of %d samples one code off the float render's\n", differ,
+                  240 * 180 * 3);
+    image_destroy(&p);
+    image_destroy(&r);
+    /* `rayfarm wait` of the EXR job (job 4): -o must end in .exr */
+    const char *bad[] = {bin("rayfarm"), "wait", "--master", f->ep, "4", "-o",
+                         path_in(f, "wrong.png"), "-q", NULL};
+    assert_int_equal(run(f, bad, NULL, DEADLINE_S), 1);
+    char *log = log_text(f, f->npids - 1);
+    assert_non_null(strstr(log, "wrong.png: job 4 writes an OpenEXR frame: name the file *.exr"));
+    free(log);
+    assert_int_equal(access(path_in(f, "wrong.png"), F_OK), -1);
+    wait_cli(f, 4, path_in(f, "wait.exr"));
+    assert_same_file(path_in(f, "again.exr"), path_in(f, "wait.exr"));
+    /* and a PNG job (job 3) is not written to an .exr name */
+    const char *bad3[] = {bin("rayfarm"), "wait", "--master", f->ep, "3", "-o",
+                          path_in(f, "wrong.exr"), "-q", NULL};
+    assert_int_equal(run(f, bad3, NULL, DEADLINE_S), 1);
+    log = log_text(f, f->npids - 1);
+    assert_non_null(strstr(log, "wrong.exr: job 3 writes a PNG, not an OpenEXR frame"));
+    free(log);
+    assert_int_equal(stop(f, f->master), 0);
+}
+
 /* (2) a worker killed with SIGKILL mid-job: the job completes, identical. */
 static void test_worker_killed(void **state)
 {
@@ -656,7 +759,7 @@ static void test_version_mismatch(void **state)
     frames_init(&req);
     uint8_t cmd = PROTO_HELLO;
     const char *hello = "{\"threads\":1,\"credit\":2,\"name\":\"old\"}";
-    frames_add(&req, "RAYFARM02", 9);
+    frames_add(&req, "RAYFARM03", 9);
     frames_add(&req, &cmd, 1);
     frames_add(&req, hello, strlen(hello));
     proto_msg_t rep;
@@ -664,12 +767,12 @@ static void test_version_mismatch(void **state)
     frames_release(&req);
     assert_int_equal(rep.cmd, PROTO_ERROR);
     assert_non_null(strstr(rep.text, "version mismatch"));
-    assert_non_null(strstr(rep.text, "RAYFARM02"));
-    assert_non_null(strstr(rep.text, "RAYFARM01"));
+    assert_non_null(strstr(rep.text, "RAYFARM03"));
+    assert_non_null(strstr(rep.text, PROTO_HEADER));
     proto_msg_release(&rep);
     frames_release(&fr);
 
-    /* And the worker side: a "master" speaking RAYFARM02 makes a real
+    /* And the worker side: a "master" speaking RAYFARM03 makes a real
      * worker exit with status 1 and say why. */
     char err[256], ep[256];
     net_sock_t *fake = net_router_bind(f->net, "tcp://127.0.0.1:*", 0, err, sizeof err);
@@ -692,9 +795,9 @@ static void test_version_mismatch(void **state)
             frames_init(&out);
             uint8_t e = PROTO_ERROR;
             frames_add(&out, in.f[0].data, in.f[0].len);
-            frames_add(&out, "RAYFARM02", 9);
+            frames_add(&out, "RAYFARM03", 9);
             frames_add(&out, &e, 1);
-            frames_add(&out, "this master speaks RAYFARM02", 28);
+            frames_add(&out, "this master speaks RAYFARM03", 28);
             assert_int_equal(net_send(fake, &out), 0);
             frames_release(&out);
             answered = true;
@@ -824,46 +927,46 @@ static void test_garbage(void **state)
         send_raw(f, s, 1, d, l);
     }
     {
-        const void *d[] = {"RAYFARM01", &c_bad, junk};
+        const void *d[] = {PROTO_HEADER, &c_bad, junk};
         size_t l[] = {9, 1, 5};
         send_raw(f, s, 3, d, l);
     }
     {
-        const void *d[] = {"RAYFARM01", &c_result, junk, junk};
+        const void *d[] = {PROTO_HEADER, &c_result, junk, junk};
         size_t l[] = {9, 1, 10, 64};
         send_raw(f, s, 4, d, l);
     }
     {
         const char *js = "{\"threads\": \"lots\"}";
-        const void *d[] = {"RAYFARM01", &c_hello, js};
+        const void *d[] = {PROTO_HEADER, &c_hello, js};
         size_t l[] = {9, 1, strlen(js)};
         send_raw(f, s, 3, d, l);
     }
     {
         const char *js = "{\"threads\": 1e300, \"credit\": -1}";
-        const void *d[] = {"RAYFARM01", &c_hello, js};
+        const void *d[] = {PROTO_HEADER, &c_hello, js};
         size_t l[] = {9, 1, strlen(js)};
         send_raw(f, s, 3, d, l);
     }
     {
         const char *js = "{\"width\":100000,\"height\":1,\"scene\":\"../../etc/passwd\"}";
-        const void *d[] = {"RAYFARM01", &c_submit, js, junk, junk};
+        const void *d[] = {PROTO_HEADER, &c_submit, js, junk, junk};
         size_t l[] = {9, 1, strlen(js), 32, 64};
         send_raw(f, s, 5, d, l);
     }
     {
         const char *js = "{\"width\":10,\"height\":10,\"scene\":\"a.json\"}";
-        const void *d[] = {"RAYFARM01", &c_submit, js, junk, junk}; /* hash mismatch */
+        const void *d[] = {PROTO_HEADER, &c_submit, js, junk, junk}; /* hash mismatch */
         size_t l[] = {9, 1, strlen(js), 32, 64};
         send_raw(f, s, 5, d, l);
     }
     {
-        const void *d[] = {"RAYFARM01", &c_fetch, junk, junk};
+        const void *d[] = {PROTO_HEADER, &c_fetch, junk, junk};
         size_t l[] = {9, 1, 3, 1};
         send_raw(f, s, 4, d, l);
     }
     {
-        const void *d[] = {"RAYFARM01", &c_task, junk, junk, junk}; /* a master's command */
+        const void *d[] = {PROTO_HEADER, &c_task, junk, junk, junk}; /* a master's command */
         size_t l[] = {9, 1, 20, 32, 10};
         send_raw(f, s, 5, d, l);
     }
@@ -880,7 +983,7 @@ static void test_garbage(void **state)
         size_t big = 2u << 20; /* above --max-msg: libzmq drops the connection */
         uint8_t *b = calloc(1, big);
         assert_non_null(b);
-        const void *d[] = {"RAYFARM01", &c_hello, b};
+        const void *d[] = {PROTO_HEADER, &c_hello, b};
         size_t l[] = {9, 1, big};
         send_raw(f, s, 3, d, l);
         free(b);
@@ -1021,6 +1124,98 @@ static void test_endgame_copies(void **state)
     wait_cli(f, id, path_in(f, "again.png"));
     assert_same_file(path_in(f, "ref.png"), path_in(f, "again.png"));
     assert_int_equal(stop(f, f->master), 0);
+}
+
+/* A band of SCENE rendered here as a worker renders it (tile_render with
+ * the job's settings), sent from s as the RESULT of task. */
+static void fake_render(net_sock_t *s, const scene_t *sc, const accel_t *a,
+                        const proto_msg_t *task)
+{
+    render_settings_t rs = task->jobspec.rs;
+    char err[256];
+    if (render_settings_resolve(&rs, sc, err, sizeof err) < 0)
+        fail_msg("%s", err);
+    size_t n = (size_t)(task->y1 - task->y0) * (size_t)rs.width * 3;
+    float *rgb = malloc(n * sizeof *rgb);
+    uint8_t *wire = malloc(n * 4);
+    assert_non_null(rgb);
+    assert_non_null(wire);
+    proto_msg_t r;
+    proto_msg_init(&r, PROTO_RESULT);
+    assert_int_equal(tile_render(sc, a, &rs, (int)task->y0, (int)task->y1, rgb, &r.counters), 0);
+    proto_put_floats(wire, rgb, n);
+    r.job = task->job;
+    r.band = task->band;
+    r.y0 = task->y0;
+    r.y1 = task->y1;
+    r.width = (uint32_t)rs.width;
+    r.blob = wire;
+    r.blob_len = n * 4;
+    fake_send(s, &r);
+    free(rgb);
+    free(wire);
+}
+
+/* (8c) a band rendered twice while the job runs: two hand-driven workers
+ * render bands here; A holds two bands, B renders the rest and then the
+ * end game's copies of A's two; after B's first copy A answers the same
+ * band, so the master gets that band twice while the other is still out.
+ * The OpenEXR frame, whose header carries the counters, is byte-identical
+ * to --threads 1: the second render counted nothing. */
+static void test_twice_rendered_counters(void **state)
+{
+    farm_t *f = *state;
+    skip_without_exr();
+    char err[256];
+    assets_t as;
+    assets_init_fs(&as, "scenes", 0);
+    scene_t *sc = scene_load("seed.json", &as, NULL, err, sizeof err);
+    assets_release(&as);
+    if (!sc)
+        fail_msg("%s", err);
+    accel_t *acc = test_commit(sc, ACCEL_BVH);
+    start_master(f, "1000", NULL);
+    net_sock_t *a = fake_worker(f, 2);
+    const char *opts[] = {"-o", path_in(f, "job.exr"), "--size", "96x72", "--band-rows", "8",
+                          "--aa", "whitted", NULL};
+    uint64_t id = submit_detached(f, opts);
+    proto_msg_t held[2];
+    frames_t hfr[2];
+    for (int k = 0; k < 2; k++) {
+        fake_expect(a, PROTO_TASK, &held[k], &hfr[k]);
+        assert_true(held[k].job == id);
+    }
+    net_sock_t *b = fake_worker(f, 1);
+    int bands = 0, copies = 0;
+    while (copies < 2) {
+        fake_heartbeat(a);
+        proto_msg_t t;
+        frames_t tfr;
+        fake_expect(b, PROTO_TASK, &t, &tfr);
+        int k = t.band == held[0].band ? 0 : t.band == held[1].band ? 1 : -1;
+        fake_render(b, sc, acc, &t);
+        bands++;
+        if (k >= 0 && ++copies == 1)
+            fake_render(a, sc, acc, &held[k]); /* the same band again */
+        proto_msg_release(&t);
+        frames_release(&tfr);
+    }
+    assert_int_equal(bands, 9); /* 72 rows in bands of 8, two of them copies */
+    wait_cli(f, id, path_in(f, "farm.exr"));
+    reference(f, path_in(f, "ref.exr"), opts + 2);
+    assert_same_file(path_in(f, "ref.exr"), path_in(f, "farm.exr"));
+    for (int k = 0; k < 2; k++) {
+        proto_msg_release(&held[k]);
+        frames_release(&hfr[k]);
+    }
+    net_sock_destroy(&a);
+    net_sock_destroy(&b);
+    assert_int_equal(stop(f, f->master), 0);
+    char *log = log_text(f, 0);
+    assert_non_null(strstr(log, " 1 duplicate"));
+    free(log);
+    accel_destroy(&acc);
+    scene_destroy(&sc);
 }
 
 /* (8b) a band re-queued and then finished by a late result is not handed
@@ -1254,6 +1449,19 @@ static void test_state_resume(void **state)
     /* And new jobs get new ids. */
     const char *small[] = {"--size", "32x24", NULL};
     assert_true(submit_detached(f, small) > id);
+    /* An OpenEXR job's frame is kept as such (DIR/job-ID.exr) and served
+     * again after a restart. */
+    if (image_have_exr()) {
+        const char *exr[] = {"-o", path_in(f, "x.exr"), "--size", "32x24", NULL};
+        uint64_t xid = submit_detached(f, exr);
+        wait_cli(f, xid, path_in(f, "x1.exr"));
+        assert_int_equal(stop(f, f->master), 0);
+        start_master_full(f, ep, "200", NULL, sd);
+        wait_cli(f, xid, path_in(f, "x2.exr"));
+        assert_same_file(path_in(f, "x1.exr"), path_in(f, "x2.exr"));
+        snprintf(pub, sizeof pub, "%s/job-%llu.exr", sd, (unsigned long long)xid);
+        assert_same_file(path_in(f, "x1.exr"), pub);
+    }
     if (!mid_job)
         print_message("note: the job had finished before the kill\n");
 }
@@ -1802,13 +2010,13 @@ static void send_truncated(farm_t *f, net_sock_t *s)
     for (size_t c = 0; c < sizeof cmds; c++) {
         for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
             for (int nf = 2; nf <= 5; nf++) {
-                const void *d[5] = {"RAYFARM01", &cmds[c], junk, junk, junk};
+                const void *d[5] = {PROTO_HEADER, &cmds[c], junk, junk, junk};
                 size_t l[5] = {9, 1, cuts[k], cuts[k] / 2, cuts[k] / 3};
                 send_raw(f, s, nf, d, l);
             }
         }
     }
-    const void *d[3] = {"RAYFARM01", "", ""};
+    const void *d[3] = {PROTO_HEADER, "", ""};
     size_t l0[3] = {9, 0, 0};
     send_raw(f, s, 1, d, l0);
     send_raw(f, s, 3, d, l0);
@@ -1840,7 +2048,7 @@ static void test_garbage_wire(void **state)
     send_truncated(f, s);
     {
         uint8_t c = PROTO_SUBMIT;
-        const void *d[] = {"RAYFARM01", &c, "{}", noise, noise};
+        const void *d[] = {PROTO_HEADER, &c, "{}", noise, noise};
         size_t l[] = {9, 1, 2, 32, sizeof noise}; /* over --max-msg */
         send_raw(f, s, 5, d, l);
     }
@@ -1881,7 +2089,7 @@ static void test_garbage_wire(void **state)
     send_truncated(f, s);
     {
         uint8_t c = PROTO_SUBMIT;
-        const void *d[] = {"RAYFARM01", &c, "{}", noise, noise};
+        const void *d[] = {PROTO_HEADER, &c, "{}", noise, noise};
         size_t l[] = {9, 1, 2, 32, sizeof noise};
         send_raw(f, s, 5, d, l);
     }
@@ -1939,7 +2147,7 @@ static void test_worker_garbage(void **state)
     for (size_t c = 0; c < sizeof cmds; c++) {
         for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
             for (int nf = 2; nf <= 5; nf++) {
-                const void *d[6] = {ident, "RAYFARM01", &cmds[c], junk, junk, junk};
+                const void *d[6] = {ident, PROTO_HEADER, &cmds[c], junk, junk, junk};
                 size_t l[6] = {ilen, 9, 1, cuts[k], cuts[k] / 2, cuts[k]};
                 send_raw(f, fake, nf + 1, d, l);
             }
@@ -1991,7 +2199,7 @@ static void test_worker_garbage(void **state)
     }
     /* Over its --max-msg: libzmq drops the connection; the worker lives. */
     static uint8_t big[70000];
-    const void *d[4] = {ident, "RAYFARM01", "\x13", big};
+    const void *d[4] = {ident, PROTO_HEADER, "\x13", big};
     size_t l[4] = {ilen, 9, 1, sizeof big};
     send_raw(f, fake, 4, d, l);
     sleep_ms(200);
@@ -2022,6 +2230,7 @@ int main(void)
     signal(SIGPIPE, SIG_IGN);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_submit_identical, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_submit_outputs, setup, teardown),
         cmocka_unit_test_setup_teardown(test_worker_killed, setup, teardown),
         cmocka_unit_test_setup_teardown(test_worker_joins, setup, teardown),
         cmocka_unit_test_setup_teardown(test_two_jobs, setup, teardown),
@@ -2032,6 +2241,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),
         cmocka_unit_test_setup_teardown(test_endgame_copies, setup, teardown),
         cmocka_unit_test_setup_teardown(test_requeued_then_late, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_twice_rendered_counters, setup, teardown),
         cmocka_unit_test_setup_teardown(test_master_restart, setup, teardown),
         cmocka_unit_test_setup_teardown(test_state_resume, setup, teardown),
         cmocka_unit_test_setup_teardown(test_idle_liveness, setup, teardown),

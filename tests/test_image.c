@@ -343,6 +343,26 @@ static void test_format_of_path(void **state)
     assert_int_equal(image_format_of_path("exr"), IMAGE_PNG);
     assert_int_equal(image_format_of_path(".exrx"), IMAGE_PNG);
     assert_int_equal(image_format_of_path(NULL), IMAGE_PNG);
+    /* from the data: the OpenEXR magic number, else a PNG */
+    static const uint8_t exr[] = {0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0};
+    static const uint8_t png[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    assert_int_equal(image_format_of_data(exr, sizeof exr), IMAGE_EXR);
+    assert_int_equal(image_format_of_data(exr, 3), IMAGE_PNG);
+    assert_int_equal(image_format_of_data(png, sizeof png), IMAGE_PNG);
+    /* image_encode() refuses what render_output_check() refuses */
+    image_t *img = image_new(2, 2);
+    assert_non_null(img);
+    image_opts_t o;
+    image_opts_default(&o);
+    o.format = IMAGE_EXR;
+    o.transfer = IMAGE_SRGB;
+    uint8_t *data = NULL;
+    size_t len = 0;
+    char err[256] = "";
+    assert_int_equal(image_encode(img, &o, NULL, NULL, &data, &len, err, sizeof err), -1);
+    assert_string_equal(err, "exr: transfer srgb: an OpenEXR frame holds linear values");
+    assert_null(data);
+    image_destroy(&img);
 }
 
 /* ---- OpenEXR ------------------------------------------------------------ */

@@ -43,7 +43,7 @@ typedef struct file_spec {
 typedef struct row {
     file_spec_t files[3];
     const char *scene;   /* file given to render; NULL = files[0].name */
-    const char *args[4]; /* extra arguments */
+    const char *args[6]; /* extra arguments */
     int no_out;          /* do not pass -o OUT (args say what instead) */
     int status;          /* expected exit status */
     const char *expect;  /* substring of stderr */
@@ -223,13 +223,12 @@ static const row_t rows[] = {
     {OK_SCENE, NULL, {"--output-transfer", "gamma"}, 0, 2, "--output-transfer: expected srgb or linear"},
     {OK_SCENE, NULL, {"--exr-pixel", "int"}, 0, 2, "--exr-pixel: expected half or float"},
     {OK_SCENE, NULL, {"-o", "/tmp/rf-malformed-never.exr", "--16bit"}, 1, 2,
-     "--16bit is for PNG output"},
+     "rf-malformed-never.exr: bits 16: an OpenEXR frame has no PNG bits"},
     {OK_SCENE, NULL, {"-o", "/tmp/rf-malformed-never.exr", "--output-transfer", "srgb"}, 1, 2,
-     "--output-transfer srgb is for PNG output"},
-    {OK_SCENE, NULL, {"--workers", "2", "--output-transfer", "srgb"}, 0, 2,
-     "a farm writes PNGs of linear samples only"},
-    {OK_SCENE, NULL, {"-o", "/tmp/rf-malformed-never.exr", "--workers", "2"}, 1, 2,
-     "a farm writes PNGs of linear samples only"},
+     "rf-malformed-never.exr: transfer srgb: an OpenEXR frame holds linear values"},
+    /* refused before a local farm starts */
+    {OK_SCENE, NULL, {"-o", "/tmp/rf-malformed-never.exr", "--workers", "2", "--16bit"}, 1, 2,
+     "bits 16: an OpenEXR frame has no PNG bits"},
     {OK_SCENE, NULL, {"--bogus"}, 0, 2, "unexpected argument '--bogus'"},
     {OK_SCENE, NULL, {"-o"}, 1, 2, "-o needs a value"},
     {{{"scene.txt", "x", 0, TEXT}}, NULL, {NULL}, 0, 1, "scene.txt: unknown scene format"},
@@ -290,7 +289,7 @@ static void run_row(const char *bin, const char *top, size_t i)
         argv[n++] = out;
     }
     argv[n++] = "-q";
-    for (int k = 0; k < 4 && r->args[k]; k++)
+    for (int k = 0; k < 6 && r->args[k]; k++)
         argv[n++] = r->args[k];
     argv[n] = NULL;
 

@@ -3,8 +3,8 @@
  * output of the same render is checked against it: sRGB PNGs (8 and 16
  * bits) hold colour_srgb_encode8/16 of them, a 16-bit linear PNG their
  * rounding, and a half EXR equals the 16-bit linear PNG within half
- * precision. The classic linear PNG is still the default, --spd's output
- * too, and frames are the same for any number of threads. The EXR tests
+ * precision. The default PNG is sRGB, --spd's and the debug views' the
+ * classic linear one, and frames are the same for any number of threads. The EXR tests
  * are skipped in a build without OpenEXR. Binaries come from
  * $RAYFARM_BIN (default bin). */
 #include <setjmp.h>
@@ -119,22 +119,31 @@ static int teardown(void **state)
     return 0;
 }
 
-/* The default PNG is the classic linear one, with and without --spd. */
-static void test_default_is_linear(void **state)
+/* The default PNG is sRGB; --spd and the debug views keep the classic
+ * linear samples; an explicit transfer wins. */
+static void test_default_transfer(void **state)
 {
     (void)state;
+    const char *srgb[] = {"--output-transfer", "srgb", NULL};
     const char *lin[] = {"--output-transfer", "linear", NULL};
     assert_int_equal(render(in_tmp("default.png"), NULL), 0);
+    assert_int_equal(render(in_tmp("srgb.png"), srgb), 0);
     assert_int_equal(render(in_tmp("linear.png"), lin), 0);
-    assert_true(same_file(in_tmp("default.png"), in_tmp("linear.png")));
+    assert_true(same_file(in_tmp("default.png"), in_tmp("srgb.png")));
+    assert_false(same_file(in_tmp("default.png"), in_tmp("linear.png")));
     const char *spd[] = {"--spd", NULL};
     const char *spd_lin[] = {"--spd", "--output-transfer", "linear", NULL};
+    const char *spd_srgb[] = {"--spd", "--output-transfer", "srgb", NULL};
     assert_int_equal(render(in_tmp("spd.png"), spd), 0);
     assert_int_equal(render(in_tmp("spd-linear.png"), spd_lin), 0);
+    assert_int_equal(render(in_tmp("spd-srgb.png"), spd_srgb), 0);
     assert_true(same_file(in_tmp("spd.png"), in_tmp("spd-linear.png")));
-    const char *srgb[] = {"--output-transfer", "srgb", NULL};
-    assert_int_equal(render(in_tmp("srgb.png"), srgb), 0);
-    assert_false(same_file(in_tmp("default.png"), in_tmp("srgb.png")));
+    assert_false(same_file(in_tmp("spd.png"), in_tmp("spd-srgb.png")));
+    const char *nrm[] = {"--debug", "normals", NULL};
+    const char *nrm_lin[] = {"--debug", "normals", "--output-transfer", "linear", NULL};
+    assert_int_equal(render(in_tmp("normals.png"), nrm), 0);
+    assert_int_equal(render(in_tmp("normals-linear.png"), nrm_lin), 0);
+    assert_true(same_file(in_tmp("normals.png"), in_tmp("normals-linear.png")));
 }
 
 /* Every PNG of a render is the float frame's values encoded. */
@@ -145,7 +154,7 @@ static void test_pngs_encode_the_frame(void **state)
     const char *f[] = {"--exr-pixel", "float", NULL};
     const char *s8[] = {"--output-transfer", "srgb", NULL};
     const char *s16[] = {"--output-transfer", "srgb", "--16bit", NULL};
-    const char *l16[] = {"--16bit", NULL};
+    const char *l16[] = {"--16bit", "--output-transfer", "linear", NULL};
     assert_int_equal(render(in_tmp("f.exr"), f), 0);
     assert_int_equal(render(in_tmp("s8.png"), s8), 0);
     assert_int_equal(render(in_tmp("s16.png"), s16), 0);
@@ -176,7 +185,7 @@ static void test_half_exr_matches_16bit_png(void **state)
 {
     (void)state;
     skip_without_exr();
-    const char *l16[] = {"--16bit", NULL};
+    const char *l16[] = {"--16bit", "--output-transfer", "linear", NULL};
     assert_int_equal(render(in_tmp("h.exr"), NULL), 0);
     assert_int_equal(render(in_tmp("p16.png"), l16), 0);
     image_t *h = read_image(in_tmp("h.exr")), *p = read_image(in_tmp("p16.png"));
@@ -245,7 +254,7 @@ static void test_exr_header_and_threads(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_default_is_linear),
+        cmocka_unit_test(test_default_transfer),
         cmocka_unit_test(test_pngs_encode_the_frame),
         cmocka_unit_test(test_half_exr_matches_16bit_png),
         cmocka_unit_test(test_exr_header_and_threads),

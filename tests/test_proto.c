@@ -1,5 +1,5 @@
 /*
- * test_proto.c - RAYFARM01 codec: round trips of every message, and
+ * test_proto.c - RAYFARM02 codec: round trips of every message, and
  * refusal of truncated, oversized, out-of-range and garbage messages.
  */
 #include <setjmp.h>
@@ -40,7 +40,10 @@ static void assert_job_equal(const proto_job_t *a, const proto_job_t *b)
     assert_int_equal(a->rs.tex_filter, b->rs.tex_filter);
     assert_int_equal(a->rs.debug, b->rs.debug);
     assert_int_equal(a->accel, b->accel);
+    assert_int_equal(a->format, b->format);
     assert_int_equal(a->bits, b->bits);
+    assert_int_equal(a->transfer, b->transfer);
+    assert_int_equal(a->exr_pixel, b->exr_pixel);
     assert_int_equal(a->band_rows, b->band_rows);
     assert_int_equal(a->priority, b->priority);
     assert_string_equal(a->scene, b->scene);
@@ -64,6 +67,8 @@ static proto_job_t sample_job(void)
     j.rs.debug = DEBUG_NORMALS;
     j.accel = ACCEL_SPHERES;
     j.bits = 16;
+    j.transfer = IMAGE_SRGB;
+    j.exr_pixel = IMAGE_EXR_FLOAT; /* a PNG job's: carried, not used */
     j.band_rows = 13;
     j.priority = -7;
     snprintf(j.scene, sizeof j.scene, "dir/scene.json");
@@ -410,7 +415,7 @@ static void test_reject_header(void **state)
     assert_int_equal(decode(&fr), PROTO_EBAD);
     make(&fr, "RAYFARM0", PROTO_W_HEARTBEAT, 0); /* truncated id */
     assert_int_equal(decode(&fr), PROTO_EVERSION);
-    make(&fr, "RAYFARM02", PROTO_W_HEARTBEAT, 0);
+    make(&fr, "RAYFARM01", PROTO_W_HEARTBEAT, 0); /* version 1 */
     assert_int_equal(decode(&fr), PROTO_EVERSION);
 
     /* The other version's ERROR text is passed on. */
@@ -724,11 +729,20 @@ static int decode_json(int cmd, const char *js, proto_msg_t *m, char *err, size_
 }
 
 /* The bytes of every JSON payload, as the hand-written codec wrote them
- * before the field tables: any change here is a protocol change. */
+ * before the field tables: any change here is a protocol change (version
+ * 2 added the job's "format", "transfer" and "exr_pixel" and the job
+ * status's "format"; golden_job_v1 is a job as version 1 wrote it). */
 static const char golden_hello[] =
     "{\"threads\":12,\"credit\":24,\"name\":\"host:123 \\\"quoted\\\"\"}";
 static const char golden_welcome[] = "{\"heartbeat_ms\":250,\"liveness\":4,\"credit\":8}";
 static const char golden_job[] =
+    "{\"width\":641,\"height\":479,\"aa\":\"whitted\",\"aa_grid\":5,"
+    "\"aa_threshold\":0.10000000000000002,\"aa_depth\":3,\"max_depth\":7,"
+    "\"cutoff\":0.33333333333333331,\"spd\":true,\"tex_filter\":1,\"debug\":\"normals\","
+    "\"accel\":\"spheres\",\"format\":\"png\",\"bits\":16,\"transfer\":\"srgb\","
+    "\"exr_pixel\":\"float\",\"band_rows\":13,\"priority\":-7,"
+    "\"scene\":\"dir/scene.json\",\"token\":\"0123456789abcdef0123456789abcdef\"}";
+static const char golden_job_v1[] =
     "{\"width\":641,\"height\":479,\"aa\":\"whitted\",\"aa_grid\":5,"
     "\"aa_threshold\":0.10000000000000002,\"aa_depth\":3,\"max_depth\":7,"
     "\"cutoff\":0.33333333333333331,\"spd\":true,\"tex_filter\":1,\"debug\":\"normals\","
@@ -737,20 +751,21 @@ static const char golden_job[] =
 static const char golden_job_default[] =
     "{\"width\":320,\"height\":240,\"aa\":\"none\",\"aa_grid\":4,"
     "\"aa_threshold\":0.10000000000000001,\"aa_depth\":2,\"max_depth\":5,\"cutoff\":0,"
-    "\"spd\":false,\"tex_filter\":-1,\"debug\":\"none\",\"accel\":\"bvh\",\"bits\":8,"
-    "\"band_rows\":0,\"priority\":0,\"scene\":\"a.json\"}";
+    "\"spd\":false,\"tex_filter\":-1,\"debug\":\"none\",\"accel\":\"bvh\",\"format\":\"png\","
+    "\"bits\":8,\"transfer\":\"linear\",\"exr_pixel\":\"half\",\"band_rows\":0,\"priority\":0,"
+    "\"scene\":\"a.json\"}";
 static const char golden_reply[] =
     "{\"ok\":true,\"error\":\"\",\"job\":2,\"jobs\":[{\"counters\":{\"primary\":123456789012,"
     "\"eye_hits\":0,\"shadow\":0,\"reflected\":0,\"refracted\":0,\"samples\":0,\"cutoff\":0,"
     "\"depth_limit\":0,\"tir\":0,\"tests_sphere\":0,\"tests_tri\":0,\"tests_cone\":0,"
     "\"tests_plane\":0,\"tests_bound\":0,\"texture_lookups\":5},\"id\":1,\"state\":\"running\","
-    "\"width\":640,\"height\":480,\"priority\":3,\"bands_done\":3,\"bands_total\":40,"
+    "\"width\":640,\"height\":480,\"priority\":3,\"format\":\"exr\",\"bands_done\":3,\"bands_total\":40,"
     "\"rows_done\":36,\"elapsed_s\":1.5,\"render_s\":0.3,\"scene\":\"seed.json\",\"error\":\"\"},"
     "{\"counters\":{\"primary\":0,\"eye_hits\":0,\"shadow\":0,\"reflected\":0,\"refracted\":0,"
     "\"samples\":0,\"cutoff\":0,\"depth_limit\":0,\"tir\":0,\"tests_sphere\":0,\"tests_tri\":0,"
     "\"tests_cone\":0,\"tests_plane\":0,\"tests_bound\":0,\"texture_lookups\":0},"
     "\"id\":9.00719925474099e+15,\"state\":\"failed\",\"width\":0,\"height\":0,\"priority\":0,"
-    "\"bands_done\":0,\"bands_total\":0,\"rows_done\":0,\"elapsed_s\":0,\"render_s\":0,"
+    "\"format\":\"png\",\"bands_done\":0,\"bands_total\":0,\"rows_done\":0,\"elapsed_s\":0,\"render_s\":0,"
     "\"scene\":\"\",\"error\":\"worker 1: bad scene\"}],\"workers\":[{\"id\":7,\"name\":\"box:42\","
     "\"threads\":4,\"credit\":8,\"inflight\":2,\"bands_done\":3000000000,\"last_seen_s\":0.25}]}";
 static const char golden_reply_refused[] = "{\"ok\":false,\"error\":\"no job 9\",\"job\":0}";
@@ -821,6 +836,14 @@ static void test_golden_decode(void **state)
     d.blob = NULL; /* pointed into the released frames */
     assert_json_frame(&d, 2, golden_job);
 
+    /* a version 1 job (no format, transfer, exr_pixel) keeps its meaning:
+     * a linear PNG */
+    assert_int_equal(decode_json(PROTO_SUBMIT, golden_job_v1, &d, err, sizeof err), PROTO_OK);
+    want.transfer = IMAGE_LINEAR;
+    want.exr_pixel = IMAGE_EXR_HALF;
+    assert_job_equal(&d.jobspec, &want);
+    assert_int_equal(d.jobspec.format, IMAGE_PNG);
+
     assert_int_equal(decode_json(PROTO_REPLY, golden_reply, &d, err, sizeof err), PROTO_OK);
     const proto_reply_t *r = &d.reply;
     assert_true(r->ok);
@@ -833,6 +856,7 @@ static void test_golden_decode(void **state)
     assert_int_equal(s->width, 640);
     assert_int_equal(s->height, 480);
     assert_int_equal(s->priority, 3);
+    assert_int_equal(s->format, IMAGE_EXR);
     assert_int_equal(s->bands_done, 3);
     assert_int_equal(s->bands_total, 40);
     assert_int_equal(s->rows_done, 36);
@@ -844,6 +868,7 @@ static void test_golden_decode(void **state)
     assert_true(s->counters.shadow == 0);
     assert_true(r->jobs[1].id == 9007199254740990ULL); /* sent as 2^53: 15 digits of it */
     assert_int_equal(r->jobs[1].state, JOB_FAILED);
+    assert_int_equal(r->jobs[1].format, IMAGE_PNG);
     assert_string_equal(r->jobs[1].error, "worker 1: bad scene");
     assert_int_equal(r->nworkers, 1);
     const proto_worker_info_t *w = &r->workers[0];
@@ -919,6 +944,14 @@ static void test_refusals_name_the_field(void **state)
         {PROTO_SUBMIT, JOB_ "\"accel\":\"embree\"}", "accel embree: a farm job takes"},
         {PROTO_SUBMIT, JOB_ "\"accel\":\"kd\"}", "accel: unknown value \"kd\""},
         {PROTO_SUBMIT, JOB_ "\"bits\":12}", "bits 12: must be 8 or 16"},
+        {PROTO_SUBMIT, JOB_ "\"format\":\"tiff\"}", "format: unknown value \"tiff\""},
+        {PROTO_SUBMIT, JOB_ "\"transfer\":\"gamma\"}", "transfer: unknown value \"gamma\""},
+        {PROTO_SUBMIT, JOB_ "\"exr_pixel\":\"uint\"}", "exr_pixel: unknown value \"uint\""},
+        {PROTO_SUBMIT, JOB_ "\"format\":1}", "format: expected a name"},
+        {PROTO_SUBMIT, JOB_ "\"format\":\"exr\",\"bits\":16}",
+         "job: bits 16: an OpenEXR frame has no PNG bits"},
+        {PROTO_SUBMIT, JOB_ "\"format\":\"exr\",\"transfer\":\"srgb\"}",
+         "job: transfer srgb: an OpenEXR frame holds linear values"},
         {PROTO_SUBMIT, JOB_ "\"band_rows\":11}", "band_rows 11: must be 0..10"},
         {PROTO_SUBMIT, JOB_ "\"band_rows\":-1}", "band_rows -1"},
         {PROTO_SUBMIT, JOB_ "\"priority\":1001}", "priority 1001: must be -1000..1000"},
@@ -939,6 +972,7 @@ static void test_refusals_name_the_field(void **state)
          "jobs[0].elapsed_s -1: must be a number in [0, 1e+12]"},
         {PROTO_REPLY, JOBS_ "\"render_s\":2e12}]}", "jobs[0].render_s 2e+12"},
         {PROTO_REPLY, JOBS_ "\"scene\":false}]}", "jobs[0].scene: expected a string"},
+        {PROTO_REPLY, JOBS_ "\"format\":\"jpeg\"}]}", "jobs[0].format: unknown value \"jpeg\""},
         {PROTO_REPLY, JOBS_ "\"counters\":[]}]}", "jobs[0].counters: expected an object"},
         {PROTO_REPLY, JOBS_ "\"counters\":{\"shadow\":-1}}]}", "jobs[0].counters.shadow -1"},
         {PROTO_REPLY, JOBS_ "\"counters\":{\"tir\":0.5}}]}",
@@ -994,6 +1028,8 @@ static void test_refusals_name_the_field(void **state)
                        "\"bits\":16,\"band_rows\":2048,\"priority\":-1000}"},
         {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa\":\"\","
                        "\"debug\":\"\"}"}, /* "": the default */
+        {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"format\":\"exr\","
+                       "\"exr_pixel\":\"float\",\"transfer\":\"linear\",\"bits\":8}"},
         {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa_depth\":0,"
                        "\"max_depth\":1,\"cutoff\":0,\"tex_filter\":1,\"priority\":1000,"
                        "\"token\":\"0123456789abcdef0123456789abcdef\"}"},

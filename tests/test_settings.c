@@ -224,6 +224,77 @@ static void test_names(void **state)
     assert_int_equal(a, AA_WHITTED);
 }
 
+/* The output's names (one table each) and the one validator of how an
+ * image is stored. */
+static void test_output(void **state)
+{
+    (void)state;
+    static const char *const formats[] = {"png", "exr"}, *const transfers[] = {"linear", "srgb"},
+                             *const pixels[] = {"half", "float"};
+    for (int i = 0; i < 2; i++) {
+        enum image_format f = (enum image_format)-1;
+        enum image_transfer t = (enum image_transfer)-1;
+        enum image_exr_pixel p = (enum image_exr_pixel)-1;
+        assert_string_equal(render_format_name((enum image_format)i), formats[i]);
+        assert_string_equal(render_transfer_name((enum image_transfer)i), transfers[i]);
+        assert_string_equal(render_exr_pixel_name((enum image_exr_pixel)i), pixels[i]);
+        assert_int_equal(render_format_parse(formats[i], &f), 0);
+        assert_int_equal(render_transfer_parse(transfers[i], &t), 0);
+        assert_int_equal(render_exr_pixel_parse(pixels[i], &p), 0);
+        assert_int_equal(f, i);
+        assert_int_equal(t, i);
+        assert_int_equal(p, i);
+    }
+    assert_string_equal(render_format_name((enum image_format)2), "?");
+    enum image_transfer t = IMAGE_SRGB;
+    assert_int_equal(render_transfer_parse("sRGB", &t), -1);
+    assert_int_equal(t, IMAGE_SRGB); /* left alone */
+
+    static const struct {
+        int format, bits, transfer, exr_pixel;
+        const char *says; /* NULL: accepted */
+    } rows[] = {
+        {IMAGE_PNG, 8, IMAGE_LINEAR, IMAGE_EXR_HALF, NULL},
+        {IMAGE_PNG, 16, IMAGE_SRGB, IMAGE_EXR_FLOAT, NULL}, /* exr_pixel: unused */
+        {IMAGE_EXR, 8, IMAGE_LINEAR, IMAGE_EXR_FLOAT, NULL},
+        {IMAGE_PNG, 12, IMAGE_LINEAR, IMAGE_EXR_HALF, "bits 12: must be 8 or 16"},
+        {IMAGE_PNG, 8, 2, IMAGE_EXR_HALF, "transfer 2: must be linear or srgb"},
+        {2, 8, IMAGE_LINEAR, IMAGE_EXR_HALF, "format 2: must be png or exr"},
+        {IMAGE_EXR, 8, IMAGE_LINEAR, -1, "exr_pixel -1: must be half or float"},
+        {IMAGE_EXR, 16, IMAGE_LINEAR, IMAGE_EXR_HALF,
+         "bits 16: an OpenEXR frame has no PNG bits (its channels are exr_pixel half or float)"},
+        {IMAGE_EXR, 8, IMAGE_SRGB, IMAGE_EXR_HALF,
+         "transfer srgb: an OpenEXR frame holds linear values"},
+    };
+    for (size_t i = 0; i < sizeof rows / sizeof rows[0]; i++) {
+        image_opts_t o;
+        image_opts_default(&o);
+        o.format = (enum image_format)rows[i].format;
+        o.bits = rows[i].bits;
+        o.transfer = (enum image_transfer)rows[i].transfer;
+        o.exr_pixel = (enum image_exr_pixel)rows[i].exr_pixel;
+        char err[256] = "";
+        int rc = render_output_check(&o, err, sizeof err);
+        if (rows[i].says ? rc != -1 || strcmp(err, rows[i].says) != 0 : rc != 0)
+            fail_msg("row %zu: rc %d \"%s\", expected \"%s\"", i, rc, err,
+                     rows[i].says ? rows[i].says : "(accepted)");
+    }
+    image_opts_t o, p;
+    image_opts_default(&o);
+    assert_int_equal(render_output_check(&o, NULL, 0), 0); /* the default passes */
+    o.format = IMAGE_EXR;
+    o.exr_pixel = IMAGE_EXR_FLOAT;
+    image_opts_preview(&o, &p);
+    assert_int_equal(p.format, IMAGE_PNG);
+    assert_int_equal(p.bits, 8);
+    assert_int_equal(p.transfer, IMAGE_SRGB);
+    o.format = IMAGE_PNG;
+    o.bits = 16;
+    image_opts_preview(&o, &p); /* a PNG job's preview is its own PNG */
+    assert_int_equal(p.bits, 16);
+    assert_int_equal(p.transfer, IMAGE_LINEAR);
+}
+
 static void test_parse_aa(void **state)
 {
     (void)state;
@@ -257,6 +328,7 @@ int main(void)
         cmocka_unit_test(test_resolve),
         cmocka_unit_test(test_names),
         cmocka_unit_test(test_parse_aa),
+        cmocka_unit_test(test_output),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -10,6 +10,7 @@
 
 #include "base/stats.h"
 #include "farm/bundle.h"
+#include "render/image.h"
 #include "render/report.h"
 
 static void sleep_ms(long ms)
@@ -290,7 +291,31 @@ int client_cancel(client_t *cl, uint64_t id, char *err, size_t errlen)
     return rc;
 }
 
-int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
+/* Writes an image the master sent to path: as it is, or for a preview a
+ * PNG (an OpenEXR frame, which a finished job's FETCH returns, partial or
+ * not, is decoded and stored as image_opts_preview() says). 0 / -1. */
+static int write_image(const char *path, const uint8_t *data, size_t len, bool preview,
+                       char *err, size_t errlen)
+{
+    if (!preview || image_format_of_data(data, len) != IMAGE_EXR)
+        return report_write_file(path, (const char *)data, len, err, errlen);
+    char why[256];
+    image_t *img = image_decode_exr(data, len, why, sizeof why);
+    if (!img) {
+        snprintf(err, errlen, "%s: the job's image: %s", path, why);
+        return -1;
+    }
+    image_opts_t exr, png;
+    image_opts_default(&exr);
+    exr.format = IMAGE_EXR;
+    image_opts_preview(&exr, &png);
+    int rc = image_write(img, path, &png, err, errlen);
+    image_destroy(&img);
+    return rc;
+}
+
+/* client_fetch(); preview: path is a preview (write_image()). */
+static int fetch(client_t *cl, uint64_t id, bool partial, bool preview, const char *path,
                  proto_job_status_t *st, char *err, size_t errlen)
 {
     proto_msg_t req, rep;
@@ -301,7 +326,7 @@ int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
     int rc = client_call(cl, &req, &rep, &fr, err, errlen);
     if (rc == 0) {
         if (rep.reply.ok && rep.blob && rep.blob_len > 0) {
-            rc = report_write_file(path, (const char *)rep.blob, rep.blob_len, err, errlen);
+            rc = write_image(path, rep.blob, rep.blob_len, preview, err, errlen);
         } else if (partial) {
             rc = 1;
         } else {
@@ -314,6 +339,28 @@ int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
     }
     client_reply_release(&rep, &fr);
     return rc;
+}
+
+int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
+                 proto_job_status_t *st, char *err, size_t errlen)
+{
+    return fetch(cl, id, partial, false, path, st, err, errlen);
+}
+
+/* 0 when path names a file of the job's format (status st), else -1
+ * with err. */
+static int check_format(const char *path, const proto_job_status_t *st, char *err,
+                        size_t errlen)
+{
+    if (!path || image_format_of_path(path) == st->format)
+        return 0;
+    if (st->format == IMAGE_EXR)
+        snprintf(err, errlen, "%s: job %llu writes an OpenEXR frame: name the file *.exr", path,
+                 (unsigned long long)st->id);
+    else
+        snprintf(err, errlen, "%s: job %llu writes a PNG, not an OpenEXR frame: name the file "
+                 "*.png", path, (unsigned long long)st->id);
+    return -1;
 }
 
 /* ---- waiting for a job ---------------------------------------------------- */
@@ -330,7 +377,7 @@ int client_wait(client_t *cl, uint64_t id, const client_wait_t *w, proto_job_sta
         }
         if (w->alive && w->alive(w->alive_ctx, err, errlen) < 0)
             return -1;
-        if (client_status(cl, id, st, err, errlen) < 0)
+        if (client_status(cl, id, st, err, errlen) < 0 || check_format(w->out, st, err, errlen) < 0)
             return -1;
         bool finished = st->state != JOB_QUEUED && st->state != JOB_RUNNING;
         if (w->progress)
@@ -345,7 +392,7 @@ int client_wait(client_t *cl, uint64_t id, const client_wait_t *w, proto_job_sta
         double now = stats_now();
         if (w->preview && st->bands_done != preview_bands &&
             now - last_preview >= CLIENT_PREVIEW_S) {
-            if (client_fetch(cl, id, true, w->preview, NULL, err, errlen) < 0)
+            if (fetch(cl, id, true, true, w->preview, NULL, err, errlen) < 0)
                 return -1;
             preview_bands = st->bands_done;
             last_preview = now;
@@ -355,7 +402,7 @@ int client_wait(client_t *cl, uint64_t id, const client_wait_t *w, proto_job_sta
     }
     if (w->out && client_fetch(cl, id, false, w->out, st, err, errlen) != 0)
         return -1;
-    if (w->preview && client_fetch(cl, id, false, w->preview, NULL, err, errlen) != 0)
+    if (w->preview && fetch(cl, id, false, true, w->preview, NULL, err, errlen) != 0)
         return -1;
     return 0;
 }

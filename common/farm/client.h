@@ -112,9 +112,10 @@ int client_status(client_t *cl, uint64_t id, proto_job_status_t *st, char *err, 
 int client_jobs(client_t *cl, proto_job_status_t **jobs, size_t *njobs, char *err,
                 size_t errlen);
 
-/* Fetches the PNG of job id and writes it to path atomically. partial:
- * the image so far (unfinished rows black) is fine, and 1 is returned when
- * there is none yet; otherwise only a finished job's image. When st is
+/* Fetches the image of job id (its PNG or OpenEXR file) and writes it to
+ * path atomically, as it is. partial: the image so far (unfinished rows
+ * black; always a PNG, see proto.h's REPLY) is fine, and 1 is returned
+ * when there is none yet; otherwise only a finished job's image. When st is
  * not NULL and the answer carries the job's status, it goes to *st.
  * 0 written, 1 (partial only) nothing yet, -1 with err. */
 int client_fetch(client_t *cl, uint64_t id, bool partial, const char *path,
@@ -135,13 +136,16 @@ int client_workers(client_t *cl, proto_worker_info_t **workers, size_t *nworkers
  * CLIENT_POLL_MS (CLIENT_POLL_END_MS once 90 % of its rows are in: the
  * last rows are when waiting shows), keeps the preview file updated while
  * bands arrive (at most every CLIENT_PREVIEW_S) and, once the job is done,
- * writes its PNG. */
+ * writes its image. The preview is always a PNG: for an OpenEXR job the
+ * finished frame is decoded and written as image_opts_preview() says. */
 #define CLIENT_POLL_MS 20
 #define CLIENT_POLL_END_MS 5
 #define CLIENT_PREVIEW_S 0.5
 
 typedef struct client_wait {
-    const char *out;               /* the finished PNG goes here, or NULL: not fetched */
+    /* the finished image goes here, or NULL: not fetched; its name must
+     * say the job's format (*.exr for an OpenEXR job, else a PNG) */
+    const char *out;
     const char *preview;           /* partial PNG kept updated, then the final one; or NULL */
     /* Called after every status poll with the job's status; final: the
      * job has finished (done or not). NULL: none. */
@@ -153,10 +157,10 @@ typedef struct client_wait {
     void *alive_ctx;
 } client_wait_t;
 
-/* Waits for job id as above. 0: the job is done, its PNG written, its
- * final status in *st. -1 with err: the job failed or was cancelled
- * ("job 3 failed: REASON"), a request failed, alive() failed, or
- * "interrupted". */
+/* Waits for job id as above. 0: the job is done, its image written, its
+ * final status in *st. -1 with err: out does not name the job's format
+ * (checked at the first poll), the job failed or was cancelled ("job 3
+ * failed: REASON"), a request failed, alive() failed, or "interrupted". */
 int client_wait(client_t *cl, uint64_t id, const client_wait_t *w, proto_job_status_t *st,
                 char *err, size_t errlen);
 

@@ -1,4 +1,4 @@
-/* proto.c - encode and validating decode of RAYFARM01 messages. See proto.h. */
+/* proto.c - encode and validating decode of RAYFARM02 messages. See proto.h. */
 #include "base/err.h"
 #include "base/le.h"
 #include "farm/proto.h"
@@ -185,7 +185,20 @@ void proto_job_default(proto_job_t *j)
     if (j->rs.max_depth == 0)
         j->rs.max_depth = 5;
     j->accel = ACCEL_BVH;
+    j->format = IMAGE_PNG;
     j->bits = 8;
+    j->transfer = IMAGE_LINEAR;
+    j->exr_pixel = IMAGE_EXR_HALF;
+}
+
+void proto_job_image_opts(const proto_job_t *j, image_opts_t *io)
+{
+    image_opts_default(io);
+    io->format = j->format;
+    io->bits = j->bits;
+    io->transfer = j->transfer;
+    io->exr_pixel = j->exr_pixel;
+    io->scene = j->scene;
 }
 
 /* ---- JSON field tables -----------------------------------------------------
@@ -263,6 +276,10 @@ struct table {
 _Static_assert(sizeof(enum aa_mode) == sizeof(int), "enum aa_mode is not int-sized");
 _Static_assert(sizeof(enum debug_view) == sizeof(int), "enum debug_view is not int-sized");
 _Static_assert(sizeof(enum accel_kind) == sizeof(int), "enum accel_kind is not int-sized");
+_Static_assert(sizeof(enum image_format) == sizeof(int), "enum image_format is not int-sized");
+_Static_assert(sizeof(enum image_transfer) == sizeof(int), "enum image_transfer is not int-sized");
+_Static_assert(sizeof(enum image_exr_pixel) == sizeof(int),
+               "enum image_exr_pixel is not int-sized");
 
 /* An F_ENUM's names from the enum's own table: tag_enum, through its
  * typed name and parse functions. */
@@ -284,6 +301,9 @@ _Static_assert(sizeof(enum accel_kind) == sizeof(int), "enum accel_kind is not i
 ENUM_NAMES(aa, enum aa_mode, render_aa_mode_name, render_aa_mode_parse)
 ENUM_NAMES(debug, enum debug_view, render_debug_view_name, render_debug_view_parse)
 ENUM_NAMES(accel, enum accel_kind, accel_kind_name, accel_kind_parse)
+ENUM_NAMES(format, enum image_format, render_format_name, render_format_parse)
+ENUM_NAMES(transfer, enum image_transfer, render_transfer_name, render_transfer_parse)
+ENUM_NAMES(exr_pixel, enum image_exr_pixel, render_exr_pixel_name, render_exr_pixel_parse)
 
 static int state_parse(const char *s, int *v)
 {
@@ -312,7 +332,11 @@ static const field_t job_fields[] = {
     NUM(proto_job_t, "tex_filter", F_INT, rs.tex_filter, INT_MIN, INT_MAX, 0),
     ENUM(proto_job_t, "debug", rs.debug, &debug_enum, 0),
     ENUM(proto_job_t, "accel", accel, &accel_enum, 0),
-    NUM(proto_job_t, "bits", F_INT, bits, INT_MIN, INT_MAX, 0), /* 8 or 16: proto_job_check */
+    /* the image (render_output_check); absent: a linear 8-bit PNG */
+    ENUM(proto_job_t, "format", format, &format_enum, 0),
+    NUM(proto_job_t, "bits", F_INT, bits, INT_MIN, INT_MAX, 0),
+    ENUM(proto_job_t, "transfer", transfer, &transfer_enum, 0),
+    ENUM(proto_job_t, "exr_pixel", exr_pixel, &exr_pixel_enum, 0),
     NUM(proto_job_t, "band_rows", F_INT, band_rows, INT_MIN, INT_MAX, 0), /* 0..height: ditto */
     NUM(proto_job_t, "priority", F_INT, priority, -PROTO_MAX_PRIORITY, PROTO_MAX_PRIORITY, 0),
     TEXT(proto_job_t, "scene", scene, F_REQUIRED),
@@ -343,6 +367,7 @@ static const field_t status_fields[] = {
     NUM(proto_job_status_t, "height", F_INT, height, 0, PROTO_MAX_SIDE, F_REQUIRED),
     NUM(proto_job_status_t, "priority", F_INT, priority, -PROTO_MAX_PRIORITY, PROTO_MAX_PRIORITY,
         0),
+    ENUM(proto_job_status_t, "format", format, &format_enum, 0), /* absent: png */
     NUM(proto_job_status_t, "bands_done", F_U32, bands_done, 0, UINT32_MAX, F_REQUIRED),
     NUM(proto_job_status_t, "bands_total", F_U32, bands_total, 0, UINT32_MAX, F_REQUIRED),
     NUM(proto_job_status_t, "rows_done", F_U32, rows_done, 0, PROTO_MAX_SIDE, F_REQUIRED),
@@ -765,10 +790,10 @@ int proto_job_check(const proto_job_t *j, char *err, size_t errlen)
                  accel_kind_name(j->accel));
         goto bad;
     }
-    if (j->bits != 8 && j->bits != 16) {
-        snprintf(e, sizeof e, "bits %d: must be 8 or 16", j->bits);
+    image_opts_t io;
+    proto_job_image_opts(j, &io);
+    if (render_output_check(&io, e, sizeof e) < 0)
         goto bad;
-    }
     if (j->band_rows < 0 || j->band_rows > j->rs.height) {
         snprintf(e, sizeof e, "band_rows %d: must be 0..%d (the height)", j->band_rows,
                  j->rs.height);

@@ -1,11 +1,11 @@
 /*
- * proto.h - the rayfarm wire protocol (RAYFARM01): the one header.
+ * proto.h - the rayfarm wire protocol (RAYFARM02): the one header.
  *
  * Every message between a client, the master and a worker is a multipart
  * ZeroMQ message (frames). On the master's ROUTER socket ZeroMQ adds the
  * peer's identity frame in front; the frames below are what follows it.
  *
- *   Frame 0   protocol id and version, 9 bytes, "RAYFARM01"
+ *   Frame 0   protocol id and version, 9 bytes, "RAYFARM02"
  *   Frame 1   command, 1 byte (PROTO_* below)
  *   Frame 2.. payload, as documented for each command
  *
@@ -40,13 +40,17 @@
 #include <stdint.h>
 
 #include "base/stats.h"
+#include "render/image.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
 #define PROTO_ID "RAYFARM"     /* prefix shared by every version */
-#define PROTO_HEADER "RAYFARM01" /* this version's frame 0 */
+/* Version 2: jobs say how the image is stored ("format", "transfer",
+ * "exr_pixel"), and PNG textures are decoded to linear before they are
+ * filtered, so a version 1 worker would render other texels. */
+#define PROTO_HEADER "RAYFARM02" /* this version's frame 0 */
 #define PROTO_HEADER_LEN 9
-#define PROTO_VERSION 1
+#define PROTO_VERSION 2
 
 #define PROTO_HASH_LEN 32                 /* crypto_generichash_BYTES */
 #define PROTO_MAX_FRAMES 8                /* more frames: the message is refused */
@@ -99,7 +103,10 @@
  *
  * Master -> client
  *
- *  REPLY       [hdr][0x31][json reply][PNG bytes: FETCH only, may be empty]
+ *  REPLY       [hdr][0x31][json reply][image: FETCH only, may be empty]
+ *              the image is the job's file (PNG or OpenEXR, as its "format"
+ *              says); a partial one (PROTO_FETCH_PARTIAL, a job still
+ *              running) is always a PNG (image_opts_preview())
  *
  * Either direction
  *
@@ -163,11 +170,16 @@ void frame_release(frame_t *f);
 /* ---- payloads ------------------------------------------------------------- */
 
 /* A job as it travels: render settings (resolved: width, height and
- * max_depth are set) and how to cut and store it. */
+ * max_depth are set) and how to cut and store it. The image's fields are
+ * image_opts_t's (proto_job_image_opts()); absent from the JSON they are
+ * a linear 8-bit PNG, what a job meant before they existed. */
 typedef struct proto_job {
     render_settings_t rs;
     enum accel_kind accel;
+    enum image_format format;         /* the finished image: PNG or OpenEXR */
     int bits;                         /* PNG bits per channel: 8 or 16 */
+    enum image_transfer transfer;     /* PNG: linear or sRGB samples */
+    enum image_exr_pixel exr_pixel;   /* OpenEXR: half or float channels */
     int band_rows;                    /* rows per band (0 = master decides) */
     int priority;                     /* higher first; -1000..1000 */
     char scene[PROTO_MAX_TEXT + 1];   /* name of the main scene file in the bundle */
@@ -178,8 +190,13 @@ typedef struct proto_job {
     char token[PROTO_TOKEN_LEN + 1];
 } proto_job_t;
 
-/* Fills a job with render_settings_default(), BVH, 8 bits, 320x240. */
+/* Fills a job with render_settings_default(), BVH, a linear 8-bit PNG,
+ * 320x240. */
 void proto_job_default(proto_job_t *j);
+
+/* How job j's image is stored, for image_encode(): its format, bits,
+ * transfer and exr_pixel, and j->scene as the scene's name; no counters. */
+void proto_job_image_opts(const proto_job_t *j, image_opts_t *io);
 
 typedef struct proto_hello {
     int threads;                      /* render threads, 1..PROTO_MAX_THREADS */
@@ -200,6 +217,7 @@ typedef struct proto_job_status {
     uint64_t id;
     int state;                        /* enum job_state */
     int width, height, priority;
+    enum image_format format;         /* what FETCH of the finished job returns */
     uint32_t bands_done;              /* bands finished */
     uint32_t bands_total;             /* bands cut so far plus an estimate of the rest */
     uint32_t rows_done;
@@ -236,7 +254,7 @@ typedef struct proto_msg {
     bool has_job;                     /* STATUS: a job id was given */
     uint32_t band, y0, y1, width;     /* TASK RESULT FAIL */
     uint8_t hash[PROTO_HASH_LEN];     /* GET_BUNDLE BUNDLE TASK SUBMIT */
-    const uint8_t *blob;              /* BUNDLE SUBMIT: bundle; RESULT: pixels; REPLY: PNG */
+    const uint8_t *blob;              /* BUNDLE SUBMIT: bundle; RESULT: pixels; REPLY: image */
     size_t blob_len;
     int flags;                        /* FETCH */
     proto_hello_t hello;              /* HELLO */
@@ -267,8 +285,9 @@ int proto_encode(const proto_msg_t *m, frames_t *fr);
 
 /* Validates a job: its render settings with render_settings_check() and
  * the farm's limits (PROTO_MAX_SIDE, PROTO_MAX_PIXELS, the named debug
- * views), then the farm's own rules: a bit-identical accel (not embree),
- * bits 8 or 16, band_rows 0..height, priority, token and scene name.
+ * views), its image with render_output_check(), then the farm's own
+ * rules: a bit-identical accel (not embree), band_rows 0..height,
+ * priority, token and scene name.
  * 0 / -1 with err ("job: FIELD VALUE: the limit"). */
 int proto_job_check(const proto_job_t *j, char *err, size_t errlen);
 

@@ -20,6 +20,7 @@
 
 #include "base/array.h"
 #include "base/fileio.h"
+#include "render/settings.h"
 #include "scene/texture.h"
 
 
@@ -180,12 +181,9 @@ static int check_args(const image_t *img, const image_opts_t *o, char *err, size
         err_set(err, errlen, "%s: empty image", who);
         return -1;
     }
-    if (o->format == IMAGE_PNG && o->bits != 8 && o->bits != 16) {
-        err_set(err, errlen, "%s: bits per channel must be 8 or 16, got %d", who, o->bits);
-        return -1;
-    }
-    if (o->format == IMAGE_PNG && o->transfer != IMAGE_LINEAR && o->transfer != IMAGE_SRGB) {
-        err_set(err, errlen, "%s: unknown transfer %d", who, (int)o->transfer);
+    char why[200];
+    if (render_output_check(o, why, sizeof why) < 0) {
+        err_set(err, errlen, "%s: %s", who, why);
         return -1;
     }
     return 0;
@@ -200,6 +198,22 @@ void image_opts_default(image_opts_t *o)
     o->exr_pixel = IMAGE_EXR_HALF;
 }
 
+void image_opts_preview(const image_opts_t *o, image_opts_t *preview)
+{
+    *preview = *o;
+    if (o->format == IMAGE_EXR) {
+        preview->format = IMAGE_PNG;
+        preview->bits = 8;
+        preview->transfer = IMAGE_SRGB;
+    }
+}
+
+enum image_format image_format_of_data(const uint8_t *data, size_t len)
+{
+    static const uint8_t magic[4] = {0x76, 0x2f, 0x31, 0x01};
+    return len >= 4 && memcmp(data, magic, 4) == 0 ? IMAGE_EXR : IMAGE_PNG;
+}
+
 enum image_format image_format_of_path(const char *path)
 {
     size_t n = path ? strlen(path) : 0;
@@ -212,10 +226,10 @@ enum image_format image_format_of_path(const char *path)
 int image_encode(const image_t *img, const image_opts_t *o, void (*tick)(void *ctx), void *ctx,
                  uint8_t **out, size_t *len, char *err, size_t errlen)
 {
+    if (check_args(img, o, err, errlen, o->format == IMAGE_EXR ? "exr" : "png"))
+        return -1;
     if (o->format == IMAGE_EXR)
         return image_encode_exr(img, o, tick, ctx, out, len, err, errlen);
-    if (check_args(img, o, err, errlen, "png"))
-        return -1;
     png_sink_t sink;
     memset(&sink, 0, sizeof sink);
     if (encode(img, o->bits, o->transfer, &sink, tick, ctx)) {

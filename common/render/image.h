@@ -46,7 +46,8 @@ enum image_transfer { IMAGE_LINEAR = 0, IMAGE_SRGB = 1 };
 /* The channel type of an OpenEXR file. */
 enum image_exr_pixel { IMAGE_EXR_HALF = 0, IMAGE_EXR_FLOAT = 1 };
 
-/* How to store an image. */
+/* How to store an image. render/settings.h has the names of the enums
+ * and the one validator of these fields (render_output_check()). */
 typedef struct image_opts {
     enum image_format format;
     int bits;                       /* PNG: bits per channel, 8 or 16 */
@@ -59,8 +60,17 @@ typedef struct image_opts {
 /* PNG, 8 bits, linear; EXR half; no attributes. */
 void image_opts_default(image_opts_t *o);
 
+/* How a preview of an image stored as o is stored (the farm's partial
+ * images while bands arrive, `--preview FILE`): a PNG as o says, and for
+ * an OpenEXR frame an 8-bit sRGB PNG, for looking at. preview may be o. */
+void image_opts_preview(const image_opts_t *o, image_opts_t *preview);
+
 /* IMAGE_EXR for a path ending in ".exr" (any case), else IMAGE_PNG. */
 enum image_format image_format_of_path(const char *path);
+
+/* IMAGE_EXR for bytes that start with the OpenEXR magic number (76 2f 31
+ * 01), else IMAGE_PNG: what an encoded image is, told from its data. */
+enum image_format image_format_of_data(const uint8_t *data, size_t len);
 
 /* True when this build writes OpenEXR (built with RF_HAVE_OPENEXR). */
 bool image_have_exr(void);
@@ -69,7 +79,8 @@ bool image_have_exr(void);
  * tick(ctx) (when not NULL) after every row or block of rows: a long
  * encode lets its caller keep other duties going, such as the master's
  * heartbeats; tick must not touch img. 0 / -1 with the reason in err
- * (also for EXR in a build without OpenEXR). */
+ * (also for options render_output_check() refuses, and for EXR in a build
+ * without OpenEXR). */
 int image_encode(const image_t *img, const image_opts_t *o, void (*tick)(void *ctx), void *ctx,
                  uint8_t **out, size_t *len, char *err, size_t errlen);
 

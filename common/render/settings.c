@@ -141,11 +141,47 @@ int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, 
     return 0;
 }
 
+/* ---- output --------------------------------------------------------------- */
+
+int render_output_check(const image_opts_t *o, char *err, size_t errlen)
+{
+    if ((unsigned)o->format > IMAGE_EXR) {
+        err_set(err, errlen, "format %d: must be png or exr", (int)o->format);
+        return -1;
+    }
+    if ((unsigned)o->transfer > IMAGE_SRGB) {
+        err_set(err, errlen, "transfer %d: must be linear or srgb", (int)o->transfer);
+        return -1;
+    }
+    if ((unsigned)o->exr_pixel > IMAGE_EXR_FLOAT) {
+        err_set(err, errlen, "exr_pixel %d: must be half or float", (int)o->exr_pixel);
+        return -1;
+    }
+    if (o->bits != 8 && o->bits != 16) {
+        err_set(err, errlen, "bits %d: must be 8 or 16", o->bits);
+        return -1;
+    }
+    if (o->format == IMAGE_EXR && o->bits != 8) {
+        err_set(err, errlen, "bits %d: an OpenEXR frame has no PNG bits (its channels are "
+                "exr_pixel half or float)", o->bits);
+        return -1;
+    }
+    if (o->format == IMAGE_EXR && o->transfer != IMAGE_LINEAR) {
+        err_set(err, errlen, "transfer %s: an OpenEXR frame holds linear values",
+                render_transfer_name(o->transfer));
+        return -1;
+    }
+    return 0;
+}
+
 /* ---- names ---------------------------------------------------------------- */
 
 static const char *const aa_names[] = {"none", "whitted", "grid"}; /* by enum aa_mode */
 /* by enum debug_view; DEBUG_SAMPLES has no name */
 static const char *const debug_names[] = {"none", "cost", "normals"};
+static const char *const format_names[] = {"png", "exr"};        /* by enum image_format */
+static const char *const transfer_names[] = {"linear", "srgb"};  /* by enum image_transfer */
+static const char *const exr_pixel_names[] = {"half", "float"};  /* by enum image_exr_pixel */
 
 #define NNAMES(a) ((int)(sizeof(a) / sizeof((a)[0])))
 
@@ -162,33 +198,26 @@ static int index_of(const char *const *names, int n, const char *name)
     return -1;
 }
 
-const char *render_aa_mode_name(enum aa_mode m)
-{
-    return name_of(aa_names, NNAMES(aa_names), (int)m);
-}
+/* PREFIX_name() and PREFIX_parse() of an enum type from its table. */
+#define NAMED_ENUM(prefix, type, names)                             \
+    const char *prefix##_name(type v)                               \
+    {                                                               \
+        return name_of(names, NNAMES(names), (int)v);               \
+    }                                                               \
+    int prefix##_parse(const char *name, type *v)                   \
+    {                                                               \
+        int i = index_of(names, NNAMES(names), name);               \
+        if (i < 0)                                                  \
+            return -1;                                              \
+        *v = (type)i;                                               \
+        return 0;                                                   \
+    }
 
-int render_aa_mode_parse(const char *name, enum aa_mode *m)
-{
-    int i = index_of(aa_names, NNAMES(aa_names), name);
-    if (i < 0)
-        return -1;
-    *m = (enum aa_mode)i;
-    return 0;
-}
-
-const char *render_debug_view_name(enum debug_view v)
-{
-    return name_of(debug_names, NNAMES(debug_names), (int)v);
-}
-
-int render_debug_view_parse(const char *name, enum debug_view *v)
-{
-    int i = index_of(debug_names, NNAMES(debug_names), name);
-    if (i < 0)
-        return -1;
-    *v = (enum debug_view)i;
-    return 0;
-}
+NAMED_ENUM(render_aa_mode, enum aa_mode, aa_names)
+NAMED_ENUM(render_debug_view, enum debug_view, debug_names)
+NAMED_ENUM(render_format, enum image_format, format_names)
+NAMED_ENUM(render_transfer, enum image_transfer, transfer_names)
+NAMED_ENUM(render_exr_pixel, enum image_exr_pixel, exr_pixel_names)
 
 int render_parse_aa(render_settings_t *rs, const char *text)
 {

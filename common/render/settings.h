@@ -13,6 +13,10 @@
  * a farm job takes tighter ones (farm/proto.h: PROTO_MAX_SIDE,
  * PROTO_MAX_PIXELS, the named debug views), checked by the same code.
  *
+ * How the image is stored (render/image.h: PNG or OpenEXR, bits, transfer,
+ * EXR channels) has its own validator here, render_output_check(), called
+ * the same way by the command line, the protocol decoder and the encoder.
+ *
  * Failures fill err with the field, its value and its limit, for example
  * "image size 40000x10: at least 1 and at most 32768 per side, and at most
  * 67108864 pixels" or "cutoff 2: must be a number in [0, 1]".
@@ -24,6 +28,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "render/image.h"
 #include "scene/scene.h"
 
 enum aa_mode { AA_NONE = 0, AA_WHITTED = 1, AA_GRID = 2 };
@@ -106,6 +111,16 @@ int render_settings_check(const render_settings_t *rs, const render_limits_t *li
  * with err. */
 int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, size_t errlen);
 
+/* ---- output ----------------------------------------------------------------
+ * How the image is stored (image_opts_t: format, bits, transfer, exr_pixel;
+ * its scene and counters are not checked). Each enum one of its names, bits
+ * 8 or 16, and an OpenEXR frame linear (its values are the renderer's) with
+ * the default bits 8 (it has no PNG bits: its channels are exr_pixel). It
+ * does not ask whether this build writes OpenEXR (image_have_exr()): a
+ * farm's workers never encode, and its master checks that on SUBMIT. 0 / -1
+ * with err, e.g. "transfer srgb: an OpenEXR frame holds linear values". */
+int render_output_check(const image_opts_t *o, char *err, size_t errlen);
+
 /* ---- names -----------------------------------------------------------------
  * The one table of names of each enum, for options, logs and the wire
  * protocol. *_name() gives "?" for a value without a name; *_parse()
@@ -122,5 +137,14 @@ int render_parse_aa(render_settings_t *rs, const char *text);
 /* "none", "cost", "normals" (DEBUG_SAMPLES has no name). */
 const char *render_debug_view_name(enum debug_view v);
 int render_debug_view_parse(const char *name, enum debug_view *v);
+
+/* The output's enums (render/image.h): "png", "exr"; "linear", "srgb";
+ * "half", "float". */
+const char *render_format_name(enum image_format f);
+int render_format_parse(const char *name, enum image_format *f);
+const char *render_transfer_name(enum image_transfer t);
+int render_transfer_parse(const char *name, enum image_transfer *t);
+const char *render_exr_pixel_name(enum image_exr_pixel p);
+int render_exr_pixel_parse(const char *name, enum image_exr_pixel *p);
 
 #endif

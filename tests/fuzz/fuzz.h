@@ -50,7 +50,7 @@ int fuzz_obj_input(const uint8_t *data, size_t len, char *err, size_t errlen);
 /* A PNG texture (texture_new_png), sampled with both filters. */
 int fuzz_png_input(const uint8_t *data, size_t len, char *err, size_t errlen);
 /* A wire message. Layout of the input: one flags byte (bit 0: put the
- * RAYFARM01 header in front as frame 0), then frames, each a u16
+ * PROTO_HEADER in front as frame 0), then frames, each a u16
  * little-endian length and that many bytes (a short last frame takes what
  * is left), at most PROTO_MAX_FRAMES + 1 frames. */
 int fuzz_proto_input(const uint8_t *data, size_t len, char *err, size_t errlen);

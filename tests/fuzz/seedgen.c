@@ -201,7 +201,7 @@ int main(void)
     /* another version's ERROR, header written out */
     frames_t fr;
     frames_init(&fr);
-    frames_add(&fr, "RAYFARM02", 9);
+    frames_add(&fr, "RAYFARM01", 9); /* version 1 */
     uint8_t cmd = PROTO_ERROR;
     frames_add(&fr, &cmd, 1);
     frames_add(&fr, "upgrade", 7);
