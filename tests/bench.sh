@@ -35,6 +35,11 @@ TABLE="$OUT/table.md"
 printf '| scene | triangles | load s | build s | render s (2 threads) | Mrays/s | primary Mrays/s | peak MB | bytes/tri | accel bytes/prim | POV-Ray wall s | POV-Ray trace s | wall / POV wall | render / POV trace | CPU s | POV-Ray CPU s | CPU / POV CPU |\n' >> "$TABLE"
 printf '|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' >> "$TABLE"
 
+# rayfarm writes its PNGs linear here, as its POV-Ray peer does
+# (File_Gamma=1.0) and as every table before sRGB output was measured: the
+# two images compare sample for sample, the CPU columns stay comparable.
+LINEAR="--output-transfer linear"
+
 # Each row takes the fastest of BENCH_REPS (default 3) runs of rayfarm and
 # of POV-Ray, alternating, so that a moment of load on a shared machine
 # does not decide a ratio.
@@ -65,7 +70,7 @@ bench() {
     while [ "$rep" -lt "$REPS" ]; do
         rep=$((rep + 1))
         rm -f "$OUT/$name.try.cpu" "$OUT/$name.try.json"
-        if ! ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name.try.cpu"} "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$OUT/$name.try.json" "$@"; then
+        if ! ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$name.try.cpu"} "$RF" render "$scene" -o "$OUT/$name.png" --threads 2 -q --stats-json "$OUT/$name.try.json" $LINEAR "$@"; then
             echo "bench: $name failed" >&2
             return
         fi
@@ -146,8 +151,8 @@ if [ -f "$SPD/teapot-s12.nff" ]; then
     r1=""; r2=""; rep=0
     while [ "$rep" -lt "$REPS" ]; do # the fastest of REPS runs each, alternating
         rep=$((rep + 1))
-        "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s1.png" --size "$SIZE" --threads 1 -q --stats-json "$OUT/s1.json"
-        "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s2.png" --size "$SIZE" --threads 2 -q --stats-json "$OUT/s2.json"
+        "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s1.png" --size "$SIZE" --threads 1 -q --stats-json "$OUT/s1.json" $LINEAR
+        "$RF" render "$SPD/teapot-s12.nff" -o "$OUT/s2.png" --size "$SIZE" --threads 2 -q --stats-json "$OUT/s2.json" $LINEAR
         t=$(num "$OUT/s1.json" render_s); { [ -z "$r1" ] || awk "BEGIN{exit !($t < $r1)}"; } && r1=$t
         t=$(num "$OUT/s2.json" render_s); { [ -z "$r2" ] || awk "BEGIN{exit !($t < $r2)}"; } && r2=$t
     done
