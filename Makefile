@@ -11,8 +11,9 @@
 # Variables: BUILD (object dir), BIN (binary dir), SAN=1 (sanitizers),
 # OPT (optimisation flags), SIMD=none (the BVH's box tests in plain C
 # instead of SSE2: the same images and counters), HAVE_EMBREE= (without
-# Embree), PKG_CONFIG. A build with other SAN or SIMD wants its own BUILD
-# and BIN (make does not rebuild objects when flags change).
+# Embree), HAVE_OPENEXR= (without OpenEXR), PKG_CONFIG. A build with other
+# SAN or SIMD wants its own BUILD and BIN (make does not rebuild objects
+# when flags change).
 # CFLAGS, CPPFLAGS, LDFLAGS and LDLIBS are the user's: they are added to the
 # required flags below and never replace them (`make CFLAGS=-O0` still
 # builds with -std=c11 -Werror -ffp-contract=off ...).
@@ -72,6 +73,16 @@ HAVE_EMBREE ?= $(shell test -f /usr/include/embree3/rtcore.h && echo 1)
 ifeq ($(HAVE_EMBREE),1)
   RF_CPPFLAGS += -DRF_HAVE_EMBREE
   RF_LIBS += -lembree3
+endif
+# Optional OpenEXR output (-o FRAME.exr) through the OpenEXR C library
+# (OpenEXRCore): used when libopenexr-dev is installed (the header tells:
+# its OpenEXR.pc lists the C++ libraries, OpenEXR, Iex, IlmThread, Imath,
+# and the code includes <OpenEXR/openexr.h> and links only the C one);
+# HAVE_OPENEXR= builds without it.
+HAVE_OPENEXR ?= $(shell test -f /usr/include/OpenEXR/openexr.h && echo 1)
+ifeq ($(HAVE_OPENEXR),1)
+  RF_CPPFLAGS += -DRF_HAVE_OPENEXR
+  RF_LIBS += -lOpenEXRCore
 endif
 
 ALL_CFLAGS = $(RF_CPPFLAGS) $(CPPFLAGS) $(RF_CFLAGS) $(OPT) $(SANFLAGS) $(CFLAGS) -MMD -MP $(RF_FPFLAGS)
@@ -136,11 +147,11 @@ $(BUILD)/tests/test_deploy_files: TEST_LIBS += $(YAML_LIBS)
 # the scheduler's unit tests link the master's scheduler module
 $(BUILD)/tests/test_sched: $(BUILD)/master/sched.o
 
-# Debian packages: build (zmq, png, cjson, sodium, pkg-config), tests
-# (cmocka, yaml), tools the tests and benchmarks call (valgrind, gnuplot,
-# iproute2).
-DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
-            pkg-config valgrind iproute2
+# Debian packages: build (zmq, png, cjson, sodium, pkg-config; openexr,
+# optional but tested), tests (cmocka, yaml), tools the tests and benchmarks
+# call (valgrind, gnuplot, iproute2).
+DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libopenexr-dev libcmocka-dev \
+            libyaml-dev pkg-config valgrind iproute2
 deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)

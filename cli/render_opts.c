@@ -11,7 +11,7 @@
 #include "scene/texture.h"
 
 const char render_opts_usage[] =
-    "  -o, --output FILE      output PNG (required)\n"
+    "  -o, --output FILE      output image (required): PNG, or OpenEXR for FILE.exr\n"
     "  --size WxH             image size (default: the scene's)\n"
     "  --aa none|whitted|grid:N  anti-aliasing (default none)\n"
     "  --aa-threshold T       whitted: subdivide where corners differ by more (0.1)\n"
@@ -27,6 +27,10 @@ const char render_opts_usage[] =
     "  --workers N            render with a local farm of N worker processes\n"
     "  --band-rows N          rows per band (default automatic)\n"
     "  --16bit                write a 16-bit PNG\n"
+    "  --output-transfer srgb|linear  PNG samples: sRGB-encoded, what viewers\n"
+    "                         assume (default), or the linear values (default\n"
+    "                         with --spd and --debug)\n"
+    "  --exr-pixel half|float OpenEXR channel type (half)\n"
     "  --stats-json FILE      write statistics as JSON\n"
     "  -q, --quiet            no progress bar and no summary line\n";
 
@@ -36,6 +40,34 @@ void render_opts_default(render_opts_t *o)
     render_settings_default(&o->rs);
     o->accel = ACCEL_BVH;
     o->bits = 8;
+    o->transfer = -1;
+    o->exr_pixel = IMAGE_EXR_HALF;
+}
+
+int render_opts_output(const render_opts_t *o, image_opts_t *io)
+{
+    image_opts_default(io);
+    io->format = image_format_of_path(o->out);
+    io->bits = o->bits;
+    io->exr_pixel = o->exr_pixel;
+    if (o->transfer >= 0)
+        io->transfer = (enum image_transfer)o->transfer;
+    else /* an OpenEXR frame, the SPD procedure and false colour: the values themselves */
+        io->transfer = io->format == IMAGE_EXR || o->rs.spd || o->rs.debug != DEBUG_NONE
+                           ? IMAGE_LINEAR
+                           : IMAGE_SRGB;
+    const char *name = o->out ? o->out : "output";
+    char err[256];
+    if (render_output_check(io, err, sizeof err) < 0) {
+        fprintf(stderr, "rayfarm: %s: %s\n", name, err);
+        return -1;
+    }
+    if (io->format == IMAGE_EXR && !image_have_exr()) {
+        fprintf(stderr, "rayfarm: %s: OpenEXR support is not built in: install "
+                        "libopenexr-dev (make deps) and rebuild\n", name);
+        return -1;
+    }
+    return 0;
 }
 
 /* An integer option in lo..hi, and a finite number option, parsed by
@@ -78,7 +110,7 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     static const char *const with_value[] = {
         "-o", "--output", "--size", "--aa", "--aa-threshold", "--aa-depth", "--depth",
         "--cutoff", "--accel", "--texture-filter", "--debug", "--threads", "--workers",
-        "--band-rows", "--stats-json", NULL};
+        "--band-rows", "--stats-json", "--output-transfer", "--exr-pixel", NULL};
     const char *v = NULL;
     for (int k = 0; with_value[k]; k++) {
         if (strcmp(a, with_value[k]) == 0) {
@@ -157,6 +189,18 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     } else if (strcmp(a, "--debug") == 0) {
         if (render_debug_view_parse(v, &rs->debug)) {
             fprintf(stderr, "rayfarm: --debug: expected none, cost or normals, got '%s'\n", v);
+            return -1;
+        }
+    } else if (strcmp(a, "--output-transfer") == 0) {
+        enum image_transfer t;
+        if (render_transfer_parse(v, &t)) {
+            fprintf(stderr, "rayfarm: --output-transfer: expected srgb or linear, got '%s'\n", v);
+            return -1;
+        }
+        o->transfer = (int)t;
+    } else if (strcmp(a, "--exr-pixel") == 0) {
+        if (render_exr_pixel_parse(v, &o->exr_pixel)) {
+            fprintf(stderr, "rayfarm: --exr-pixel: expected half or float, got '%s'\n", v);
             return -1;
         }
     } else if (strcmp(a, "--threads") == 0) {

@@ -63,8 +63,7 @@ void png_start(png_buf_t *b, uint32_t w, uint32_t h, int depth, int ctype, int i
     png_chunk(b, "IHDR", ihdr, 13);
 }
 
-/* Appends raw as a zlib stream of stored deflate blocks (with its Adler-32). */
-static void zlib_stored(png_buf_t *z, const uint8_t *raw, size_t n)
+void png_zlib_stored(png_buf_t *z, const uint8_t *raw, size_t n)
 {
     const uint8_t hdr[2] = {0x78, 0x01};
     png_put(z, hdr, 2);
@@ -88,7 +87,7 @@ static void zlib_stored(png_buf_t *z, const uint8_t *raw, size_t n)
 void png_finish(png_buf_t *b, const uint8_t *raw, size_t n)
 {
     png_buf_t z = {0};
-    zlib_stored(&z, raw, n);
+    png_zlib_stored(&z, raw, n);
     png_chunk(b, "IDAT", z.p, z.n);
     png_chunk(b, "IEND", NULL, 0);
     free(z.p);
@@ -97,8 +96,17 @@ void png_finish(png_buf_t *b, const uint8_t *raw, size_t n)
 png_buf_t png_make(int w, int h, int ctype, int depth, const uint8_t *rows, size_t rowbytes,
                    const uint8_t *plte, int npal, const uint8_t *trns, int ntrns)
 {
+    return png_make_anc(w, h, ctype, depth, rows, rowbytes, plte, npal, trns, ntrns, NULL);
+}
+
+png_buf_t png_make_anc(int w, int h, int ctype, int depth, const uint8_t *rows,
+                       size_t rowbytes, const uint8_t *plte, int npal, const uint8_t *trns,
+                       int ntrns, const png_buf_t *anc)
+{
     png_buf_t b = {0}, raw = {0};
     png_start(&b, (uint32_t)w, (uint32_t)h, depth, ctype, 0);
+    if (anc && anc->n)
+        png_put(&b, anc->p, anc->n);
     if (npal)
         png_chunk(&b, "PLTE", plte, (size_t)npal * 3);
     if (ntrns)

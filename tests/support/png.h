@@ -27,6 +27,10 @@ void png_chunk(png_buf_t *b, const char *type, const uint8_t *data, size_t n);
  * (0 grey, 2 RGB, 3 palette, 4 grey + alpha, 6 RGBA), interlace (0 none,
  * 1 Adam7); the values are written as given, valid or not. */
 void png_start(png_buf_t *b, uint32_t w, uint32_t h, int depth, int ctype, int interlace);
+/* Appends raw as a zlib stream of stored deflate blocks, with its
+ * Adler-32 (what IDAT and a compressed iCCP profile hold). */
+void png_zlib_stored(png_buf_t *z, const uint8_t *raw, size_t n);
+
 /* Appends the image data and the end: an IDAT chunk holding raw (the
  * scanlines, each with its filter byte) as a zlib stream of stored deflate
  * blocks, then IEND. */
@@ -38,5 +42,11 @@ void png_finish(png_buf_t *b, const uint8_t *raw, size_t n);
  * are not 0. */
 png_buf_t png_make(int w, int h, int ctype, int depth, const uint8_t *rows, size_t rowbytes,
                    const uint8_t *plte, int npal, const uint8_t *trns, int ntrns);
+
+/* The same with anc (or NULL): whole ancillary chunks (png_chunk() into
+ * a buffer of their own) put right after IHDR. */
+png_buf_t png_make_anc(int w, int h, int ctype, int depth, const uint8_t *rows,
+                       size_t rowbytes, const uint8_t *plte, int npal, const uint8_t *trns,
+                       int ntrns, const png_buf_t *anc);
 
 #endif
