@@ -57,16 +57,7 @@ static int finish(const render_opts_t *o, image_opts_t io, const render_settings
     image_t *out = img;
     image_t *heat = NULL;
     if (rs->debug == DEBUG_COST) {
-        size_t n = (size_t)img->w * (size_t)img->h;
-        double *v = malloc(n * sizeof *v);
-        if (!v) {
-            fprintf(stderr, "rayfarm: out of memory\n");
-            return -1;
-        }
-        for (size_t i = 0; i < n; i++)
-            v[i] = img->rgb[i * 3];
-        heat = image_heatmap(v, img->w, img->h);
-        free(v);
+        heat = image_cost_view(img);
         if (!heat) {
             fprintf(stderr, "rayfarm: out of memory\n");
             return -1;

@@ -245,16 +245,7 @@ static int encode_image(master_t *m, const job_t *j, bool preview, uint8_t **out
     const image_t *img = j->img;
     image_t *heat = NULL;
     if (j->spec.rs.debug == DEBUG_COST) {
-        size_t n = (size_t)img->w * (size_t)img->h;
-        double *v = malloc(n * sizeof *v);
-        if (!v) {
-            snprintf(err, errlen, "out of memory");
-            return -1;
-        }
-        for (size_t i = 0; i < n; i++)
-            v[i] = img->rgb[i * 3];
-        heat = image_heatmap(v, img->w, img->h);
-        free(v);
+        heat = image_cost_view(img);
         if (!heat) {
             snprintf(err, errlen, "out of memory");
             return -1;

@@ -311,6 +311,19 @@ image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t err
 
 /* ---- heat map ----------------------------------------------------------- */
 
+image_t *image_cost_view(const image_t *img)
+{
+    size_t n = (size_t)img->w * (size_t)img->h;
+    double *v = malloc(n * sizeof *v);
+    if (!v)
+        return NULL;
+    for (size_t i = 0; i < n; i++)
+        v[i] = img->rgb[i * 3];
+    image_t *heat = image_heatmap(v, img->w, img->h);
+    free(v);
+    return heat;
+}
+
 image_t *image_heatmap(const double *v, int w, int h)
 {
     image_t *img = image_new(w, h);

@@ -121,4 +121,9 @@ image_t *image_decode_png(const uint8_t *data, size_t len, char *err, size_t err
  * black-blue-red-yellow-white ramp. */
 image_t *image_heatmap(const double *v, int w, int h);
 
+/* The picture of a DEBUG_COST render: the heat map of channel 0 of img
+ * (the tests per pixel), as `rayfarm render` and the master write it.
+ * NULL on OOM. */
+image_t *image_cost_view(const image_t *img);
+
 #endif
