@@ -87,6 +87,23 @@ $(BUILD)/tests/test_deploy_files: LDLIBS += -lyaml
 # the scheduler's unit tests link the master's scheduler module
 $(BUILD)/tests/test_sched: $(BUILD)/master/sched.o
 
+# ---- version: `PROG --version` and the worker's HELLO (common/farm/version.h)
+# VERSION is debian/changelog's; GIT_REV the tree's git revision (with
+# "-dirty" while tracked files have uncommitted changes); where there is no
+# git tree, give it: make GIT_REV=0123456789ab. version.o is rebuilt when
+# either changes (the stamp file holds both).
+VERSION := $(shell sed -n '1s/^[^(]*(\([^)]*\)).*/\1/p' debian/changelog 2>/dev/null)
+GIT_REV ?= $(shell r=$$(git rev-parse --short=12 HEAD 2>/dev/null) && { git diff --quiet HEAD 2>/dev/null || r=$$r-dirty; } && echo $$r)
+GIT_REV := $(GIT_REV)
+VERSION_STAMP := $(BUILD)/version.stamp
+$(BUILD)/common/farm/version.o: CFLAGS += -DRF_VERSION='"$(or $(VERSION),unknown)"' \
+                                          -DRF_GIT_REV='"$(or $(GIT_REV),unknown)"'
+$(BUILD)/common/farm/version.o: $(VERSION_STAMP)
+$(VERSION_STAMP): FORCE
+	@mkdir -p $(dir $@)
+	@echo '$(VERSION) $(GIT_REV)' | cmp -s - $@ 2>/dev/null || echo '$(VERSION) $(GIT_REV)' > $@
+.PHONY: FORCE
+
 # Debian packages: build (zmq, png, cjson, sodium), tests (cmocka),
 # tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
 DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
@@ -94,6 +111,42 @@ DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev liby
 deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)
+
+# ---- install: make install [PREFIX=/usr/local] [DESTDIR=STAGING] -----------
+# The three programs, their man pages, the systemd units (ExecStart pointed
+# at BINDIR), the example environment file and the example scenes; the
+# exact list is in docs/deploy.md ("make install") and tests/install.sh
+# checks it. debian/rules installs with PREFIX=/usr and Debian's unit dir.
+PREFIX ?= /usr/local
+BINDIR ?= $(PREFIX)/bin
+MANDIR ?= $(PREFIX)/share/man
+DATADIR ?= $(PREFIX)/share/rayfarm
+UNITDIR ?= $(PREFIX)/lib/systemd/system
+MAN_PAGES := docs/man/rayfarm.1 docs/man/rayfarm-master.1 docs/man/rayfarm-worker.1
+UNITS := scripts/systemd/rayfarm-master.service scripts/systemd/rayfarm-worker.service
+SCENE_FILES := $(filter-out %.py,$(wildcard scenes/*.* scenes/assets/*.*))
+.PHONY: install uninstall
+install: all
+	install -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(UNITDIR) \
+	    $(DESTDIR)$(DATADIR)/scenes/assets
+	install -m 755 $(PROGS) $(DESTDIR)$(BINDIR)/
+	for f in $(MAN_PAGES); do \
+	    sed '/^\.TH/s/"rayfarm [^"]*"/"rayfarm $(VERSION)"/' $$f > $(DESTDIR)$(MANDIR)/man1/$${f##*/} && \
+	    chmod 644 $(DESTDIR)$(MANDIR)/man1/$${f##*/} || exit 1; \
+	done
+	for f in $(UNITS); do \
+	    sed 's|/usr/local/bin/|$(BINDIR)/|g' $$f > $(DESTDIR)$(UNITDIR)/$${f##*/} && \
+	    chmod 644 $(DESTDIR)$(UNITDIR)/$${f##*/} || exit 1; \
+	done
+	install -m 644 scripts/systemd/rayfarm.env.example $(DESTDIR)$(DATADIR)/
+	install -m 644 $(filter-out scenes/assets/%,$(SCENE_FILES)) $(DESTDIR)$(DATADIR)/scenes/
+	install -m 644 $(filter scenes/assets/%,$(SCENE_FILES)) $(DESTDIR)$(DATADIR)/scenes/assets/
+
+uninstall:
+	rm -f $(addprefix $(DESTDIR)$(BINDIR)/,$(notdir $(PROGS))) \
+	    $(addprefix $(DESTDIR)$(MANDIR)/man1/,$(notdir $(MAN_PAGES))) \
+	    $(addprefix $(DESTDIR)$(UNITDIR)/,$(notdir $(UNITS)))
+	rm -rf $(DESTDIR)$(DATADIR)
 
 DEMO_FLAGS ?= --workers 2 --aa whitted --stats-json out/seed-stats.json
 # Optional, for `make bench` and `rayfarm bench accuracy`: the peers and plots.

@@ -6,11 +6,13 @@
  *   rayfarm status|wait|cancel|workers ...         talk to a master
  *   rayfarm bench extents|accuracy ...             measurements
  *   rayfarm keygen DIR                             CURVE key pair
+ *   rayfarm --version                              which build this is
  */
 #include <stdio.h>
 #include <string.h>
 
 #include "cli.h"
+#include "farm/version.h"
 
 typedef struct command {
     const char *name;
@@ -35,7 +37,8 @@ static void usage(FILE *f)
     fprintf(f, "usage: rayfarm COMMAND [ARGS...]\n\ncommands:\n");
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
         fprintf(f, "  %-8s %s\n", commands[i].name, commands[i].help);
-    fprintf(f, "\n`rayfarm COMMAND --help` shows the options of a command.\n");
+    fprintf(f, "\n`rayfarm COMMAND --help` shows the options of a command;\n"
+               "`rayfarm --version` the version, git revision, protocol and Embree.\n");
 }
 
 int main(int argc, char **argv)
@@ -47,6 +50,10 @@ int main(int argc, char **argv)
     if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 ||
         strcmp(argv[1], "help") == 0) {
         usage(stdout);
+        return 0;
+    }
+    if (strcmp(argv[1], "--version") == 0 || strcmp(argv[1], "version") == 0) {
+        version_print(stdout, "rayfarm");
         return 0;
     }
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)

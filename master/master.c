@@ -30,6 +30,7 @@
 #include "base/stats.h"
 #include "farm/net.h"
 #include "farm/proto.h"
+#include "farm/version.h"
 #include "render/report.h"
 #include "sched.h"
 
@@ -399,8 +400,13 @@ static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto
     w->last_seen = now;
     w->expiry = now + m->liveness * m->heartbeat_ms / 1000.0;
     m->workers[m->nworkers++] = w;
-    logf_(m, "worker %llu (%s) joined: %d threads, credit %d", (unsigned long long)w->id, w->name,
-          sched_worker_threads(w->sw), sched_worker_credit(w->sw));
+    const char *build = msg->hello.version[0] ? msg->hello.version : "of unknown build";
+    logf_(m, "worker %llu (%s) joined: %d threads, credit %d, rayfarm %s", (unsigned long long)w->id,
+          w->name, sched_worker_threads(w->sw), sched_worker_credit(w->sw), build);
+    if (!version_same_build(msg->hello.version))
+        logf_(m, "worker %llu is not this master's build (rayfarm %s): a farm's images are "
+                 "bit-identical only when every worker runs the same build",
+              (unsigned long long)w->id, version_build());
     proto_msg_t r;
     proto_msg_init(&r, PROTO_WELCOME);
     r.welcome.heartbeat_ms = m->heartbeat_ms;
@@ -1085,7 +1091,8 @@ static void usage(FILE *f)
                "  --max-msg BYTES        largest message accepted (%u)\n"
                "  --max-bundle BYTES     largest scene bundle a job may carry (%u)\n"
                "  --max-image PIXELS|WxH largest image a job may ask for (%u pixels)\n"
-               "  -q, --quiet            no log lines\n",
+               "  -q, --quiet            no log lines\n"
+               "  --version              version, git revision, protocol, Embree\n",
             PROTO_MAX_MSG, DEFAULT_MAX_BUNDLE, PROTO_MAX_PIXELS);
 }
 
@@ -1173,6 +1180,9 @@ int main(int argc, char **argv)
         bool has = i + 1 < argc;
         if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
             usage(stdout);
+            return 0;
+        } else if (strcmp(a, "--version") == 0) {
+            version_print(stdout, "rayfarm-master");
             return 0;
         } else if (strcmp(a, "-q") == 0 || strcmp(a, "--quiet") == 0) {
             m.quiet = true;

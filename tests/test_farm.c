@@ -35,6 +35,7 @@
 #include "farm/client.h"
 #include "farm/net.h"
 #include "farm/proto.h"
+#include "farm/version.h"
 #include "load/assets.h"
 #include "render/image.h"
 
@@ -803,6 +804,44 @@ static void test_render_workers_sigterm(void **state)
     assert_int_equal(count_entries(tmp), 0);
     struct stat sb;
     assert_true(stat(path_in(f, "never.png"), &sb) < 0);
+}
+
+/* (7b) the master logs each worker's build when it joins, and warns about
+ * a worker of another build (its bands may differ in the last bit); a real
+ * worker of this build names itself host:pid-suffix. */
+static void test_worker_build(void **state)
+{
+    farm_t *f = *state;
+    start_master(f, "200", NULL);
+    pid_t w = start_worker(f, "1");
+    (void)w;
+    char want[400];
+    snprintf(want, sizeof want, ", rayfarm %s", version_build());
+    wait_log(f, 0, want);
+    char *text = log_text(f, 0);
+    assert_non_null(text);
+    assert_null(strstr(text, "not this master's build"));
+    /* "worker 1 (HOST:PID-xxxx) joined": four hex digits after the pid */
+    const char *p = strstr(text, "worker 1 (");
+    assert_non_null(p);
+    p = strchr(p, ')');
+    assert_non_null(p);
+    assert_true(p - text > 6 && p[-5] == '-');
+    for (int i = 1; i <= 4; i++)
+        assert_non_null(strchr("0123456789abcdef", p[-i]));
+    free(text);
+
+    char err[256];
+    net_sock_t *s = net_dealer_connect(f->net, f->ep, 0, err, sizeof err);
+    assert_non_null(s);
+    uint8_t c_hello = PROTO_HELLO;
+    const char *js = "{\"threads\":1,\"name\":\"old\",\"version\":\"0.0.1 git 000000000000\"}";
+    const void *d[] = {"RAYFARM01", &c_hello, js};
+    size_t l[] = {9, 1, strlen(js)};
+    send_raw(f, s, 3, d, l);
+    wait_log(f, 0, "worker 2 (old) joined: 1 threads, credit 1, rayfarm 0.0.1 git 000000000000");
+    wait_log(f, 0, "worker 2 is not this master's build");
+    net_sock_destroy(&s);
 }
 
 /* (7) garbage leaves the master serving. */
@@ -2027,6 +2066,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_two_jobs, setup, teardown),
         cmocka_unit_test_setup_teardown(test_many_scenes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_version_mismatch, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_worker_build, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers_sigterm, setup, teardown),
         cmocka_unit_test_setup_teardown(test_garbage, setup, teardown),

@@ -90,6 +90,18 @@ static void test_hello_welcome(void **state)
     assert_int_equal(d.hello.threads, 12);
     assert_int_equal(d.hello.credit, 24);
     assert_string_equal(d.hello.name, m.hello.name);
+    assert_string_equal(d.hello.version, ""); /* not sent: the golden bytes below */
+    frames_release(&fr);
+
+    /* The worker's build, optional: a master of before it ignores it. */
+    snprintf(m.hello.version, sizeof m.hello.version, "0.1.0 git 0123456789ab");
+    assert_int_equal(roundtrip(&m, &fr, &d), PROTO_OK);
+    assert_string_equal(d.hello.version, "0.1.0 git 0123456789ab");
+    char js[256];
+    assert_true(fr.f[2].len < sizeof js);
+    memcpy(js, fr.f[2].data, fr.f[2].len);
+    js[fr.f[2].len] = 0;
+    assert_non_null(strstr(js, "\"version\":\"0.1.0 git 0123456789ab\""));
     frames_release(&fr);
 
     proto_msg_init(&m, PROTO_WELCOME);

@@ -31,10 +31,12 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "base/random.h"
 #include "base/stats.h"
 #include "farm/bundle.h"
 #include "farm/net.h"
 #include "farm/proto.h"
+#include "farm/version.h"
 #include "load/assets.h"
 #include "load/scene_load.h"
 #include "render/render.h"
@@ -95,6 +97,7 @@ typedef struct worker {
     bool null_render;             /* benchmark: black bands, no scene, no tracing */
     load_limits_t limits;         /* --max-prims, --max-texels: scenes over them fail */
     size_t max_msg;               /* --max-msg: largest message accepted */
+    char name[PROTO_MAX_TEXT + 1]; /* "host:pid-suffix" in HELLO (worker_name) */
 } worker_t;
 
 static volatile sig_atomic_t stop_flag;
@@ -665,9 +668,8 @@ static int session(conn_t *c, const char *endpoint, bool *was_welcomed)
     proto_msg_init(&h, PROTO_HELLO);
     h.hello.threads = w->nthreads;
     h.hello.credit = 2 * w->nthreads;
-    char host[64] = "?";
-    gethostname(host, sizeof host - 1);
-    snprintf(h.hello.name, sizeof h.hello.name, "%.60s:%ld", host, (long)getpid());
+    snprintf(h.hello.name, sizeof h.hello.name, "%s", w->name);
+    snprintf(h.hello.version, sizeof h.hello.version, "%s", version_build());
     send_msg(c, &h);
     double now = stats_now();
     c->expiry = now + c->liveness * c->heartbeat_ms / 1000.0;
@@ -729,6 +731,20 @@ static void sleep_ms(long ms)
         ;
 }
 
+/* The worker's name for the master's logs and `rayfarm workers`:
+ * "host:pid-suffix", the suffix 4 random hex digits, because containers
+ * on one host network share the host's name and may all have the same pid
+ * (pid namespaces: the first process of each container gets the same one). */
+static void worker_name(char *out, size_t len)
+{
+    char host[64] = "?";
+    char suffix[5];
+    gethostname(host, sizeof host - 1);
+    if (random_hex(suffix, 4) < 0)
+        snprintf(suffix, sizeof suffix, "%04x", (unsigned)(time(NULL) & 0xffff));
+    snprintf(out, len, "%.60s:%ld-%s", host, (long)getpid(), suffix);
+}
+
 static void usage(FILE *f)
 {
     fprintf(f, "usage: rayfarm-worker --master ENDPOINT [--threads N] [-q]\n"
@@ -740,7 +756,8 @@ static void usage(FILE *f)
                "  --max-texels N      refuse textures of more texels (67108864)\n"
                "  --max-msg BYTES     largest message accepted (%u)\n"
                "  --null-render       benchmark the master: return black bands at once\n"
-               "  -q, --quiet         no log lines\n",
+               "  -q, --quiet         no log lines\n"
+               "  --version           version, git revision, protocol, Embree\n",
             PROTO_MAX_MSG);
 }
 
@@ -758,6 +775,9 @@ int main(int argc, char **argv)
         bool has = i + 1 < argc;
         if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
             usage(stdout);
+            return 0;
+        } else if (strcmp(a, "--version") == 0) {
+            version_print(stdout, "rayfarm-worker");
             return 0;
         } else if (strcmp(a, "--master") == 0 && has) {
             endpoint = argv[++i];
@@ -829,6 +849,7 @@ int main(int argc, char **argv)
     w.null_render = null_render;
     w.limits = limits;
     w.max_msg = (size_t)max_msg;
+    worker_name(w.name, sizeof w.name);
     pthread_mutex_init(&w.mu, NULL);
     pthread_cond_init(&w.cv_task, NULL);
     pthread_cond_init(&w.cv_cache, NULL);

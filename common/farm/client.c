@@ -8,6 +8,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "base/random.h"
 #include "base/stats.h"
 #include "farm/bundle.h"
 #include "render/report.h"
@@ -177,17 +178,7 @@ int client_call(client_t *cl, const proto_msg_t *req, proto_msg_t *rep, frames_t
  * without one. */
 static void new_token(char out[PROTO_TOKEN_LEN + 1])
 {
-    uint8_t b[PROTO_TOKEN_LEN / 2];
-    out[0] = 0;
-    FILE *f = fopen("/dev/urandom", "rb");
-    if (!f)
-        return;
-    size_t n = fread(b, 1, sizeof b, f);
-    fclose(f);
-    if (n != sizeof b)
-        return;
-    for (size_t i = 0; i < sizeof b; i++)
-        snprintf(out + 2 * i, 3, "%02x", b[i]);
+    random_hex(out, PROTO_TOKEN_LEN);
 }
 
 int client_submit(client_t *cl, const proto_job_t *job, const assets_t *files, uint64_t *id,

@@ -325,6 +325,7 @@ static const field_t hello_fields[] = {
     /* absent: as many as threads (proto_decode) */
     NUM(proto_hello_t, "credit", F_INT, credit, 1, PROTO_MAX_CREDIT, 0),
     TEXT(proto_hello_t, "name", name, 0),
+    TEXT(proto_hello_t, "version", version, F_OMIT_EMPTY),
 };
 static const table_t hello_table = TABLE(hello_fields);
 

@@ -67,8 +67,9 @@
  *
  * Worker -> master
  *
- *  HELLO       [hdr][0x01][json {"threads":N,"credit":N,"name":S}]
+ *  HELLO       [hdr][0x01][json {"threads":N,"credit":N,"name":S,"version":S}]
  *              first message of a connection; the master answers WELCOME.
+ *              version (optional, logged by the master): the worker's build
  *  W_HEARTBEAT [hdr][0x02]
  *  GET_BUNDLE  [hdr][0x03][hash 32]           asks for a scene bundle
  *  RESULT      [hdr][0x04][head][pixels]
@@ -184,7 +185,8 @@ void proto_job_default(proto_job_t *j);
 typedef struct proto_hello {
     int threads;                      /* render threads, 1..PROTO_MAX_THREADS */
     int credit;                       /* bands it wants in flight, 1..PROTO_MAX_CREDIT */
-    char name[PROTO_MAX_TEXT + 1];    /* "host:pid", for logs and `rayfarm workers` */
+    char name[PROTO_MAX_TEXT + 1];    /* "host:pid-suffix", for logs and `rayfarm workers` */
+    char version[PROTO_MAX_TEXT + 1]; /* the worker's build (farm/version.h), "" if not sent */
 } proto_hello_t;
 
 typedef struct proto_welcome {
