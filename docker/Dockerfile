@@ -2,48 +2,68 @@
 #
 #   docker build -f docker/Dockerfile -t rayfarm .          (from the repository root)
 #   docker run --rm -e RAYFARM_MASTER=tcp://HOST:5555 rayfarm   (a worker, the default)
-#   docker run --rm -p 5555:5555 rayfarm rayfarm-master --bind 'tcp://*:5555'
+#   docker run --rm -p 5555:5555 rayfarm rayfarm-master --bind 'tcp://*:5555' --insecure
+#   docker run --rm rayfarm rayfarm --version               (which build: compare across hosts)
 #
-# The build stage does exactly what the README tells a person on a fresh
-# Debian machine: `make deps` (apt-get the libraries) and `make`. The
-# runtime stage has only the shared libraries the binaries link against,
-# and runs as the unprivileged user "rayfarm" (uid 10001).
-# docker/compose.yaml and docker/k8s/ use this image; docs/deploy.md.
+# The build stage makes the Debian package (debian/, dpkg-buildpackage, as
+# docs/deploy.md tells a person to); the runtime stage installs that
+# package, so it holds the binaries, man pages and example scenes
+# (/usr/share/rayfarm/scenes) and exactly the shared libraries the package
+# depends on, plus tini as PID 1. It runs as the unprivileged user
+# "rayfarm", uid and gid 10001 (docker/k8s/ runs pods as that uid).
+# GIT_REV: the revision `--version` reports (the build context has no
+# .git): docker build --build-arg GIT_REV=$(git rev-parse --short=12 HEAD).
+# DEBIAN: the base image (podman tests: a debootstrapped one, docs/deploy.md).
+# docker/compose.yaml and docker/k8s/ use this image.
 
 ARG DEBIAN=debian:12-slim
 
 FROM ${DEBIAN} AS build
+WORKDIR /src/rayfarm
+# The package's Build-Depends (debian/control), build-essential among them.
+COPY debian/control debian/control
 RUN apt-get update -qq \
- && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends gcc make libc6-dev \
+ && DEBIAN_FRONTEND=noninteractive apt-get build-dep -y -qq --no-install-recommends ./ \
  && rm -rf /var/lib/apt/lists/*
-WORKDIR /src
 COPY Makefile ./
+COPY debian debian
+COPY docs/man docs/man
+COPY scripts/systemd scripts/systemd
 COPY common common
 COPY cli cli
 COPY master master
 COPY worker worker
 COPY scenes scenes
-RUN make deps
-RUN make -j"$(nproc)"
-# Fail the build early if a binary does not start.
-RUN bin/rayfarm-master --help >/dev/null && bin/rayfarm-worker --help >/dev/null
+ARG GIT_REV=unknown
+RUN GIT_REV="$GIT_REV" DEB_BUILD_OPTIONS="parallel=$(nproc)" dpkg-buildpackage -us -uc -b \
+ && mv ../rayfarm_*.deb /rayfarm.deb
 
 FROM ${DEBIAN} AS runtime
-RUN apt-get update -qq \
- && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-        libzmq5 libsodium23 libpng16-16 libcjson1 tini \
- && rm -rf /var/lib/apt/lists/* \
- && groupadd --system --gid 10001 rayfarm \
+COPY --from=build /rayfarm.deb /tmp/rayfarm.deb
+# The user first, with a fixed uid: the package's postinst keeps an existing one.
+RUN groupadd --system --gid 10001 rayfarm \
  && useradd --system --uid 10001 --gid rayfarm --home-dir /var/lib/rayfarm --shell /usr/sbin/nologin rayfarm \
+ && apt-get update -qq \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends /tmp/rayfarm.deb tini \
+ && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /tmp/rayfarm.deb \
  && mkdir -p /var/lib/rayfarm /keys /work \
- && chown rayfarm:rayfarm /var/lib/rayfarm /keys /work
-COPY --from=build /src/bin/rayfarm /src/bin/rayfarm-master /src/bin/rayfarm-worker /usr/local/bin/
-COPY --from=build /src/scenes /usr/local/share/rayfarm/scenes
+ && chown rayfarm:rayfarm /var/lib/rayfarm /keys /work \
+ && rayfarm-master --help >/dev/null && rayfarm-worker --version && rayfarm --version
 # RAYFARM_KEYS: CURVE keys, mounted at /keys (compose volume "keys", k8s
 # Secret "rayfarm-keys"); takes effect once the master is started with --keys.
 ENV RAYFARM_KEYS=/keys
 EXPOSE 5555
 WORKDIR /work
 USER rayfarm:rayfarm
+# Healthy: a master that answers `rayfarm status` on port 5555 (with the
+# client pair of /keys when the master runs with --keys), a worker whose
+# process is alive (the master's `rayfarm workers` tells whether it joined:
+# docker/compose.yaml checks that). Docker's format: podman keeps it when
+# building with --format docker, and runs it with `podman healthcheck run`
+# (or its systemd timers).
+HEALTHCHECK --interval=15s --timeout=10s --start-period=10s --retries=3 CMD \
+    if grep -qsx rayfarm-master /proc/[0-9]*/comm; then \
+        rayfarm status --master tcp://127.0.0.1:5555 --timeout 5 >/dev/null; \
+    else grep -qsx rayfarm-worker /proc/[0-9]*/comm; fi
 ENTRYPOINT ["/usr/bin/tini", "--"]
 CMD ["rayfarm-worker"]

@@ -2,8 +2,11 @@
  * test_deploy_files.c - the deployment files say what docs/deploy.md says.
  *
  *  - docker/Dockerfile: a build stage that runs the README's own install and
- *    build commands (`make deps`, then `make`), a runtime stage that copies
- *    the binaries and runs as a non-root USER;
+ *    build commands (`make deps`, then `make`) and a runtime stage that
+ *    copies the binaries, or one that builds the Debian package as
+ *    docs/deploy.md says (`apt-get build-dep ./`, `dpkg-buildpackage`) and
+ *    a runtime stage that installs it; a HEALTHCHECK, a non-root USER
+ *    (tests/containers.sh builds and runs the image for real);
  *  - docker/compose.yaml (YAML, parsed with libyaml): services master and
  *    worker; the worker is scalable (no container_name, no fixed host port)
  *    and finds the master by service name on the master's bound port; both
@@ -475,13 +478,25 @@ static void test_dockerfile(void **state)
     free(mk);
     assert_true(ndirs >= 2);
 
+    /* Either the README's way (make deps, make; the runtime stage copies
+     * the binaries) or the package's (docs/deploy.md: apt-get build-dep
+     * ./, dpkg-buildpackage; the runtime stage installs the .deb). */
     int made = MAKE_NONE, order = 0;
     const char *final_user = NULL;
-    bool copies_bins = false, exposes = false, has_cmd = false;
+    bool copies_bins = false, exposes = false, has_cmd = false, healthcheck = false;
+    bool build_dep = false, builds_deb = false, copies_deb = false, installs_deb = false;
+    bool copies_debian = false;
     for (int i = 0; i < df.n; i++) {
         instr_t *in = &df.in[i];
-        if (in->stage == build && strcmp(in->op, "RUN") == 0)
+        if (in->stage == build && strcmp(in->op, "RUN") == 0) {
             made = make_commands(in->args, made, &order);
+            if (strstr(in->args, "apt-get build-dep") && strstr(in->args, "./"))
+                build_dep = true;
+            if (strstr(in->args, "dpkg-buildpackage") && build_dep)
+                builds_deb = true;
+        }
+        if (in->stage == build && strcmp(in->op, "COPY") == 0 && strncmp(in->args, "debian ", 7) == 0)
+            copies_debian = true;
         if (in->stage != final)
             continue;
         if (strcmp(in->op, "USER") == 0)
@@ -489,16 +504,36 @@ static void test_dockerfile(void **state)
         if (strcmp(in->op, "COPY") == 0 && strstr(in->args, "--from=") &&
             strstr(in->args, "rayfarm-master") && strstr(in->args, "rayfarm-worker"))
             copies_bins = true;
+        if (strcmp(in->op, "COPY") == 0 && strstr(in->args, "--from=") && strstr(in->args, ".deb"))
+            copies_deb = true;
+        if (strcmp(in->op, "RUN") == 0 && strstr(in->args, "apt-get install") &&
+            strstr(in->args, "rayfarm.deb") && copies_deb)
+            installs_deb = true;
         if (strcmp(in->op, "EXPOSE") == 0 && strstr(in->args, "5555"))
             exposes = true;
         if (strcmp(in->op, "CMD") == 0 || strcmp(in->op, "ENTRYPOINT") == 0)
             has_cmd = true;
+        if (strcmp(in->op, "HEALTHCHECK") == 0 && strncmp(in->args, "NONE", 4) != 0)
+            healthcheck = true;
     }
-    if (!(made & MAKE_DEPS))
-        fail_msg("%s: the build stage does not RUN `make deps`", DOCKERFILE);
-    if (!(made & MAKE_ALL))
-        fail_msg("%s: the build stage does not RUN `make`", DOCKERFILE);
-    assert_int_equal(order, 0); /* make deps before make */
+    if (builds_deb) {
+        if (!copies_debian)
+            fail_msg("%s: the build stage runs dpkg-buildpackage without COPY debian", DOCKERFILE);
+        if (!installs_deb)
+            fail_msg("%s: the package is built but the runtime stage does not install it",
+                     DOCKERFILE);
+    } else {
+        if (!(made & MAKE_DEPS))
+            fail_msg("%s: the build stage does not RUN `make deps` (nor build the package)",
+                     DOCKERFILE);
+        if (!(made & MAKE_ALL))
+            fail_msg("%s: the build stage does not RUN `make` (nor build the package)",
+                     DOCKERFILE);
+        assert_int_equal(order, 0); /* make deps before make */
+        assert_true(copies_bins);
+    }
+    if (!healthcheck)
+        fail_msg("%s: the runtime stage has no HEALTHCHECK", DOCKERFILE);
     if (!final_user)
         fail_msg("%s: the runtime stage has no USER", DOCKERFILE);
     char user[64];
@@ -506,7 +541,6 @@ static void test_dockerfile(void **state)
     user[strcspn(user, ": ")] = '\0';
     if (strcmp(user, "root") == 0 || strcmp(user, "0") == 0 || user[0] == '\0')
         fail_msg("%s: the runtime stage runs as root (USER %s)", DOCKERFILE, final_user);
-    assert_true(copies_bins);
     assert_true(exposes);
     assert_true(has_cmd);
     dockerfile_free(&df);
