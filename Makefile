@@ -108,9 +108,16 @@ $(VERSION_STAMP): FORCE
 # tools the tests and benchmarks call (valgrind, gnuplot, iproute2).
 DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
             valgrind iproute2
+# The deployment tests' tools (DEPLOY_TESTS below): podman and what it
+# needs here (runc, netavark and aardvark-dns for compose's service names),
+# podman-compose, debootstrap for the base image, Slurm and munge, and
+# Debian's packaging tools.
+DEPLOY_PKGS := podman runc netavark aardvark-dns podman-compose debootstrap iptables \
+               slurm-wlm munge dpkg-dev debhelper lintian
 deps:
 	apt-get update -qq
-	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS)
+	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DEB_PKGS) \
+	    $(DEPLOY_PKGS)
 
 # ---- install: make install [PREFIX=/usr/local] [DESTDIR=STAGING] -----------
 # The three programs, their man pages, the systemd units (ExecStart pointed
@@ -163,8 +170,19 @@ demo: all
 layers:
 	sh scripts/check-layers.sh
 
+# Deployment tests, shell scripts run by tests/run.sh like the test
+# programs (exit 77: skipped, where their tools are missing): make install,
+# a Slurm cluster, the container image with compose and kube play, the
+# Debian package. They test the shipped build, so they run in the plain
+# pass only, not again in the sanitizer pass of `make test`;
+# DEPLOY_TESTS= leaves them out of `make check`.
+DEPLOY_TESTS ?= tests/install.sh tests/slurm.sh tests/containers.sh tests/package.sh
+ifeq ($(SAN),1)
+  override DEPLOY_TESTS :=
+endif
+
 check: layers all $(TEST_BIN)
-	RAYFARM_BIN=$(BIN) sh tests/run.sh $(TEST_BIN)
+	RAYFARM_BIN=$(BIN) sh tests/run.sh $(TEST_BIN) $(DEPLOY_TESTS)
 
 test: check
 	$(MAKE) --no-print-directory SAN=1 BUILD=$(BUILD)/asan BIN=$(BUILD)/asan/bin check

@@ -12,7 +12,7 @@
 #   rayfarm submit --master tcp://NODE:5555 scene.json -o out.png
 # Workers use every CPU Slurm gives them on their node. The job ends at
 # its time limit or with scancel (exit status 0: that is how it stops); it
-# fails (1) when the master it starts exits or does not answer within 60 s.
+# fails (1) when the master it starts exits or does not answer in time.
 # The master re-queues the bands of workers that go away, so the
 # allocation can also be shrunk or resubmitted.
 # CURVE: put keys where every node reads them (`rayfarm keygen
@@ -25,7 +25,8 @@
 # then also decides the endpoint given to the workers (this node's name
 # for a wildcard address, the address itself otherwise; a port of * is the
 # one the master got);
-# RAYFARM_MASTER_ARGS, RAYFARM_WORKER_ARGS: more options for either.
+# RAYFARM_MASTER_ARGS, RAYFARM_WORKER_ARGS: more options for either;
+# RAYFARM_MASTER_WAIT: seconds the master may take to answer (60).
 #
 #SBATCH --job-name=rayfarm-workers
 #SBATCH --nodes=2
@@ -38,6 +39,7 @@ set -euo pipefail
 
 bin=${RAYFARM_BIN:+$RAYFARM_BIN/}
 port=${RAYFARM_PORT:-5555}
+wait_s=${RAYFARM_MASTER_WAIT:-60}
 master_pid=""
 srun_pid=""
 tmp=""
@@ -77,7 +79,8 @@ if [ -z "${RAYFARM_MASTER:-}" ]; then
     bound=""
     check=""
     ready=0
-    for _ in $(seq 1 60); do
+    deadline=$((SECONDS + wait_s))
+    while [ "$SECONDS" -lt "$deadline" ]; do
         kill -0 "$master_pid" 2>/dev/null || {
             echo "rayfarm: rayfarm-master exited (--bind $bind); see its messages above" >&2
             master_pid=""
@@ -104,7 +107,7 @@ if [ -z "${RAYFARM_MASTER:-}" ]; then
         sleep 1
     done
     if [ "$ready" != 1 ]; then
-        echo "rayfarm: rayfarm-master (--bind $bind) did not answer ${check:-on any endpoint} within 60 s" >&2
+        echo "rayfarm: rayfarm-master (--bind $bind) did not answer ${check:-on any endpoint} within $wait_s s" >&2
         exit 1
     fi
 fi
