@@ -109,10 +109,11 @@ $(VERSION_STAMP): FORCE
 DEB_PKGS := libzmq3-dev libsodium-dev libpng-dev libcjson-dev libcmocka-dev libyaml-dev \
             valgrind iproute2
 # The deployment tests' tools (DEPLOY_TESTS below): podman and what it
-# needs here (runc, netavark and aardvark-dns for compose's service names),
+# needs here (runc; netavark and aardvark-dns for compose's service names;
+# catatonit for the pods of kube play),
 # podman-compose, debootstrap for the base image, Slurm and munge, and
 # Debian's packaging tools.
-DEPLOY_PKGS := podman runc netavark aardvark-dns podman-compose debootstrap iptables \
+DEPLOY_PKGS := podman runc netavark aardvark-dns catatonit podman-compose debootstrap iptables \
                slurm-wlm munge dpkg-dev debhelper lintian
 deps:
 	apt-get update -qq
