@@ -42,16 +42,8 @@
 # RAYFARM_BIN: the host's binaries (default bin). Every wait is bounded.
 set -euo pipefail
 
-skip() {
-    echo "skipped: $*"
-    exit 77
-}
-fail() {
-    echo "FAIL: $*" >&2
-    exit 1
-}
-step() { echo "== containers: $* ($((SECONDS - t0)) s)"; }
-t0=$SECONDS
+test_name=containers
+. "$(dirname "$0")/support/lib.sh"
 
 [ "$(id -u)" = 0 ] || skip "not root: podman runs the test's containers as root"
 missing=""
@@ -117,16 +109,6 @@ cleanup() {
     rm -rf "$tmp"
 }
 trap cleanup EXIT
-
-wait_for() { # SECONDS DESCRIPTION COMMAND...
-    local limit=$1 what=$2
-    shift 2
-    local deadline=$((SECONDS + limit))
-    until "$@"; do
-        [ "$SECONDS" -lt "$deadline" ] || fail "$what: not within $limit s"
-        sleep 0.5
-    done
-}
 
 # ---- 1. the Debian 12 base image ----------------------------------------------
 . "$root/tests/support/debian-base.sh"

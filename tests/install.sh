@@ -18,10 +18,8 @@
 # `make install`, which builds them when needed); every wait is bounded.
 set -eu
 
-fail() {
-    echo "FAIL: $*" >&2
-    exit 1
-}
+test_name=install
+. "$(dirname "$0")/support/lib.sh"
 
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -107,12 +105,7 @@ scene=$p/share/rayfarm/scenes/seed.json
 "$p/bin/rayfarm-master" --bind "tcp://127.0.0.1:*" --endpoint-file "$tmp/endpoint" \
     >"$tmp/master.log" 2>&1 &
 master_pid=$!
-i=0
-until [ -s "$tmp/endpoint" ]; do
-    i=$((i + 1))
-    [ "$i" -le 100 ] || fail "the installed master wrote no endpoint: $(cat "$tmp/master.log")"
-    sleep 0.1
-done
+wait_for 10 "the installed master writing its endpoint" test -s "$tmp/endpoint"
 ep=$(cat "$tmp/endpoint")
 "$p/bin/rayfarm-worker" --master "$ep" --threads 1 >"$tmp/worker.log" 2>&1 &
 worker_pid=$!

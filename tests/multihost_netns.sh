@@ -235,13 +235,13 @@ W1PID=$(cat "$T/home/.rayfarm/worker-$NS_A.pid")
 W2PID=$(cat "$T/home/.rayfarm/worker-$NS_B.pid")
 [ -n "$W1PID" ] && [ -n "$W2PID" ] || fail "no worker pid files"
 
-# A worker's name on the master is HOST:PID.
-w1_line() { workers_out | grep ":$W1PID " | head -n 1; }
-w2_line() { workers_out | grep ":$W2PID " | head -n 1; }
+# A worker's name on the master is HOST:PID-SUFFIX (4 hex digits).
+w1_line() { workers_out | grep ":$W1PID-" | head -n 1; }
+w2_line() { workers_out | grep ":$W2PID-" | head -n 1; }
 # The BANDS column of a `rayfarm workers` line.
 bands_of() { echo "$1" | awk '{print $(NF-1)}'; }
-joins_of() { grep -c ":$1) joined" "$T/master.log"; }
-drops_of() { grep ":$1) " "$T/master.log" | grep -c "re-queued"; }
+joins_of() { grep -c ":$1-[0-9a-f]*) joined" "$T/master.log"; }
+drops_of() { grep ":$1-[0-9a-f]*) " "$T/master.log" | grep -c "re-queued"; }
 both_joined() {
     kill -0 "$W1PID" 2>/dev/null || fail "w1 exited"
     kill -0 "$W2PID" 2>/dev/null || fail "w2 exited"
@@ -281,7 +281,7 @@ st=$(job_state)
 # The master drops w1 after $LIVE silent heartbeats and re-queues its bands.
 w1_dropped() { [ "$(drops_of "$W1PID")" -gt "$drops0" ]; }
 until_ok 60 "the master to drop w1" w1_dropped
-say "master: $(grep ":$W1PID) " "$T/master.log" | grep "re-queued" | tail -n 1 | sed 's/^rayfarm-master: //')"
+say "master: $(grep ":$W1PID-[0-9a-f]*) " "$T/master.log" | grep "re-queued" | tail -n 1 | sed 's/^rayfarm-master: //')"
 
 # The job completes on w2 alone.
 submit_over() { ! kill -0 "$SPID" 2>/dev/null; }

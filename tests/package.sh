@@ -23,16 +23,8 @@
 # tree's own binaries (default bin). Every wait is bounded.
 set -euo pipefail
 
-skip() {
-    echo "skipped: $*"
-    exit 77
-}
-fail() {
-    echo "FAIL: $*" >&2
-    exit 1
-}
-step() { echo "== package: $* ($((SECONDS - t0)) s)"; }
-t0=$SECONDS
+test_name=package
+. "$(dirname "$0")/support/lib.sh"
 
 # lintian tags docs/deploy.md explains ("Package checks"); any other tag fails.
 allowed_tags="package-supports-alternative-init-but-no-init.d-script"
@@ -142,12 +134,7 @@ cmp "$tmp/ref.png" "$chroot_dir/tmp/render.png" ||
 # an installed master and worker (the chroot shares this machine's loopback)
 in_root rayfarm-master --bind 'tcp://127.0.0.1:*' --endpoint-file /tmp/endpoint >"$tmp/master.log" 2>&1 &
 pids+=($!)
-i=0
-until [ -s "$chroot_dir/tmp/endpoint" ]; do
-    i=$((i + 1))
-    [ "$i" -le 100 ] || fail "the installed master wrote no endpoint: $(cat "$tmp/master.log")"
-    sleep 0.1
-done
+wait_for 10 "the installed master writing its endpoint" test -s "$chroot_dir/tmp/endpoint"
 ep=$(cat "$chroot_dir/tmp/endpoint")
 in_root rayfarm-worker --master "$ep" --threads 2 >"$tmp/worker.log" 2>&1 &
 pids+=($!)

@@ -26,14 +26,8 @@
 # binaries (default bin). Every wait is bounded.
 set -euo pipefail
 
-skip() {
-    echo "skipped: $*"
-    exit 77
-}
-fail() {
-    echo "FAIL: $*" >&2
-    exit 1
-}
+test_name=slurm
+. "$(dirname "$0")/support/lib.sh"
 
 for t in munged munge slurmctld slurmd sbatch scontrol scancel sinfo; do
     command -v "$t" >/dev/null 2>&1 ||
@@ -103,16 +97,6 @@ free_port() {
             echo "$p"
             return
         }
-    done
-}
-
-wait_for() { # SECONDS DESCRIPTION COMMAND...
-    local limit=$1 what=$2
-    shift 2
-    local deadline=$((SECONDS + limit))
-    until "$@"; do
-        [ "$SECONDS" -lt "$deadline" ] || fail "$what: not within $limit s"
-        sleep 0.2
     done
 }
 

@@ -385,12 +385,13 @@ static long worker_bands(farm_t *f, pid_t pid, int *nworkers)
     client_close(&cl);
     if (rc < 0)
         fail_msg("%s", err);
+    /* a worker names itself HOST:PID-SUFFIX, SUFFIX 4 hex digits */
     char tail[32];
-    snprintf(tail, sizeof tail, ":%ld", (long)pid);
+    snprintf(tail, sizeof tail, ":%ld-", (long)pid);
     long bands = -1;
     for (size_t i = 0; i < n; i++) {
         size_t ln = strlen(w[i].name), lt = strlen(tail);
-        if (ln >= lt && strcmp(w[i].name + ln - lt, tail) == 0)
+        if (ln >= lt + 4 && strncmp(w[i].name + ln - lt - 4, tail, lt) == 0)
             bands = (long)w[i].bands_done;
     }
     free(w);
