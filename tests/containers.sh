@@ -55,12 +55,7 @@ for f in /usr/lib/podman/netavark /usr/lib/podman/aardvark-dns; do
 done
 [ -z "$missing" ] || skip "no$missing here (make deps installs them)"
 
-root=$(cd "$(dirname "$0")/.." && pwd)
-cd "$root"
-bin=$(cd "${RAYFARM_BIN:-bin}" && pwd)
-for p in rayfarm rayfarm-master rayfarm-worker; do
-    [ -x "$bin/$p" ] || fail "no $bin/$p: build first (make)"
-done
+enter_repo
 cache=${RAYFARM_CONTAINERS_CACHE:-$root/build/containers}
 mkdir -p "$cache/networks"
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/rayfarm-containers-test.XXXXXX")

@@ -36,10 +36,7 @@ for t in dpkg-buildpackage dh lintian debootstrap chroot; do
 done
 [ -z "$missing" ] || skip "no$missing here (make deps installs dpkg-dev, debhelper, lintian, debootstrap)"
 
-root=$(cd "$(dirname "$0")/.." && pwd)
-cd "$root"
-bin=$(cd "${RAYFARM_BIN:-bin}" && pwd)
-[ -x "$bin/rayfarm" ] || fail "no $bin/rayfarm: build first (make)"
+enter_repo
 cache=${RAYFARM_CONTAINERS_CACHE:-$root/build/containers}
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/rayfarm-package-test.XXXXXX")
 chroot_dir=$tmp/root

@@ -35,12 +35,7 @@ for t in munged munge slurmctld slurmd sbatch scontrol scancel sinfo; do
 done
 [ "$(id -u)" = 0 ] || skip "not root: slurmd must run as root to start jobs"
 
-root=$(cd "$(dirname "$0")/.." && pwd)
-cd "$root"
-bin=$(cd "${RAYFARM_BIN:-bin}" && pwd)
-for p in rayfarm rayfarm-master rayfarm-worker; do
-    [ -x "$bin/$p" ] || fail "no $bin/$p: build first (make)"
-done
+enter_repo
 sbatch_script=$root/scripts/slurm/rayfarm-workers.sbatch
 
 # munged checks that its socket directory is mode 755 and every parent

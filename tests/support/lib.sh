@@ -5,6 +5,7 @@
 #   skip WHY...                 print "skipped: WHY" and exit 77 (tests/run.sh)
 #   fail WHY...                 print "FAIL: WHY" on stderr and exit 1
 #   step WHAT...                print "== NAME: WHAT (N s)", seconds since sourcing
+#   enter_repo                  cd to the repository root; root, bin ($RAYFARM_BIN)
 #   wait_for SECONDS WHAT CMD...  run CMD every 0.2 s until it succeeds; after
 #                               SECONDS, fail with "WHAT: not within SECONDS s"
 
@@ -31,5 +32,17 @@ wait_for() {
     until "$@"; do
         [ "$(date +%s)" -lt "$deadline" ] || fail "$what: not within $limit s"
         sleep 0.2
+    done
+}
+
+# enter_repo: cd to the repository root (sets root) and set bin to the
+# absolute path of $RAYFARM_BIN (default bin); fails unless the three
+# programs are built there.
+enter_repo() {
+    root=$(cd "$(dirname "$0")/.." && pwd)
+    cd "$root"
+    bin=$(cd "${RAYFARM_BIN:-bin}" 2>/dev/null && pwd) || fail "no ${RAYFARM_BIN:-bin}/: build first (make)"
+    for p in rayfarm rayfarm-master rayfarm-worker; do
+        [ -x "$bin/$p" ] || fail "no $bin/$p: build first (make)"
     done
 }
