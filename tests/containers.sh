@@ -13,7 +13,9 @@
 #     image runs as uid 10001, `rayfarm-master --help` works in it,
 #     --version names this tree's revision, its HEALTHCHECK is kept and a
 #     master container started from it is healthy (`podman healthcheck
-#     run`). Its size is printed (docs/deploy.md quotes it).
+#     run`); two worker containers on the host network (same host name,
+#     same pid) join a master on loopback under different names. Its size
+#     is printed (docs/deploy.md quotes it).
 #  3. docker/compose.yaml, unchanged, with podman-compose (`up -d --scale
 #     worker=2`): the keygen service's CURVE keys, copied out of the
 #     master, let the host submit scenes/seed.json to the published port
@@ -94,6 +96,8 @@ cleanup() {
         echo "left $tmp and project $project running (KEEP)"
         return
     fi
+    podman rm -f "$project-hc" "$project-host1" "$project-host2" >/dev/null 2>&1
+    [ -z "${host_master:-}" ] || kill -TERM "$host_master" 2>/dev/null
     compose down -v >/dev/null 2>&1
     for f in "$tmp"/kube/worker.yaml "$tmp"/kube/master.yaml docker/k8s/secret.yaml; do
         [ -f "$f" ] && podman kube down "$f" >/dev/null 2>&1
@@ -144,6 +148,29 @@ healthy() { podman healthcheck run "$1" >/dev/null 2>&1; }
 wait_for 30 "the image's HEALTHCHECK passing for a master" healthy "$project-hc"
 podman rm -f "$project-hc" >/dev/null 2>&1
 echo "ok: image: uid 10001, rayfarm-master --help, --version $rev, HEALTHCHECK healthy"
+
+# Two worker containers on the host network share the host's name and
+# their pid (each the first process after tini): the random suffix keeps
+# their names apart.
+"$bin/rayfarm-master" --bind 'tcp://127.0.0.1:*' --endpoint-file "$tmp/host-ep" -q &
+host_master=$!
+wait_for 10 "a master on this host's loopback" test -s "$tmp/host-ep"
+host_ep=$(cat "$tmp/host-ep")
+for i in 1 2; do
+    podman run -d --name "$project-host$i" --network host "$image" \
+        rayfarm-worker --master "$host_ep" --threads 1 2>&1 | quiet >/dev/null
+done
+host_joined() { [ "$("$bin/rayfarm" workers --master "$host_ep" --timeout 5 | awk 'NR > 1' | wc -l)" -ge 2 ]; }
+wait_for 30 "2 host-network worker containers joined" host_joined
+host_names=$("$bin/rayfarm" workers --master "$host_ep" --timeout 5 | awk 'NR > 1 { print $2 }')
+podman rm -f "$project-host1" "$project-host2" >/dev/null 2>&1
+kill -TERM "$host_master"
+wait "$host_master" || true
+[ "$(printf '%s\n' "$host_names" | sort -u | wc -l)" = 2 ] ||
+    fail "two host-network workers have one name: $host_names"
+[ "$(printf '%s\n' "$host_names" | sed 's/-[0-9a-f]*$//' | sort -u | wc -l)" = 1 ] ||
+    echo "note: the host-network workers differ before their suffix too: $(echo $host_names)"
+echo "ok: two worker containers on the host network: $(echo $host_names)"
 
 # ---- 3. compose ----------------------------------------------------------------
 step "podman-compose up -d --scale worker=2"
