@@ -38,6 +38,43 @@ ARG GIT_REV=unknown
 RUN GIT_REV="$GIT_REV" DEB_BUILD_OPTIONS="parallel=$(nproc)" dpkg-buildpackage -us -uc -b \
  && mv ../rayfarm_*.deb /rayfarm.deb
 
+# A distroless-style image, built only on request (docker build --target
+# distroless): no Debian, only the three programs and the shared libraries
+# they load, tini, the example scenes, and a static busybox for the shell
+# and the few tools the compose commands and health checks use (sh, grep,
+# hostname, sleep). docs/deploy.md compares the two.
+FROM ${DEBIAN} AS distroless-files
+COPY --from=build /rayfarm.deb /tmp/rayfarm.deb
+RUN apt-get update -qq \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+        /tmp/rayfarm.deb tini busybox-static \
+ && mkdir -p /out/usr/bin /out/usr/lib /out/usr/lib64 /out/usr/share /out/etc /out/keys /out/work \
+        /out/var/lib/rayfarm /out/tmp \
+ && ln -s usr/bin /out/bin && ln -s usr/lib /out/lib && ln -s usr/lib64 /out/lib64 \
+ && cp /usr/bin/rayfarm /usr/bin/rayfarm-master /usr/bin/rayfarm-worker /usr/bin/tini /out/usr/bin/ \
+ && for f in $(ldd /usr/bin/rayfarm /usr/bin/rayfarm-master /usr/bin/rayfarm-worker /usr/bin/tini \
+               | awk '$2 == "=>" && $3 ~ /^\// { print $3 } $1 ~ /^\/.*ld-linux/ { print $1 }' | sort -u); do \
+        d=/out$(readlink -f "$(dirname "$f")"); mkdir -p "$d" && cp -L "$f" "$d/"; done \
+ && cp /bin/busybox /out/usr/bin/ \
+ && for t in sh grep hostname sleep cat ls id test [; do ln -s busybox "/out/usr/bin/$t"; done \
+ && cp -r /usr/share/rayfarm /out/usr/share/ \
+ && echo 'rayfarm:x:10001:10001:rayfarm:/var/lib/rayfarm:/usr/sbin/nologin' >/out/etc/passwd \
+ && echo 'rayfarm:x:10001:' >/out/etc/group \
+ && chown 10001:10001 /out/var/lib/rayfarm /out/keys /out/work && chmod 1777 /out/tmp
+
+FROM scratch AS distroless
+COPY --from=distroless-files /out/ /
+ENV PATH=/usr/bin RAYFARM_KEYS=/keys
+EXPOSE 5555
+WORKDIR /work
+USER rayfarm:rayfarm
+HEALTHCHECK --interval=15s --timeout=10s --start-period=10s --retries=3 CMD \
+    if grep -qsx rayfarm-master /proc/[0-9]*/comm; then \
+        rayfarm status --master tcp://127.0.0.1:5555 --timeout 5 >/dev/null; \
+    else grep -qsx rayfarm-worker /proc/[0-9]*/comm; fi
+ENTRYPOINT ["/usr/bin/tini", "--"]
+CMD ["rayfarm-worker"]
+
 FROM ${DEBIAN} AS runtime
 COPY --from=build /rayfarm.deb /tmp/rayfarm.deb
 # The user first, with a fixed uid: the package's postinst keeps an existing one.

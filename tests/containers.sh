@@ -15,7 +15,9 @@
 #     master container started from it is healthy (`podman healthcheck
 #     run`); two worker containers on the host network (same host name,
 #     same pid) join a master on loopback under different names. Its size
-#     is printed (docs/deploy.md quotes it).
+#     is printed (docs/deploy.md quotes it). The distroless-style target
+#     (--target distroless): under 30 MB, uid 10001, a worker from it
+#     renders the byte-identical PNG, its HEALTHCHECK passes.
 #  3. docker/compose.yaml, unchanged, with podman-compose (`up -d --scale
 #     worker=2`): the keygen service's CURVE keys, copied out of the
 #     master, let the host submit scenes/seed.json to the published port
@@ -166,11 +168,44 @@ host_names=$("$bin/rayfarm" workers --master "$host_ep" --timeout 5 | awk 'NR > 
 podman rm -f "$project-host1" "$project-host2" >/dev/null 2>&1
 kill -TERM "$host_master"
 wait "$host_master" || true
+host_master=""
 [ "$(printf '%s\n' "$host_names" | sort -u | wc -l)" = 2 ] ||
     fail "two host-network workers have one name: $host_names"
 [ "$(printf '%s\n' "$host_names" | sed 's/-[0-9a-f]*$//' | sort -u | wc -l)" = 1 ] ||
     echo "note: the host-network workers differ before their suffix too: $(echo $host_names)"
 echo "ok: two worker containers on the host network: $(echo $host_names)"
+
+# The distroless-style target: a tenth of the size, the same PNG.
+step "podman build --target distroless"
+dimage=localhost/rayfarm:distroless
+podman build --network host --format docker -f docker/Dockerfile --target distroless \
+    --build-arg DEBIAN="$base" --build-arg GIT_REV="$rev" -t "$dimage" . \
+    >"$tmp/build-distroless.log" 2>&1 || fail "podman build --target distroless: $(tail -n 20 "$tmp/build-distroless.log")"
+dsize=$(podman image inspect "$dimage" --format '{{.Size}}')
+echo "image $dimage: $((dsize / 1000000)) MB"
+[ "$dsize" -lt 30000000 ] || fail "the distroless image is $dsize bytes"
+drun() { podman run --rm --network none "$dimage" "$@" 2>&1 | quiet; }
+[ "$(drun id -u)" = 10001 ] || fail "the distroless image does not run as uid 10001"
+drun rayfarm-master --version | grep -qx "git revision $rev" || fail "rayfarm-master --version (distroless)"
+"$bin/rayfarm-master" --bind 'tcp://127.0.0.1:*' --endpoint-file "$tmp/host-ep2" -q &
+host_master=$!
+wait_for 10 "a master on this host's loopback" test -s "$tmp/host-ep2"
+host_ep=$(cat "$tmp/host-ep2")
+podman run -d --name "$project-host1" --network host "$dimage" \
+    rayfarm-worker --master "$host_ep" --threads 2 2>&1 | quiet >/dev/null
+podman run -d --name "$project-hc" --network none -e RAYFARM_INSECURE=1 "$dimage" \
+    rayfarm-master --bind 'tcp://*:5555' 2>&1 | quiet >/dev/null
+"$bin/rayfarm" submit --master "$host_ep" scenes/seed.json -o "$tmp/distroless.png" --size 160x120 -q \
+    --timeout 60 || fail "submit to a distroless worker"
+"$bin/rayfarm" render scenes/seed.json -o "$tmp/ref-small.png" --size 160x120 --threads 1 -q
+cmp "$tmp/ref-small.png" "$tmp/distroless.png" || fail "the distroless worker's PNG differs"
+wait_for 30 "the distroless image's HEALTHCHECK for a worker" healthy "$project-host1"
+wait_for 30 "the distroless image's HEALTHCHECK for a master" healthy "$project-hc"
+podman rm -f "$project-host1" "$project-hc" >/dev/null 2>&1
+kill -TERM "$host_master"
+wait "$host_master" || true
+host_master=""
+echo "ok: distroless image: $((dsize / 1000000)) MB, uid 10001, PNG byte-identical, HEALTHCHECK healthy"
 
 # ---- 3. compose ----------------------------------------------------------------
 step "podman-compose up -d --scale worker=2"
