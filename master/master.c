@@ -33,8 +33,9 @@
 #include "farm/bundle.h"
 #include "farm/net.h"
 #include "farm/proto.h"
-#include "render/image.h"
+#include "farm/version.h"
 #include "journal.h"
+#include "render/image.h"
 #include "sched.h"
 
 #define MAX_JOBS_KEPT 256     /* finished jobs kept for clients; oldest forgotten */
@@ -376,8 +377,15 @@ static void on_hello(master_t *m, const uint8_t *ident, size_t ilen, const proto
     w->last_seen = now;
     w->expiry = now + m->liveness * m->heartbeat_ms / 1000.0;
     m->workers[m->nworkers++] = w;
-    log_info(&m->log, "worker %llu (%s) joined: %d threads, credit %d", (unsigned long long)w->id,
-             w->name, sched_worker_threads(w->sw), sched_worker_credit(w->sw));
+    const char *build = msg->hello.version[0] ? msg->hello.version : "of unknown build";
+    log_info(&m->log, "worker %llu (%s) joined: %d threads, credit %d, rayfarm %s",
+             (unsigned long long)w->id, w->name, sched_worker_threads(w->sw),
+             sched_worker_credit(w->sw), build);
+    if (!version_same_build(msg->hello.version))
+        log_info(&m->log,
+                 "worker %llu is not this master's build (rayfarm %s): a farm's images are "
+                 "bit-identical only when every worker runs the same build",
+                 (unsigned long long)w->id, version_build());
     proto_msg_t r;
     proto_msg_init(&r, PROTO_WELCOME);
     r.welcome.heartbeat_ms = m->heartbeat_ms;
@@ -1055,7 +1063,8 @@ static void usage(FILE *f)
                "  --max-msg BYTES        largest message accepted (%u)\n"
                "  --max-bundle BYTES     largest scene bundle a job may carry (%u)\n"
                "  --max-image PIXELS|WxH largest image a job may ask for (%u pixels)\n"
-               "  -q, --quiet            no log lines\n",
+               "  -q, --quiet            no log lines\n"
+               "  --version              version, git revision, protocol, Embree\n",
             PROTO_MAX_MSG, DEFAULT_MAX_BUNDLE, PROTO_MAX_PIXELS);
 }
 
@@ -1136,6 +1145,9 @@ int main(int argc, char **argv)
         long long n;
         if (opt_flag(&o, "-h|--help")) {
             usage(stdout);
+            return 0;
+        } else if (opt_flag(&o, "--version")) {
+            version_print(stdout, "rayfarm-master");
             return 0;
         } else if (opt_flag(&o, "-q|--quiet")) {
             m.log.quiet = true;
