@@ -19,6 +19,7 @@
  */
 #include <math.h>
 #include <setjmp.h>
+#include <stdbool.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -157,9 +158,110 @@ static void test_spd_teapot(void **state)
     assert_true(c.eye_hits < c.primary); /* the background shows */
 }
 
+/* ---- inside surfaces of transmitters ---------------------------------------
+ *
+ * A glass sphere (T 0.5, Ks 0.5, ior 1.5, radius 1 at the origin) seen from
+ * (0, 0, 10) through a 1-degree field of view, 4 x 4 pixels: every eye ray
+ * hits it within 0.13 of its centre (incidence below 7.2 degrees), one
+ * light. Each eye ray that enters makes the same tree, whatever the pixel:
+ *
+ *   depth 1  outside hit P1 on the front cap; reflects (the reflected ray
+ *            leaves the convex sphere: background) and refracts inwards;
+ *   depth 2  inside hit P2 on the back cap; reflects inwards, refracts out
+ *            (background);
+ *   depth 3  inside hit P3 on the front cap, the same;
+ *   depth 4  inside hit P4 on the back cap, the same;
+ *   depth 5  inside hit P5 on the front cap: the depth limit, nothing is
+ *            spawned (2 rays counted in depth_limit).
+ *
+ * A ray inside a sphere meets every surface at the angle it entered at,
+ * below the critical angle, so there is no total internal reflection: 4
+ * reflection and 4 refraction rays per eye ray in both modes. The chords
+ * turn by 180 - 2 x (refraction angle <= 4.8) degrees, so the inside hits
+ * alternate between the caps (polar angles about 7, 178, 348, 159 and 329
+ * degrees from +z at the worst corner).
+ *
+ * Light at the eye, (0, 0, 10): a point p of the sphere faces it, with its
+ * normal turned towards the ray, outside where z > 0.1 and inside where
+ * z < 0.1 (dot(-p, L - p) > 0 <=> 10 z < 1). So P1 faces it (z > 0.99),
+ * P2 and P4 on the back cap face it, P3 and P5 on the front cap do not:
+ * 1 shadow ray per eye ray in normal mode (inside surfaces are not shaded),
+ * 3 under --spd.
+ *
+ * Light at the centre, (0, 0, 0): no outside surface faces it and every
+ * inside one does (cos = 1): 0 shadow rays in normal mode, 4 per eye ray
+ * (P2..P5) under --spd.
+ *
+ * Normal mode traces 4 x 4 = 16 eye rays (pixel centres), --spd 5 x 5 = 25
+ * (pixel corners). */
+static const char glass_nff[] =
+    "b 0 0 0\n"
+    "v\nfrom 0 0 10\nat 0 0 0\nup 0 1 0\nangle 1\nhither 1\nresolution 4 4\n"
+    "l %s\n"
+    "f 1 1 1 0.5 0.5 30 0.5 1.5\n"
+    "s 0 0 0 1\n";
+
+static void render_glass(const char *light, bool spd, counters_t *c)
+{
+    char text[512], err[512] = "";
+    snprintf(text, sizeof text, glass_nff, light);
+    scene_t *s = scene_load_nff("glass.nff", text, strlen(text), NULL, err, sizeof err);
+    if (!s)
+        fail_msg("%s", err);
+    accel_t *acc = NULL;
+    if (scene_commit(s, err, sizeof err) < 0 || !(acc = accel_build(s, ACCEL_BVH, err, sizeof err))) {
+        scene_destroy(&s);
+        fail_msg("glass.nff: %s", err);
+    }
+    render_settings_t rs;
+    render_settings_default(&rs);
+    rs.spd = spd;
+    assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+    assert_int_equal(rs.width, 4);
+    assert_int_equal(rs.max_depth, 5);
+    float rgb[4 * 4 * 3];
+    memset(c, 0, sizeof *c);
+    int rc = render_image(s, acc, &rs, 1, 0, rgb, c, NULL, NULL);
+    accel_destroy(&acc);
+    scene_destroy(&s);
+    assert_int_equal(rc, 0);
+}
+
+/* The tree above, the same in both modes apart from the shadow rays. */
+static void check_glass_tree(const counters_t *c, uint64_t eye)
+{
+    assert_int_equal(c->primary, eye);
+    assert_int_equal(c->eye_hits, eye);
+    assert_int_equal(c->reflected, 4 * eye);
+    assert_int_equal(c->refracted, 4 * eye);
+    assert_int_equal(c->tir, 0);
+    assert_int_equal(c->depth_limit, 2 * eye);
+}
+
+static void test_spd_glass_inside_surfaces(void **state)
+{
+    (void)state;
+    counters_t c;
+
+    render_glass("0 0 10", false, &c); /* normal mode: the outside hit only */
+    check_glass_tree(&c, 16);
+    assert_int_equal(c.shadow, 16);
+    render_glass("0 0 10", true, &c); /* --spd: P1, P2 and P4 */
+    check_glass_tree(&c, 25);
+    assert_int_equal(c.shadow, 75);
+
+    render_glass("0 0 0", false, &c); /* light inside: nothing faces it outside */
+    check_glass_tree(&c, 16);
+    assert_int_equal(c.shadow, 0);
+    render_glass("0 0 0", true, &c); /* --spd: every inside hit, P2..P5 */
+    check_glass_tree(&c, 25);
+    assert_int_equal(c.shadow, 100);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_spd_glass_inside_surfaces),
         cmocka_unit_test(test_spd_balls),
         cmocka_unit_test(test_spd_teapot),
     };

@@ -131,8 +131,10 @@ static vec3 shadow_origin(const scene_t *s, const hit_t *h, vec3 p, vec3 *perr, 
     return ps;
 }
 
-/* Local Phong terms at a surface seen from outside; shadow rays leave
- * from ps (p, or p lifted by shadow_origin), error bound ps_err. */
+/* Local Phong terms at a surface, n and ng_face turned towards the ray
+ * (seen from outside, or from inside a transmitter under the SPD
+ * procedure); shadow rays leave from ps (p, or p lifted by
+ * shadow_origin), error bound ps_err. */
 static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, vec3 ps_err,
                         const material_t *m, vec3 color, vec3 n, vec3 ng_face, vec3 wo)
 {
@@ -200,9 +202,12 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
     }
 
     /* What: local shading, except on the inside surface of a transparent
-     * object (light does not reach it directly). */
+     * object (light does not reach it directly). The SPD procedure shades
+     * every intersection, inside surfaces of transmitters included (its
+     * light-facing rule still applies, with the normal turned towards the
+     * ray): under rs->spd they get local terms and shadow rays too. */
     vec3 out = v3(0, 0, 0);
-    if (front || !transmits) {
+    if (front || !transmits || rs->spd) {
         vec3 ps_err = sf.perr;
         vec3 ps = s->effects.smooth && s->effects.shadows
                       ? shadow_origin(s, &h, sf.p, &ps_err, front ? 1.0 : -1.0)
