@@ -18,6 +18,7 @@ int cmd_cancel(int argc, char **argv);   /* cli/cmd_status.c */
 int cmd_workers(int argc, char **argv);  /* cli/cmd_status.c: the workers of a master */
 int cmd_keygen(int argc, char **argv);   /* cli/cmd_keygen.c: CURVE key pairs */
 int cmd_export(int argc, char **argv);   /* cli/cmd_export.c: scene as POV-Ray SDL */
+int cmd_spd(int argc, char **argv);      /* cli/cmd_spd.c: SPD scenes as NFF */
 
 /* Runs `render --workers N`: a local master and N worker processes through
  * the farm code; defined in cli/local_farm.c. opts are the render options

@@ -28,6 +28,7 @@ static const command_t commands[] = {
     {"bench", cmd_bench, "benchmarks: bench extents | bench accuracy SCENE"},
     {"keygen", cmd_keygen, "write a CURVE key pair into a directory"},
     {"export", cmd_export, "write the scene as POV-Ray 3.7 SDL (for benchmarks)"},
+    {"spd", cmd_spd, "write a scene of the SPD (Haines' benchmark databases) as NFF"},
 };
 
 static void usage(FILE *f)

@@ -16,6 +16,11 @@
  * published ones, docs/spd.md) are also held to a 3% regression guard
  * around the SPD Readme numbers. Dropping the light-facing rule (+23% /
  * +12% shadow rays) fails both.
+ *
+ * The SPD scenes that `rayfarm spd` generates (gears, mount, rings, tree)
+ * are held to the SPD Readme's table the same way, and a glass sphere with
+ * one light to exact counts of shadow rays at inside surfaces, which
+ * --spd shades and normal renders do not.
  */
 #include <math.h>
 #include <setjmp.h>
@@ -26,6 +31,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <signal.h>
+#include <unistd.h>
 
 #include <cmocka.h>
 
@@ -33,6 +40,9 @@
 #include "load/assets.h"
 #include "load/scene_load.h"
 #include "render/render.h"
+
+#include "support/files.h"
+#include "support/proc.h"
 
 #define SPD_DIR "../shared/spd"
 
@@ -76,11 +86,11 @@ static void guard(const char *scene, const char *what, uint64_t got, uint64_t wa
 }
 
 /* Loads, commits and renders one SPD scene; fills *c. */
-static void render_spd(const char *file, counters_t *c)
+static void render_spd_in(const char *dir, const char *file, counters_t *c)
 {
     char err[512] = "";
     assets_t assets;
-    assets_init_fs(&assets, SPD_DIR, 0);
+    assets_init_fs(&assets, dir, 0);
     double t0 = stats_now();
     scene_t *s = scene_load(file, &assets, NULL, err, sizeof err);
     if (!s) {
@@ -88,7 +98,7 @@ static void render_spd(const char *file, counters_t *c)
         fail_msg("%s", err);
     }
     double t1 = stats_now();
-    assert_true(s->spd_lights_default); /* both files give lights without colour */
+    assert_true(s->spd_lights_default); /* SPD files give lights without colour */
     accel_t *acc = NULL;
     if (scene_commit(s, err, sizeof err) < 0 || !(acc = accel_build(s, ACCEL_BVH, err, sizeof err))) {
         scene_destroy(&s);
@@ -123,6 +133,8 @@ static void render_spd(const char *file, counters_t *c)
     assert_true(sum > 0);
 }
 
+static void render_spd(const char *file, counters_t *c) { render_spd_in(SPD_DIR, file, c); }
+
 static void check_all(const spd_ref_t *ref, const counters_t *c)
 {
     /* 513 x 513 eye rays through the pixel corners, exactly */
@@ -156,6 +168,68 @@ static void test_spd_teapot(void **state)
     render_spd(spd_teapot.file, &c);
     check_all(&spd_teapot, &c);
     assert_true(c.eye_hits < c.primary); /* the background shows */
+}
+
+/* ---- the generated scenes -----------------------------------------------------
+ *
+ * `rayfarm spd NAME` (cli/cmd_spd.c) at the SPD's default size factors,
+ * against the SPD Readme's table: gears and mount have transmitters, and
+ * their shadow counts include the rays from inside surfaces (without them:
+ * -26% and -49%). GOLEM's shadow counts of the glass scenes are lower
+ * than the Readme's (2088012 and 361037) and are not used; its eye hits and
+ * secondary rays are. The Readme's gears refraction count is 3.2% above
+ * ours (ours plus the total internal reflections, 11562, would be 2.4%
+ * above it): within the SPD's 10%, outside the 3% guard, which is kept
+ * for eye hits, reflection and shadow rays. */
+typedef struct gen_ref {
+    const char *name;
+    uint64_t eye_hits, reflected, refracted, shadow; /* SPD Readme */
+    uint64_t golem_eye_hits, golem_secondary;        /* GOLEM 1999 */
+} gen_ref_t;
+
+static const gen_ref_t gen_refs[] = {
+    {"gears", 245086, 304643, 207564, 2246955, 245332, 494338},
+    {"mount", 173125, 354769, 354769, 412922, 173685, 710436},
+    {"rings", 263169, 315236, 0, 1085002, 263169, 312879},
+    {"tree", 169836, 0, 0, 1097419, 169907, 0},
+};
+
+static const char *rayfarm_bin(void)
+{
+    static char path[512];
+    const char *d = getenv("RAYFARM_BIN");
+    snprintf(path, sizeof path, "%s/rayfarm", d && d[0] ? d : "bin");
+    return path;
+}
+
+static void test_spd_generated(void **state)
+{
+    (void)state;
+    char dir[] = "/tmp/rf-spd-XXXXXX";
+    if (access(rayfarm_bin(), X_OK) != 0)
+        fail_msg("%s not found (set RAYFARM_BIN)", rayfarm_bin());
+    assert_non_null(mkdtemp(dir));
+    for (size_t i = 0; i < sizeof gen_refs / sizeof gen_refs[0]; i++) {
+        const gen_ref_t *g = &gen_refs[i];
+        char file[64], path[128];
+        snprintf(file, sizeof file, "%s.nff", g->name);
+        snprintf(path, sizeof path, "%s/%s", dir, file);
+        const char *argv[] = {rayfarm_bin(), "spd", g->name, "-o", path, NULL};
+        assert_int_equal(proc_reap(proc_spawn(argv, NULL, NULL, SIGKILL), 120), 0);
+        counters_t c;
+        render_spd_in(dir, file, &c);
+        assert_int_equal(c.primary, 513u * 513u);
+        check(file, "eye rays hitting", c.eye_hits, g->eye_hits);
+        check(file, "reflection rays", c.reflected, g->reflected);
+        check(file, "refraction rays", c.refracted, g->refracted);
+        check(file, "shadow rays", c.shadow, g->shadow);
+        check(file, "GOLEM eye hits", c.eye_hits, g->golem_eye_hits);
+        check(file, "GOLEM secondary rays", c.reflected + c.refracted, g->golem_secondary);
+        guard(file, "eye rays hitting", c.eye_hits, g->eye_hits);
+        guard(file, "reflection rays", c.reflected, g->reflected);
+        guard(file, "shadow rays", c.shadow, g->shadow);
+    }
+    remove_tree(dir);
 }
 
 /* ---- inside surfaces of transmitters ---------------------------------------
@@ -264,6 +338,7 @@ int main(void)
         cmocka_unit_test(test_spd_glass_inside_surfaces),
         cmocka_unit_test(test_spd_balls),
         cmocka_unit_test(test_spd_teapot),
+        cmocka_unit_test(test_spd_generated),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
