@@ -2,10 +2,14 @@
 # make bench: the benchmark set. Prints, per scene, load / build / render
 # time, rays per second, peak memory, and POV-Ray's time on the same scene
 # (exported with `rayfarm export`) when povray is installed; then the
-# seed's bounding-volume table, thread scaling, and the farm's overhead.
+# seed's bounding-volume table, thread scaling, and the farm's overhead;
+# first of all the whole process as a user waits for it, rayfarm against
+# POV-Ray, on the seed scene and every SPD scene (balls and teapot from
+# ../shared/spd, the others made by `rayfarm spd`).
 # Writes docs/performance.md. Timings are measurements, never assertions.
 #
 #   sh tests/bench.sh [BIN]      BENCH_SIZE=WxH (default 1024x1024)
+#                                BENCH_WHOLE_REPS=N (default 3, at least 3)
 set -u
 BIN=${1:-bin}
 SIZE=${BENCH_SIZE:-1024x1024}
@@ -121,6 +125,103 @@ bench() {
     echo "  rays by kind: $(tail -n 1 "$KINDS")"
 }
 
+# ---- the whole process, against POV-Ray -----------------------------------
+#
+# What a user waits for: the wall time of the whole command, process
+# start-up, load, build, render and the PNG encode, as a user runs it,
+#   rayfarm render X -o X.png --size $SIZE --threads 2 --output-transfer linear
+# (with --stats-json, for its own load + build + render, and stderr, its
+# summary line, to a file) beside POV-Ray on the same scene (`rayfarm export`, which writes the same
+# camera, lights, materials and primitives),
+#   povray +IX.pov +OX.png +W.. +H.. -A +WT2 -D File_Gamma=1.0
+# and the CPU time (user + sys) of each. The two alternate, WREPS times,
+# and each column is the median of its runs.
+WREPS=${BENCH_WHOLE_REPS:-3}
+[ "$WREPS" -lt 3 ] && WREPS=3
+GEN="$OUT/spd"
+mkdir -p "$GEN"
+GEN_SCENES="gears mount rings shells tree"
+for g in $GEN_SCENES; do
+    "$RF" spd "$g" -o "$GEN/$g.nff" || echo "bench: rayfarm spd $g failed" >&2
+done
+
+median() { # median of the numbers on stdin, one a line
+    sort -g | awk '{a[NR] = $1} END {if (NR == 0) print "-"; else if (NR % 2) printf "%.3f", a[(NR + 1) / 2]; else printf "%.3f", (a[NR / 2] + a[NR / 2 + 1]) / 2}'
+}
+
+# timed TAG CMD...: runs CMD, appends its wall seconds to $OUT/TAG.wall and
+# its user + sys seconds to $OUT/TAG.cpu (when GNU time is there); its
+# status. (sh has no local variables: these names are timed's own.)
+timed() {
+    tm_tag=$1; shift
+    rm -f "$OUT/$tm_tag.try"
+    tm_t0=$(now)
+    ${TIMEF:+$TIMEF -f "%U %S" -o "$OUT/$tm_tag.try"} "$@"
+    tm_st=$?
+    tm_t1=$(now)
+    awk "BEGIN{printf \"%.3f\\n\", $tm_t1 - $tm_t0}" >> "$OUT/$tm_tag.wall"
+    [ -s "$OUT/$tm_tag.try" ] && awk '{printf "%.3f\n", $1 + $2}' "$OUT/$tm_tag.try" >> "$OUT/$tm_tag.cpu"
+    return $tm_st
+}
+
+WHOLE="$OUT/whole.md"
+printf '| scene | primitives | rayfarm wall s | POV-Ray wall s | wall / POV wall | rayfarm CPU s | POV-Ray CPU s | CPU / POV CPU | in-process s (load + build + render) | start-up + PNG s |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n' > "$WHOLE"
+
+# whole NAME SCENE: one row of the whole-process table
+whole() {
+    name=$1; scene=$2
+    [ -f "$scene" ] || return
+    tag="whole-$name"
+    rm -f "$OUT/$tag.wall" "$OUT/$tag.cpu" "$OUT/$tag-pov.wall" "$OUT/$tag-pov.cpu" "$OUT/$tag.inproc"
+    w=${SIZE%x*}; h=${SIZE#*x}
+    povok=""
+    if command -v povray >/dev/null 2>&1 && [ -z "${BENCH_NO_POV:-}" ] &&
+        "$RF" export "$scene" -o "$OUT/$tag.pov" --size "$SIZE" 2>/dev/null; then
+        povok=1
+    fi
+    rep=0
+    while [ "$rep" -lt "$WREPS" ]; do
+        rep=$((rep + 1))
+        if ! timed "$tag" "$RF" render "$scene" -o "$OUT/$tag.png" --size "$SIZE" --threads 2 \
+            --output-transfer linear --stats-json "$OUT/$tag.json" 2>"$OUT/$tag.log"; then
+            echo "bench: $name failed" >&2
+            return
+        fi
+        wall_of "$OUT/$tag.json" >> "$OUT/$tag.inproc"
+        echo >> "$OUT/$tag.inproc"
+        if [ -n "$povok" ]; then
+            timed "$tag-pov" povray +I"$OUT/$tag.pov" +O"$OUT/$tag-pov.png" +W"$w" +H"$h" -A +WT2 -D \
+                File_Gamma=1.0 >"$OUT/$tag-pov.log" 2>&1
+        fi
+    done
+    rw=$(median < "$OUT/$tag.wall")
+    rc=$([ -s "$OUT/$tag.cpu" ] && median < "$OUT/$tag.cpu" || echo "-")
+    ip=$(median < "$OUT/$tag.inproc")
+    pw="-"; pc="-"; wr="-"; cr="-"
+    if [ -n "$povok" ]; then
+        pw=$(median < "$OUT/$tag-pov.wall")
+        [ -s "$OUT/$tag-pov.cpu" ] && pc=$(median < "$OUT/$tag-pov.cpu")
+        wr=$(awk "BEGIN{printf \"%.3f\", $rw / $pw}")
+        [ "$rc" != "-" ] && [ "$pc" != "-" ] && cr=$(awk "BEGIN{printf \"%.3f\", $rc / $pc}")
+    fi
+    json="$OUT/$tag.json"
+    prims=$(awk "BEGIN{print $(num "$json" triangles) + $(num "$json" spheres) + $(num "$json" cones)}")
+    rest=$(awk "BEGIN{printf \"%.3f\", $rw - $ip}")
+    printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" "$prims" "$rw" "$pw" "$wr" \
+        "$rc" "$pc" "$cr" "$ip" "$rest" >> "$WHOLE"
+    tail -n 1 "$WHOLE"
+}
+
+LOADW=$(cut -d' ' -f1-3 /proc/loadavg)
+echo "== whole process against POV-Ray at $SIZE, 2 threads, median of $WREPS alternating runs (load average $LOADW)"
+whole seed scenes/seed.json
+whole spd-balls "$SPD/balls.nff"
+whole spd-teapot "$SPD/teapot-s12.nff"
+for g in $GEN_SCENES; do
+    whole "spd-$g" "$GEN/$g.nff"
+done
+LOADW1=$(cut -d' ' -f1-3 /proc/loadavg)
+
 LOAD0=$(cut -d' ' -f1-3 /proc/loadavg)
 echo "== rayfarm benchmarks at $SIZE ($(nproc) cores, load average $LOAD0)"
 bench seed scenes/seed.json --size "$SIZE"
@@ -140,7 +241,8 @@ fi
 echo "== primary rays (rayfarm bench rays, 1 thread, best of 7)"
 RAYS="$OUT/rays.txt"
 : > "$RAYS"
-for sc in "$SPD/teapot-s12.nff" "$SPD/balls.nff" scenes/seed.json scenes/teapot-1m.json; do
+for sc in "$SPD/teapot-s12.nff" "$SPD/balls.nff" scenes/seed.json scenes/teapot-1m.json \
+    $(for g in $GEN_SCENES; do echo "$GEN/$g.nff"; done); do
     [ -f "$sc" ] || continue
     "$RF" bench rays "$sc" --size "$SIZE" --reps 7 | tee -a "$RAYS"
 done
@@ -187,6 +289,30 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     echo "seconds of each other, but a loaded machine hurts 2-thread runs most; the CPU"
     echo "columns, user + sys seconds of the whole process, depend least on the load)."
     echo
+    echo "## The whole process, against POV-Ray"
+    echo
+    echo "What a user waits for: the wall time of the whole command as a user runs it,"
+    echo "\`rayfarm render X -o X.png --size $SIZE --threads 2 --output-transfer linear\`"
+    echo "(process start-up, load, build, render and the PNG encode), beside"
+    echo "\`povray +W${SIZE%x*} +H${SIZE#*x} -A +WT2 -D File_Gamma=1.0\` on the same scene exported by"
+    echo "\`rayfarm export\`, and the CPU time (user + sys) of each; the two alternate,"
+    echo "$WREPS runs each, and every column is the median of its runs. The SPD scenes"
+    echo "other than balls and teapot are made by \`rayfarm spd NAME\` at the SPD's"
+    echo "default size factors (docs/spd.md); all render in normal mode, as POV-Ray"
+    echo "does (pixel centres, no anti-aliasing). \"in-process\" is rayfarm's own load +"
+    echo "build + render (--stats-json), the rest is process start-up, the scene's"
+    echo "checks and the PNG encode. Load average at the start of this table: $LOADW,"
+    echo "at its end: $LOADW1."
+    echo
+    cat "$WHOLE"
+    echo
+    awk -F'|' 'NR > 2 && $6 + 0 > 0 {n++; if ($6 + 0 <= 0.20) ok++; if (max == "" || $6 + 0 > max) {max = $6 + 0; worst = $2; gsub(/^ +| +$/, "", worst)}}
+        END {if (n) printf "Wall / POV wall at most 0.20 (the bar of issue 16) on %d of %d scenes; the largest ratio, %.3f, on %s.\n", ok, n, max, worst}' "$WHOLE"
+    echo
+    echo "## Load, build and render"
+    echo
+    echo "Each side the fastest of $REPS runs here (in-process times: load + build + render)."
+    echo
     cat "$TABLE"
     echo
     [ -n "$scal" ] && echo "Thread scaling on the SPD teapot: $scal." && echo
@@ -210,6 +336,14 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
     if [ -z "$embree" ]; then
         echo "This rayfarm was built without Embree (install libembree-dev and rebuild)."
     fi
+    echo
+    echo "| scene | native BVH M rays/s | bare rtcIntersect1 M rays/s | native / bare Embree | same primitive hit |"
+    echo "|---|---:|---:|---:|---:|"
+    awk '/^bench rays /{sc=$3; sub(/:$/,"",sc); n = split(sc, part, "/"); sc = part[n]}
+        /native bvh :/{nat=$4} /same primitive hit/{same=$(NF-2)} /^  embree bare:/{bare=$3}
+        /native \/ embree bare:/{printf "| %s | %s | %s | %s | %s |\n", sc, nat, bare, $5, same}' "$RAYS"
+    echo
+    echo "In full:"
     echo
     echo '```'
     cat "$RAYS"
