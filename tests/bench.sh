@@ -212,7 +212,8 @@ whole() {
     tail -n 1 "$WHOLE"
 }
 
-LOADW=$(cut -d' ' -f1-3 /proc/loadavg)
+LOAD0=$(cut -d' ' -f1-3 /proc/loadavg)
+LOADW=$LOAD0
 echo "== whole process against POV-Ray at $SIZE, 2 threads, median of $WREPS alternating runs (load average $LOADW)"
 whole seed scenes/seed.json
 whole spd-balls "$SPD/balls.nff"
@@ -222,8 +223,7 @@ for g in $GEN_SCENES; do
 done
 LOADW1=$(cut -d' ' -f1-3 /proc/loadavg)
 
-LOAD0=$(cut -d' ' -f1-3 /proc/loadavg)
-echo "== rayfarm benchmarks at $SIZE ($(nproc) cores, load average $LOAD0)"
+echo "== rayfarm benchmarks at $SIZE ($(nproc) cores, load average $LOADW1)"
 bench seed scenes/seed.json --size "$SIZE"
 [ -f "$SPD/balls.nff" ] && bench spd-balls "$SPD/balls.nff" --size "$SIZE"
 [ -f "$SPD/teapot-s12.nff" ] && bench spd-teapot "$SPD/teapot-s12.nff" --size "$SIZE"
@@ -337,7 +337,7 @@ cpu=$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')
         echo "This rayfarm was built without Embree (install libembree-dev and rebuild)."
     fi
     echo
-    echo "| scene | native BVH M rays/s | bare rtcIntersect1 M rays/s | native / bare Embree | same primitive hit |"
+    echo "| scene | native BVH M rays/s | bare rtcIntersect1 M rays/s | native / bare Embree | same primitive hit as Embree |"
     echo "|---|---:|---:|---:|---:|"
     awk '/^bench rays /{sc=$3; sub(/:$/,"",sc); n = split(sc, part, "/"); sc = part[n]}
         /native bvh :/{nat=$4} /same primitive hit/{same=$(NF-2)} /^  embree bare:/{bare=$3}
