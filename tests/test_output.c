@@ -42,22 +42,9 @@ static void skip_without_exr(void)
         skip_test("built without OpenEXR (install libopenexr-dev and rebuild)");
 }
 
-static const char *bin(void)
-{
-    static char path[512];
-    const char *d = getenv("RAYFARM_BIN");
-    snprintf(path, sizeof path, "%s/rayfarm", d && d[0] ? d : "bin");
-    return path;
-}
+static const char *bin(void) { return test_bin("rayfarm"); }
 
-static const char *in_tmp(const char *name)
-{
-    static char paths[8][160];
-    static int k;
-    char *p = paths[k++ % 8];
-    snprintf(p, sizeof paths[0], "%s/%s", tmpdir, name);
-    return p;
-}
+static const char *in_tmp(const char *name) { return path_in(tmpdir, name); }
 
 /* Runs `rayfarm render SCENE -o out --size SIZE -q args...` (NULL ends
  * args); its exit status (-1 when it outlived RENDER_TIMEOUT_S). */

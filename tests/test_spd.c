@@ -41,6 +41,7 @@
 #include "load/scene_load.h"
 #include "render/render.h"
 
+#include "support/commit.h"
 #include "support/files.h"
 #include "support/proc.h"
 
@@ -85,6 +86,18 @@ static void guard(const char *scene, const char *what, uint64_t got, uint64_t wa
                  scene, what, (unsigned long long)got, (unsigned long long)want);
 }
 
+/* The default settings, with or without the SPD procedure, resolved for s:
+ * the scene's size, depth 5 (neither file sets one). */
+static void resolve_settings(render_settings_t *rs, const scene_t *s, bool spd)
+{
+    char err[512] = "";
+    render_settings_default(rs);
+    rs->spd = spd;
+    if (render_settings_resolve(rs, s, err, sizeof err) < 0)
+        fail_msg("%s", err);
+    assert_int_equal(rs->max_depth, 5);
+}
+
 /* Loads, commits and renders one SPD scene; fills *c. */
 static void render_spd_in(const char *dir, const char *file, counters_t *c)
 {
@@ -108,12 +121,9 @@ static void render_spd_in(const char *dir, const char *file, counters_t *c)
     double t2 = stats_now();
 
     render_settings_t rs;
-    render_settings_default(&rs);
-    rs.spd = true;
-    assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+    resolve_settings(&rs, s, true);
     assert_int_equal(rs.width, 512);
     assert_int_equal(rs.height, 512);
-    assert_int_equal(rs.max_depth, 5);
     float *rgb = calloc((size_t)rs.width * (size_t)rs.height * 3, sizeof *rgb);
     assert_non_null(rgb);
     memset(c, 0, sizeof *c);
@@ -194,27 +204,19 @@ static const gen_ref_t gen_refs[] = {
     {"tree", 169836, 0, 0, 1097419, 169907, 0},
 };
 
-static const char *rayfarm_bin(void)
-{
-    static char path[512];
-    const char *d = getenv("RAYFARM_BIN");
-    snprintf(path, sizeof path, "%s/rayfarm", d && d[0] ? d : "bin");
-    return path;
-}
-
 static void test_spd_generated(void **state)
 {
     (void)state;
     char dir[] = "/tmp/rf-spd-XXXXXX";
-    if (access(rayfarm_bin(), X_OK) != 0)
-        fail_msg("%s not found (set RAYFARM_BIN)", rayfarm_bin());
+    if (access(test_bin("rayfarm"), X_OK) != 0)
+        fail_msg("%s not found (set RAYFARM_BIN)", test_bin("rayfarm"));
     assert_non_null(mkdtemp(dir));
     for (size_t i = 0; i < sizeof gen_refs / sizeof gen_refs[0]; i++) {
         const gen_ref_t *g = &gen_refs[i];
         char file[64], path[128];
         snprintf(file, sizeof file, "%s.nff", g->name);
         snprintf(path, sizeof path, "%s/%s", dir, file);
-        const char *argv[] = {rayfarm_bin(), "spd", g->name, "-o", path, NULL};
+        const char *argv[] = {test_bin("rayfarm"), "spd", g->name, "-o", path, NULL};
         assert_int_equal(proc_reap(proc_spawn(argv, NULL, NULL, SIGKILL), 120), 0);
         counters_t c;
         render_spd_in(dir, file, &c);
@@ -282,17 +284,10 @@ static void render_glass(const char *light, bool spd, counters_t *c)
     scene_t *s = scene_load_nff("glass.nff", text, strlen(text), NULL, err, sizeof err);
     if (!s)
         fail_msg("%s", err);
-    accel_t *acc = NULL;
-    if (scene_commit(s, err, sizeof err) < 0 || !(acc = accel_build(s, ACCEL_BVH, err, sizeof err))) {
-        scene_destroy(&s);
-        fail_msg("glass.nff: %s", err);
-    }
+    accel_t *acc = test_commit(s, ACCEL_BVH);
     render_settings_t rs;
-    render_settings_default(&rs);
-    rs.spd = spd;
-    assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+    resolve_settings(&rs, s, spd);
     assert_int_equal(rs.width, 4);
-    assert_int_equal(rs.max_depth, 5);
     float rgb[4 * 4 * 3];
     memset(c, 0, sizeof *c);
     int rc = render_image(s, acc, &rs, 1, 0, rgb, c, NULL, NULL);

@@ -29,6 +29,7 @@
 #include "load/scene_load.h"
 #include "render/render.h"
 
+#include "support/commit.h"
 #include "support/files.h"
 #include "support/proc.h"
 
@@ -36,28 +37,13 @@
 
 static char tmpdir[64];
 
-static const char *bin(void)
-{
-    static char path[512];
-    const char *d = getenv("RAYFARM_BIN");
-    snprintf(path, sizeof path, "%s/rayfarm", d && d[0] ? d : "bin");
-    return path;
-}
-
-static const char *in_tmp(const char *name)
-{
-    static char paths[8][160];
-    static int k;
-    char *p = paths[k++ % 8];
-    snprintf(p, sizeof paths[0], "%s/%s", tmpdir, name);
-    return p;
-}
+static const char *in_tmp(const char *name) { return path_in(tmpdir, name); }
 
 /* `rayfarm spd NAME [SIZE] -o out` (size NULL: the default), stderr to
  * errfile (NULL: inherited); the exit status. */
 static int spd(const char *name, const char *size, const char *out, const char *errfile)
 {
-    const char *argv[8] = {bin(), "spd", name};
+    const char *argv[8] = {test_bin("rayfarm"), "spd", name};
     int n = 3;
     if (size)
         argv[n++] = size;
@@ -147,11 +133,7 @@ static void check_case(const gen_case_t *g)
     assert_int_equal(count_glass(s), g->glass);
     assert_int_equal(s->camera.width, 512);
 
-    accel_t *acc = NULL;
-    if (scene_commit(s, err, sizeof err) < 0 || !(acc = accel_build(s, ACCEL_BVH, err, sizeof err))) {
-        scene_destroy(&s);
-        fail_msg("%s: %s", file, err);
-    }
+    accel_t *acc = test_commit(s, ACCEL_BVH);
     render_settings_t rs;
     render_settings_default(&rs);
     rs.spd = true;
@@ -192,7 +174,7 @@ static void test_balls_is_published_file(void **state)
     assert_memory_equal(ours, published, len);
     free(published);
 
-    const char *argv[] = {bin(), "spd", "balls", NULL};
+    const char *argv[] = {test_bin("rayfarm"), "spd", "balls", NULL};
     const char *piped = in_tmp("balls-stdout.nff");
     assert_int_equal(proc_reap(proc_spawn(argv, piped, NULL, SIGKILL), GEN_TIMEOUT_S), 0);
     char *text = slurp_or_fail(piped, &plen);
@@ -239,12 +221,12 @@ static void test_bad_arguments(void **state)
 static int setup(void **state)
 {
     (void)state;
-    if (access(bin(), X_OK) != 0) {
-        fprintf(stderr, "%s not found (set RAYFARM_BIN)\n", bin());
-        return -1;
-    }
     snprintf(tmpdir, sizeof tmpdir, "/tmp/rf-spdgen-XXXXXX");
-    return mkdtemp(tmpdir) ? 0 : -1;
+    if (access(test_bin("rayfarm"), X_OK) == 0 && mkdtemp(tmpdir))
+        return 0;
+    fprintf(stderr, "%s not found (set RAYFARM_BIN), or no temporary directory\n",
+            test_bin("rayfarm"));
+    return -1;
 }
 
 static int teardown(void **state)

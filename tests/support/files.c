@@ -73,6 +73,15 @@ void write_file(const char *path, const void *data, size_t len)
     assert_int_equal(fclose(f), 0);
 }
 
+const char *path_in(const char *dir, const char *name)
+{
+    static char paths[8][512];
+    static int k;
+    char *p = paths[k++ % 8];
+    snprintf(p, sizeof paths[0], "%s/%s", dir, name);
+    return p;
+}
+
 int count_entries(const char *dir)
 {
     DIR *d = opendir(dir);

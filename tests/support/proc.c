@@ -14,6 +14,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -21,6 +22,14 @@
 #include <unistd.h>
 
 #include "base/stats.h"
+
+const char *test_bin(const char *prog)
+{
+    static char path[512];
+    const char *d = getenv("RAYFARM_BIN");
+    snprintf(path, sizeof path, "%s/%s", d && d[0] ? d : "bin", prog);
+    return path;
+}
 
 void sleep_ms(long ms)
 {

@@ -11,6 +11,11 @@
 
 #include <sys/types.h>
 
+/* The path of the program prog under test: "$RAYFARM_BIN/prog", or
+ * "bin/prog" when RAYFARM_BIN is unset or empty. In a static buffer, valid
+ * until the next call. */
+const char *test_bin(const char *prog);
+
 /* Sleeps ms milliseconds (less when a signal arrives). */
 void sleep_ms(long ms);
 
