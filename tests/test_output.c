@@ -44,7 +44,7 @@ static void skip_without_exr(void)
 
 static const char *bin(void) { return test_bin("rayfarm"); }
 
-static const char *in_tmp(const char *name) { return path_in(tmpdir, name); }
+static const char *in_tmp(const char *name) { return path_under(tmpdir, name); }
 
 /* Runs `rayfarm render SCENE -o out --size SIZE -q args...` (NULL ends
  * args); its exit status (-1 when it outlived RENDER_TIMEOUT_S). */

@@ -37,7 +37,7 @@
 
 static char tmpdir[64];
 
-static const char *in_tmp(const char *name) { return path_in(tmpdir, name); }
+static const char *in_tmp(const char *name) { return path_under(tmpdir, name); }
 
 /* `rayfarm spd NAME [SIZE] -o out` (size NULL: the default), stderr to
  * errfile (NULL: inherited); the exit status. */

@@ -73,7 +73,7 @@ void write_file(const char *path, const void *data, size_t len)
     assert_int_equal(fclose(f), 0);
 }
 
-const char *path_in(const char *dir, const char *name)
+const char *path_under(const char *dir, const char *name)
 {
     static char paths[8][512];
     static int k;

@@ -23,7 +23,7 @@ void write_file(const char *path, const void *data, size_t len);
 
 /* "dir/name" in one of 8 static buffers used in turn: valid until the
  * eighth call after this one (copy a path that must live longer). */
-const char *path_in(const char *dir, const char *name);
+const char *path_under(const char *dir, const char *name);
 
 /* Entries of dir other than "." and ".."; -1 when it cannot be opened. */
 int count_entries(const char *dir);
