@@ -13,9 +13,11 @@
 const char render_opts_usage[] =
     "  -o, --output FILE      output PNG (required)\n"
     "  --size WxH             image size (default: the scene's)\n"
-    "  --aa none|whitted|grid:N  anti-aliasing (default none)\n"
+    "  --aa none|whitted|grid:N|adaptive  anti-aliasing (default none)\n"
     "  --aa-threshold T       whitted: subdivide where corners differ by more (0.1)\n"
     "  --aa-depth D           whitted: maximum subdivision depth (2)\n"
+    "  --aa-tolerance E       adaptive: refine each pixel until its estimated error\n"
+    "                         is below E, in units of full white (0.02)\n"
     "  --depth N              maximum trace depth, eye ray = 1 (scene's, else 5)\n"
     "  --cutoff W             do not trace rays whose weight is below W (0 = off)\n"
     "  --spd                  the SPD testing procedure (pixel corners, depth 5, ...)\n"
@@ -84,7 +86,7 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
 {
     const char *a = argv[*i];
     static const char *const with_value[] = {
-        "-o", "--output", "--size", "--aa", "--aa-threshold", "--aa-depth", "--depth",
+        "-o", "--output", "--size", "--aa", "--aa-threshold", "--aa-depth", "--aa-tolerance", "--depth",
         "--cutoff", "--accel", "--texture-filter", "--debug", "--threads", "--workers",
         "--band-rows", "--stats-json", NULL};
     const char *v = NULL;
@@ -128,12 +130,16 @@ int render_opts_parse_one(render_opts_t *o, int argc, char **argv, int *i)
     } else if (strcmp(a, "--aa") == 0) {
         if (render_parse_aa(rs, v)) {
             fprintf(stderr,
-                    "rayfarm: --aa: expected none, whitted or grid:N (N 1..%d), got '%s'\n",
+                    "rayfarm: --aa: expected none, whitted, grid:N (N 1..%d) or adaptive, got "
+                    "'%s'\n",
                     RENDER_MAX_AA_GRID, v);
             return -1;
         }
     } else if (strcmp(a, "--aa-threshold") == 0) {
         if (parse_number(a, v, &rs->aa_threshold) || check_setting(a, rs, RENDER_F_AA_THRESHOLD))
+            return -1;
+    } else if (strcmp(a, "--aa-tolerance") == 0) {
+        if (parse_number(a, v, &rs->aa_tolerance) || check_setting(a, rs, RENDER_F_AA_TOLERANCE))
             return -1;
     } else if (strcmp(a, "--aa-depth") == 0) {
         if (parse_int(a, v, INT_MIN, INT_MAX, &rs->aa_depth) ||

@@ -45,6 +45,7 @@ static void assert_job_equal(const proto_job_t *a, const proto_job_t *b)
     assert_int_equal(a->priority, b->priority);
     assert_string_equal(a->scene, b->scene);
     assert_string_equal(a->token, b->token);
+    assert_true(a->rs.aa_tolerance == b->rs.aa_tolerance);
 }
 
 static proto_job_t sample_job(void)
@@ -57,6 +58,7 @@ static proto_job_t sample_job(void)
     j.rs.aa_grid = 5;
     j.rs.aa_threshold = 0.1 + 1e-17; /* needs 17 digits to survive */
     j.rs.aa_depth = 3;
+    j.rs.aa_tolerance = 1.0 / 64;
     j.rs.max_depth = 7;
     j.rs.cutoff = 1.0 / 3.0;
     j.rs.spd = true;
@@ -733,12 +735,13 @@ static const char golden_job[] =
     "\"aa_threshold\":0.10000000000000002,\"aa_depth\":3,\"max_depth\":7,"
     "\"cutoff\":0.33333333333333331,\"spd\":true,\"tex_filter\":1,\"debug\":\"normals\","
     "\"accel\":\"spheres\",\"bits\":16,\"band_rows\":13,\"priority\":-7,"
-    "\"scene\":\"dir/scene.json\",\"token\":\"0123456789abcdef0123456789abcdef\"}";
+    "\"scene\":\"dir/scene.json\",\"token\":\"0123456789abcdef0123456789abcdef\","
+    "\"aa_tolerance\":0.015625}";
 static const char golden_job_default[] =
     "{\"width\":320,\"height\":240,\"aa\":\"none\",\"aa_grid\":4,"
     "\"aa_threshold\":0.10000000000000001,\"aa_depth\":2,\"max_depth\":5,\"cutoff\":0,"
     "\"spd\":false,\"tex_filter\":-1,\"debug\":\"none\",\"accel\":\"bvh\",\"bits\":8,"
-    "\"band_rows\":0,\"priority\":0,\"scene\":\"a.json\"}";
+    "\"band_rows\":0,\"priority\":0,\"scene\":\"a.json\",\"aa_tolerance\":0.02}";
 static const char golden_reply[] =
     "{\"ok\":true,\"error\":\"\",\"job\":2,\"jobs\":[{\"counters\":{\"primary\":123456789012,"
     "\"eye_hits\":0,\"shadow\":0,\"reflected\":0,\"refracted\":0,\"samples\":0,\"cutoff\":0,"
@@ -907,6 +910,10 @@ static void test_refusals_name_the_field(void **state)
          "aa_threshold -0.5: must be a number in [0, 1e+30]"},
         {PROTO_SUBMIT, JOB_ "\"aa_threshold\":2e30}", "aa_threshold 2e+30"},
         {PROTO_SUBMIT, JOB_ "\"aa_threshold\":\"x\"}", "aa_threshold: expected a number"},
+        {PROTO_SUBMIT, JOB_ "\"aa_tolerance\":1.5}",
+         "aa_tolerance 1.5: must be a number in [0, 1]"},
+        {PROTO_SUBMIT, JOB_ "\"aa_tolerance\":-0.01}", "aa_tolerance -0.01"},
+        {PROTO_SUBMIT, JOB_ "\"aa\":\"Adaptive\"}", "aa: unknown value \"Adaptive\""},
         {PROTO_SUBMIT, JOB_ "\"aa_depth\":7}", "aa_depth 7: must be 0..6"},
         {PROTO_SUBMIT, JOB_ "\"aa_depth\":-1}", "aa_depth -1: must be 0..6"},
         {PROTO_SUBMIT, JOB_ "\"max_depth\":65}", "max_depth 65: must be 1..64"},
@@ -994,6 +1001,10 @@ static void test_refusals_name_the_field(void **state)
                        "\"bits\":16,\"band_rows\":2048,\"priority\":-1000}"},
         {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa\":\"\","
                        "\"debug\":\"\"}"}, /* "": the default */
+        {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa\":\"adaptive\","
+                       "\"aa_tolerance\":0}"},
+        {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa\":\"adaptive\","
+                       "\"aa_tolerance\":1}"},
         {PROTO_SUBMIT, "{\"width\":1,\"height\":1,\"scene\":\"a.json\",\"aa_depth\":0,"
                        "\"max_depth\":1,\"cutoff\":0,\"tex_filter\":1,\"priority\":1000,"
                        "\"token\":\"0123456789abcdef0123456789abcdef\"}"},

@@ -77,6 +77,8 @@ static void test_ranges(void **state)
          RENDER_MAX_AA_THRESHOLD, -1e-300, 1.0000001e30, "aa_threshold"},
         {RENDER_F_CUTOFF, offsetof(render_settings_t, cutoff), true, 0, RENDER_MAX_CUTOFF, -1e-9,
          1.000001, "cutoff"},
+        {RENDER_F_AA_TOLERANCE, offsetof(render_settings_t, aa_tolerance), true, 0,
+         RENDER_MAX_AA_TOLERANCE, -1e-9, 1.000001, "aa_tolerance"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         double vals[4] = {cases[i].lo, cases[i].hi, cases[i].below, cases[i].above};
@@ -111,8 +113,12 @@ static void test_ranges(void **state)
     rs.aa_threshold = NAN;
     expect(&rs, L, false, "aa_threshold nan");
     rs = resolved();
-    rs.aa = (enum aa_mode)3;
-    expect(&rs, L, false, "aa mode 3: must be 0..2");
+    rs = resolved();
+    rs.aa_tolerance = NAN;
+    expect(&rs, L, false, "aa_tolerance nan");
+    rs = resolved();
+    rs.aa = (enum aa_mode)4;
+    expect(&rs, L, false, "aa mode 4: must be 0..3");
 }
 
 static void test_size_and_who_asks(void **state)
@@ -199,7 +205,7 @@ static void test_resolve(void **state)
 static void test_names(void **state)
 {
     (void)state;
-    for (int m = AA_NONE; m <= AA_GRID; m++) {
+    for (int m = AA_NONE; m <= AA_ADAPTIVE; m++) {
         enum aa_mode back = (enum aa_mode)-1;
         assert_string_not_equal(render_aa_mode_name((enum aa_mode)m), "?");
         assert_int_equal(render_aa_mode_parse(render_aa_mode_name((enum aa_mode)m), &back), 0);
@@ -236,10 +242,14 @@ static void test_parse_aa(void **state)
     assert_int_equal(rs.aa_grid, 16);
     assert_int_equal(render_parse_aa(&rs, "grid:1"), 0);
     assert_int_equal(rs.aa_grid, 1);
+    assert_int_equal(render_parse_aa(&rs, "adaptive"), 0);
+    assert_int_equal(rs.aa, AA_ADAPTIVE);
+    assert_int_equal(rs.aa_grid, 1); /* its knob is the tolerance, not the grid */
     assert_int_equal(render_parse_aa(&rs, "none"), 0);
     assert_int_equal(rs.aa, AA_NONE);
     static const char *const bad[] = {"grid", "grid:", "grid:0", "grid:17", "grid:x", "grid:4x",
-                                      "grid:99999999999", "grid:-4", "Whitted", "", "cost"};
+                                      "grid:99999999999", "grid:-4", "Whitted", "", "cost",
+                                      "adaptive:4", "Adaptive"};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         render_settings_t before = rs;
         if (render_parse_aa(&rs, bad[i]) != -1)

@@ -317,6 +317,8 @@ static const field_t job_fields[] = {
     NUM(proto_job_t, "priority", F_INT, priority, -PROTO_MAX_PRIORITY, PROTO_MAX_PRIORITY, 0),
     TEXT(proto_job_t, "scene", scene, F_REQUIRED),
     TEXT(proto_job_t, "token", token, F_OMIT_EMPTY),
+    /* added with the adaptive sampler: last, so that the fields before keep their bytes */
+    NUM(proto_job_t, "aa_tolerance", F_EXACT, rs.aa_tolerance, -DBL_MAX, DBL_MAX, 0),
 };
 static const table_t job_table = TABLE(job_fields);
 

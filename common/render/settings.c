@@ -22,6 +22,7 @@ void render_settings_default(render_settings_t *rs)
     rs->aa_grid = 4;
     rs->aa_threshold = 0.1;
     rs->aa_depth = 2;
+    rs->aa_tolerance = 0.02;
     rs->max_depth = 0;
     rs->cutoff = 0;
     rs->tex_filter = -1;
@@ -49,6 +50,8 @@ static const struct range {
                             RENDER_MAX_DEPTH},
     [RENDER_F_CUTOFF] = {"cutoff", offsetof(render_settings_t, cutoff), true, 0,
                          RENDER_MAX_CUTOFF},
+    [RENDER_F_AA_TOLERANCE] = {"aa_tolerance", offsetof(render_settings_t, aa_tolerance), true, 0,
+                               RENDER_MAX_AA_TOLERANCE},
     /* -1 = each texture's own filter, else enum tex_filter */
     [RENDER_F_TEX_FILTER] = {"tex_filter", offsetof(render_settings_t, tex_filter), false, -1,
                              TEX_NEAREST},
@@ -92,10 +95,10 @@ int render_settings_check_field(const render_settings_t *rs, enum render_field f
         return -1;
     }
     case RENDER_F_AA:
-        if ((int)rs->aa >= AA_NONE && (int)rs->aa <= AA_GRID)
+        if ((int)rs->aa >= AA_NONE && (int)rs->aa <= AA_ADAPTIVE)
             return 0;
-        err_set(err, errlen, "aa mode %d: must be %d..%d (none, whitted, grid)", (int)rs->aa,
-               AA_NONE, AA_GRID);
+        err_set(err, errlen, "aa mode %d: must be %d..%d (none, whitted, grid, adaptive)",
+               (int)rs->aa, AA_NONE, AA_ADAPTIVE);
         return -1;
     case RENDER_F_DEBUG:
         if ((int)rs->debug >= DEBUG_NONE && (int)rs->debug <= (int)lim->max_debug)
@@ -109,6 +112,7 @@ int render_settings_check_field(const render_settings_t *rs, enum render_field f
     case RENDER_F_MAX_DEPTH:
     case RENDER_F_CUTOFF:
     case RENDER_F_TEX_FILTER:
+    case RENDER_F_AA_TOLERANCE:
         return check_range(rs, &ranges[f], err, errlen);
     case RENDER_NFIELDS:
         break;
@@ -143,7 +147,8 @@ int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, 
 
 /* ---- names ---------------------------------------------------------------- */
 
-static const char *const aa_names[] = {"none", "whitted", "grid"}; /* by enum aa_mode */
+/* by enum aa_mode */
+static const char *const aa_names[] = {"none", "whitted", "grid", "adaptive"};
 /* by enum debug_view; DEBUG_SAMPLES has no name */
 static const char *const debug_names[] = {"none", "cost", "normals"};
 

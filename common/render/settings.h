@@ -26,7 +26,12 @@
 
 #include "scene/scene.h"
 
-enum aa_mode { AA_NONE = 0, AA_WHITTED = 1, AA_GRID = 2 };
+/* Anti-aliasing schemes (render/tile.c): one sample at the pixel centre;
+ * Whitted's adaptive subdivision of pixel corners; a uniform N x N grid;
+ * the adaptive sampler (a stratified minimum pattern, refined where the
+ * samples disagree, until the pixel's estimated error is below the
+ * tolerance). */
+enum aa_mode { AA_NONE = 0, AA_WHITTED = 1, AA_GRID = 2, AA_ADAPTIVE = 3 };
 /* Debug views. DEBUG_COST: channel 0 = bounding + primitive tests of the
  * pixel's centre ray tree. DEBUG_NORMALS: the shading normal of the first
  * hit as a colour, (n + 1) / 2, through the usual sampler. DEBUG_SAMPLES:
@@ -45,6 +50,7 @@ enum debug_view { DEBUG_NONE = 0, DEBUG_COST = 1, DEBUG_NORMALS = 2, DEBUG_SAMPL
 #define RENDER_MAX_AA_THRESHOLD 1e30   /* aa_threshold: [0, 1e30] */
 #define RENDER_MAX_DEPTH 64            /* max_depth: 1..64, eye ray = 1 */
 #define RENDER_MAX_CUTOFF 1.0          /* cutoff: [0, 1] */
+#define RENDER_MAX_AA_TOLERANCE 1.0    /* aa_tolerance: [0, 1] */
 
 typedef struct render_settings {
     int width, height;   /* image size; 0 = the scene's camera size */
@@ -52,6 +58,8 @@ typedef struct render_settings {
     int aa_grid;         /* AA_GRID: N x N samples per pixel */
     double aa_threshold; /* AA_WHITTED: subdivide when corners differ more (max channel) */
     int aa_depth;        /* AA_WHITTED: maximum subdivision depth */
+    double aa_tolerance; /* AA_ADAPTIVE: refine a pixel while its estimated error (in units
+                          * of full white, clamped) may be above this */
     int max_depth;       /* maximum tree depth, eye ray = 1; 0 = 5 with spd, else scene's or 5 */
     double cutoff;       /* contribution cut-off: rays of weight below are not traced (0 = off) */
     bool spd;            /* SPD procedure: corners averaged, every reflective hit reflects */
@@ -83,11 +91,13 @@ enum render_field {
     RENDER_F_CUTOFF,
     RENDER_F_TEX_FILTER,
     RENDER_F_DEBUG,
+    RENDER_F_AA_TOLERANCE,
     RENDER_NFIELDS
 };
 
 /* Defaults: size from scene, AA none, grid 4, threshold 0.1, depth 2,
- * max_depth 0 (scene's or 5), cutoff 0, spd off, tex_filter -1. */
+ * tolerance 0.02, max_depth 0 (scene's or 5), cutoff 0, spd off,
+ * tex_filter -1. */
 void render_settings_default(render_settings_t *rs);
 
 /* Checks one field of resolved settings against its limits (width,
@@ -111,12 +121,13 @@ int render_settings_resolve(render_settings_t *rs, const scene_t *s, char *err, 
  * protocol. *_name() gives "?" for a value without a name; *_parse()
  * returns 0, or -1 for an unknown name (leaving the output alone). */
 
-/* "none", "whitted", "grid". */
+/* "none", "whitted", "grid", "adaptive". */
 const char *render_aa_mode_name(enum aa_mode m);
 int render_aa_mode_parse(const char *name, enum aa_mode *m);
 
-/* Parses an --aa value, "none", "whitted" or "grid:N" (AA_GRID with N
- * samples per side, 1..RENDER_MAX_AA_GRID), into rs. 0 / -1. */
+/* Parses an --aa value, "none", "whitted", "grid:N" (AA_GRID with N
+ * samples per side, 1..RENDER_MAX_AA_GRID) or "adaptive", into rs.
+ * 0 / -1. */
 int render_parse_aa(render_settings_t *rs, const char *text);
 
 /* "none", "cost", "normals" (DEBUG_SAMPLES has no name). */

@@ -9,6 +9,11 @@
  * down to aa_depth levels. A band also needs the corner row below its last
  * pixel row; it traces that row with its counters discarded, so that the
  * counts of a job do not depend on how it was cut into bands.
+ *
+ * The adaptive sampler (AA_ADAPTIVE, see "adaptive sampling" below) draws
+ * each pixel's samples from its own sequence, and decides from the samples
+ * of the pixel's row only: any band holds whole rows, so it needs nothing
+ * from outside the band and traces nothing twice.
  */
 #include <stdlib.h>
 #include <string.h>
@@ -122,6 +127,202 @@ static int render_corners(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
     return 0;
 }
 
+/* ---- adaptive sampling -----------------------------------------------------
+ *
+ * A minimum pattern in every pixel, refined where the samples disagree, in
+ * the spirit of Mitchell, "Generating antialiased images at low sampling
+ * densities" (SIGGRAPH 1987), with three changes that the accuracy bench
+ * (docs/accuracy.md) chose:
+ *
+ * - The samples of pixel (x, y) are the points of a (0,2)-sequence in base
+ *   2 (the first two dimensions of Sobol's sequence), Owen-scrambled with a
+ *   hash of (x, y) (Burley, "Practical hash-based Owen scrambling", JCGT
+ *   2020). Every prefix of 2^k points is then stratified: the first 2 have
+ *   one point in each half of the pixel across and down, the first 4 one
+ *   in each quarter-wide column and each quarter-high row, 16 one in each
+ *   cell of a 4x4 grid, and so on; the pixel's value is the mean of its
+ *   samples (a box filter, like the grid). Sample i of a pixel is the same
+ *   point whoever asks for it, so refining adds points and wastes none.
+ * - The minimum pattern is the first 2 points (4 when the tolerance is
+ *   below AA_FINE_TOLERANCE). A vertical or horizontal feature a whole
+ *   pixel wide (half a pixel with 4) always holds a sample of it: that is
+ *   what finds wires and one-texel lines that Whitted's corners miss.
+ * - A pixel is refined when the clamped samples of its own minimum pattern
+ *   and of its left and right neighbours' differ by more than twice the
+ *   tolerance in some channel (Mitchell compares a 3x3 neighbourhood; a row
+ *   is enough with a stratified pattern, and keeps every decision inside a
+ *   band). It then takes 4 times its minimum pattern, and again 4 times as
+ *   many while s^2 > tolerance^2 n^1.5, where s^2 is the largest variance
+ *   of a channel of its clamped samples: s n^-3/4 is how the error of a
+ *   stratified mean falls across an edge. At most AA_MAX_SAMPLES.
+ *
+ * So a pixel whose minimum pattern agrees with its neighbours' (within
+ * twice the tolerance) is never refined, and every decision uses plain
+ * arithmetic on the samples of one row: bit for bit the same on every
+ * machine, for any band, thread or worker. */
+
+#define AA_FINE_TOLERANCE 0.05 /* below: a minimum pattern of 4 samples, else 2 */
+#define AA_MAX_SAMPLES 256     /* samples of a pixel at most (16 x 16) */
+
+static uint32_t reverse_bits(uint32_t x)
+{
+    x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+    x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+    x = ((x >> 4) & 0x0f0f0f0fu) | ((x & 0x0f0f0f0fu) << 4);
+    x = ((x >> 8) & 0x00ff00ffu) | ((x & 0x00ff00ffu) << 8);
+    return (x >> 16) | (x << 16);
+}
+
+/* An integer hash with good avalanche (the "lowbias32" finaliser). */
+static uint32_t hash32(uint32_t x)
+{
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return x;
+}
+
+/* Owen scrambling of the 32-bit binary fraction v: every bit is flipped or
+ * not by a hash of the bits above it (Burley's Laine-Karras permutation,
+ * applied to the reversed bits). Keeps the stratification of a net. */
+static uint32_t owen_scramble(uint32_t v, uint32_t seed)
+{
+    uint32_t x = reverse_bits(v);
+    x += seed;
+    x ^= x * 0x6c50b47cu;
+    x ^= x * 0xb82f1e52u;
+    x ^= x * 0xc7afe638u;
+    x ^= x * 0x8d22f6e6u;
+    return reverse_bits(x);
+}
+
+/* Point i of Sobol's second dimension (its generator is Pascal's
+ * triangle mod 2); the first dimension is reverse_bits(i). */
+static uint32_t sobol_second(uint32_t i)
+{
+    uint32_t v = 1u << 31, r = 0;
+    for (; i; i >>= 1, v ^= v >> 1)
+        if (i & 1)
+            r ^= v;
+    return r;
+}
+
+/* The scramble seeds of pixel (x, y), one per axis. */
+typedef struct px_seed {
+    uint32_t sx, sy;
+} px_seed_t;
+
+static px_seed_t pixel_seed(int x, int y)
+{
+    uint32_t h = hash32((uint32_t)x * 0x9e3779b9u ^ hash32((uint32_t)y + 0x632be5abu));
+    px_seed_t sd = {h, hash32(h ^ 0xcc9e2d51u)};
+    return sd;
+}
+
+/* What: radiance of sample i of pixel (x, y). */
+static vec3 pixel_sample(const shade_ctx_t *ctx, int x, int y, px_seed_t sd, uint32_t i)
+{
+    uint32_t u = owen_scramble(reverse_bits(i), sd.sx), v = owen_scramble(sobol_second(i), sd.sy);
+    return sample_at(ctx, x + u * 0x1p-32, y + v * 0x1p-32);
+}
+
+/* The samples of one pixel so far. */
+typedef struct px_stat {
+    vec3 sum;                    /* of the radiance samples */
+    double ksum[3], ksq[3];      /* sums of the clamped channels and of their squares */
+    double lo[3], hi[3];         /* range of the clamped channels */
+    int n;                       /* samples */
+} px_stat_t;
+
+static void stat_add(px_stat_t *a, vec3 c)
+{
+    a->sum = v3_add(a->sum, c);
+    for (int k = 0; k < 3; k++) {
+        double v = v3_get(c, k);
+        v = v < 0 ? 0 : v > 1 ? 1 : v; /* the contrast a display shows */
+        a->ksum[k] += v;
+        a->ksq[k] += v * v;
+        if (a->n == 0 || v < a->lo[k])
+            a->lo[k] = v;
+        if (a->n == 0 || v > a->hi[k])
+            a->hi[k] = v;
+    }
+    a->n++;
+}
+
+/* Whether the clamped samples of row[x0..x1] differ by more than t in a
+ * channel. */
+static bool row_differs(const px_stat_t *row, int x0, int x1, double t)
+{
+    for (int k = 0; k < 3; k++) {
+        double lo = row[x0].lo[k], hi = row[x0].hi[k];
+        for (int x = x0 + 1; x <= x1; x++) {
+            lo = row[x].lo[k] < lo ? row[x].lo[k] : lo;
+            hi = row[x].hi[k] > hi ? row[x].hi[k] : hi;
+        }
+        if (hi - lo > t)
+            return true;
+    }
+    return false;
+}
+
+/* Whether the pixel's samples are still too few for tolerance tol: the
+ * largest channel variance s^2 against tol^2 n^1.5, compared squared
+ * (s^4 > tol^4 n^3) so that no rounding of a power or root enters. */
+static bool needs_more(const px_stat_t *a, double tol)
+{
+    double n = a->n, t2 = tol * tol, bound = t2 * t2 * n * n * n;
+    for (int k = 0; k < 3; k++) {
+        double mean = a->ksum[k] / n, var = a->ksq[k] / n - mean * mean;
+        if (var > 0 && var * var > bound)
+            return true;
+    }
+    return false;
+}
+
+static int render_adaptive(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
+{
+    const render_settings_t *rs = ctx->rs;
+    int w = rs->width;
+    double tol = rs->aa_tolerance;
+    int n0 = tol < AA_FINE_TOLERANCE ? 4 : 2;
+    px_stat_t *row = malloc(sizeof *row * (size_t)w);
+    if (!row)
+        return -1;
+    for (int y = y0; y < y1; y++) {
+        memset(row, 0, sizeof *row * (size_t)w);
+        for (int x = 0; x < w; x++) {
+            px_seed_t sd = pixel_seed(x, y);
+            for (int i = 0; i < n0; i++)
+                stat_add(&row[x], pixel_sample(ctx, x, y, sd, (uint32_t)i));
+        }
+        float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
+        for (int x = 0; x < w; x++) {
+            px_stat_t a = row[x];
+            int xa = x > 0 ? x - 1 : x, xb = x + 1 < w ? x + 1 : x;
+            if (row_differs(row, xa, xb, 2 * tol)) {
+                px_seed_t sd = pixel_seed(x, y);
+                int n = 4 * n0;
+                for (;;) {
+                    for (int i = a.n; i < n; i++)
+                        stat_add(&a, pixel_sample(ctx, x, y, sd, (uint32_t)i));
+                    if (n >= AA_MAX_SAMPLES || !needs_more(&a, tol))
+                        break;
+                    n = 4 * n < AA_MAX_SAMPLES ? 4 * n : AA_MAX_SAMPLES;
+                }
+            }
+            vec3 c = v3_scale(a.sum, 1.0 / a.n);
+            if (rs->debug == DEBUG_SAMPLES)
+                c.x = a.n;
+            put(out + (size_t)x * 3, c);
+        }
+    }
+    free(row);
+    return 0;
+}
+
 #ifndef TILE_BLOCK
 #define TILE_BLOCK 8
 #endif
@@ -174,6 +375,8 @@ int tile_render(const scene_t *s, const accel_t *a, const render_settings_t *rs,
                    (rs->spd || rs->aa == AA_WHITTED);
     if (corners)
         return render_corners(&ctx, y0, y1, rgb);
+    if (rs->aa == AA_ADAPTIVE && rs->debug != DEBUG_COST)
+        return render_adaptive(&ctx, y0, y1, rgb);
     render_pixels(&ctx, y0, y1, rgb);
     return 0;
 }
