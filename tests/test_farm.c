@@ -619,6 +619,50 @@ static void test_two_jobs(void **state)
     assert_same_file(path_in(f, "r2.png"), path_in(f, "j2.png"));
 }
 
+/* Copies the "counters" object of a stats JSON file into out. */
+static void counters_text(const char *path, char *out, size_t n)
+{
+    size_t len;
+    char *js = slurp(path, &len);
+    assert_non_null(js);
+    char *a = strstr(js, "\"counters\"");
+    assert_non_null(a);
+    char *b = strchr(a, '}');
+    assert_non_null(b);
+    snprintf(out, n, "%.*s", (int)(b - a + 1), a);
+    free(js);
+}
+
+/* (4a) the adaptive sampler on 2 workers of 1 and 2 threads, in bands of
+ * 7 rows, with a tolerance that needs all 17 digits: the PNG and every
+ * counter are those of `rayfarm render --threads 1`. */
+static void test_adaptive_two_workers(void **state)
+{
+    farm_t *f = *state;
+    char ref_png[600], ref_js[600], farm_png[600], farm_js[600];
+    snprintf(ref_png, sizeof ref_png, "%s", path_in(f, "ref.png"));
+    snprintf(ref_js, sizeof ref_js, "%s", path_in(f, "ref.json"));
+    snprintf(farm_png, sizeof farm_png, "%s", path_in(f, "farm.png"));
+    snprintf(farm_js, sizeof farm_js, "%s", path_in(f, "farm.json"));
+    start_master(f, "200", NULL);
+    start_worker(f, "1");
+    start_worker(f, "2");
+    await_workers(f, 2);
+    const char *opts[] = {"--size", "120x90", "--aa", "adaptive", "--aa-tolerance",
+                          "0.0123456789012345678", "--stats-json", ref_js, NULL};
+    reference(f, ref_png, opts);
+    const char *argv[] = {bin("rayfarm"), "submit", "--master", f->ep, SCENE, "-o", farm_png,
+                          "--size", "120x90", "--aa", "adaptive", "--aa-tolerance",
+                          "0.0123456789012345678", "--band-rows", "7", "--stats-json", farm_js,
+                          NULL};
+    assert_int_equal(run(f, argv, NULL, DEADLINE_S), 0);
+    assert_same_file(ref_png, farm_png);
+    char a[2048], b[2048];
+    counters_text(ref_js, a, sizeof a);
+    counters_text(farm_js, b, sizeof b);
+    assert_string_equal(a, b);
+}
+
 /* (4b) more scenes than the worker's cache holds (4 bundles), one scene
  * under two acceleration kinds, NFF and JSON, all queued at once on one
  * worker: every image is right. */
@@ -2025,6 +2069,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_worker_killed, setup, teardown),
         cmocka_unit_test_setup_teardown(test_worker_joins, setup, teardown),
         cmocka_unit_test_setup_teardown(test_two_jobs, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_adaptive_two_workers, setup, teardown),
         cmocka_unit_test_setup_teardown(test_many_scenes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_version_mismatch, setup, teardown),
         cmocka_unit_test_setup_teardown(test_render_workers, setup, teardown),
