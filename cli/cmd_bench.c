@@ -201,8 +201,8 @@ static int bench_extents(int argc, char **argv)
  *
  * Per scene: a reference (grid 32x32, depth 16, no cut-off: finer than any
  * rung, and sharing no sample position with any grid of fewer than 32 per
- * side), then a ladder of settings, each the median of --reps whole
- * renders. The anti-aliasing schemes are then compared two ways: the time
+ * side), then a ladder of settings, each timed as the median of --reps
+ * whole renders taken in rounds over the ladder. The anti-aliasing schemes are then compared two ways: the time
  * each needs to reach 30, 35, 40 and 45 dB (equal error), and the PSNR each
  * reaches in the time of grid 2x2, 4x4 and 8x8 (equal time), both
  * interpolated on the scheme's own ladder: linear in dB against log time
@@ -294,26 +294,16 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-/* Renders reps times; out holds the last image and counters (the same
- * every time), *t the median time, *tmin and *tmax the extremes. 0 / -1. */
-static int bench_timed(const scene_t *s, const accel_t *a, const render_settings_t *rs,
-                       int threads, int reps, run_t *out, double *t, double *tmin, double *tmax)
+/* The median of t[0..n) (n at most 16) into *med, its extremes into *lo
+ * and *hi. */
+static void median_of(const double *t, int n, double *med, double *lo, double *hi)
 {
     double ts[16];
-    if (reps > 16)
-        reps = 16;
-    memset(out, 0, sizeof *out);
-    for (int i = 0; i < reps; i++) {
-        image_destroy(&out->img);
-        if (bench_render(s, a, *rs, threads, out))
-            return -1;
-        ts[i] = out->render_s;
-    }
-    qsort(ts, (size_t)reps, sizeof ts[0], cmp_double);
-    *t = reps % 2 ? ts[reps / 2] : 0.5 * (ts[reps / 2 - 1] + ts[reps / 2]);
-    *tmin = ts[0];
-    *tmax = ts[reps - 1];
-    return 0;
+    memcpy(ts, t, sizeof(double) * (size_t)n);
+    qsort(ts, (size_t)n, sizeof ts[0], cmp_double);
+    *med = n % 2 ? ts[n / 2] : 0.5 * (ts[n / 2 - 1] + ts[n / 2]);
+    *lo = ts[0];
+    *hi = ts[n - 1];
 }
 
 /* The reference of scene s: a uniform 32x32 grid (beyond the 16 a user
@@ -614,56 +604,77 @@ static int accuracy_scene(const char *path, int index, const render_opts_t *o, b
         return -1;
     }
     int w = ref.img->w, h = ref.img->h;
-    printf("\n== %s at %dx%d, %d thread(s), median of %d renders; reference grid 32x32 depth 16 "
+    printf("\n== %s at %dx%d, %d thread(s), median of %d rounds; reference grid 32x32 depth 16 "
            "in %.2f s\n",
            path, w, h, bx->threads ? bx->threads : render_ncpus(), bx->reps, ref_s);
     printf("%-8s %-20s %9s %10s %10s %10s %10s %8s %9s %7s\n", "knob", "setting", "time_s",
            "primary", "shadow", "reflected", "refracted", "spp", "rmse", "psnr");
     if (bx->md)
         fprintf(bx->md,
-                "### %s\n\n%dx%d, %d thread(s), median of %d renders; reference: grid 32x32, "
+                "### %s\n\n%dx%d, %d thread(s), median of %d rounds over the ladder; reference: "
+                "grid 32x32, "
                 "depth 16, no cut-off (%.2f s).\n\n"
                 "| knob | setting | time (s) | primary | shadow | reflected | refracted | "
                 "samples/px | RMSE | PSNR (dB) |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
                 path, w, h, bx->threads ? bx->threads : render_ncpus(), bx->reps, ref_s);
+    /* Round after round over the whole ladder, so that a burst of load on a
+     * shared machine lands on one render of many rungs, not on every render
+     * of a few: the image and counters of the first round, the median time
+     * of all. */
     accel_t *by_accel[4] = {NULL, NULL, NULL, NULL};
-    for (int i = 0; i < n; i++) {
-        const accel_t *ai = bvh;
-        if (ladder[i].accel != ACCEL_BVH) {
-            int k = (int)ladder[i].accel;
-            if (!by_accel[k])
-                by_accel[k] = accel_build(s, ladder[i].accel, err, sizeof err);
-            if (!by_accel[k])
-                continue;
-            ai = by_accel[k];
+    double(*times)[16] = calloc((size_t)n, sizeof *times);
+    for (int round = 0; times && round < bx->reps; round++) {
+        fprintf(stderr, "%s: round %d of %d\n", name, round + 1, bx->reps);
+        for (int i = 0; i < n; i++) {
+            const accel_t *ai = bvh;
+            if (ladder[i].accel != ACCEL_BVH) {
+                int k = (int)ladder[i].accel;
+                if (!by_accel[k])
+                    by_accel[k] = accel_build(s, ladder[i].accel, err, sizeof err);
+                if (!by_accel[k])
+                    continue;
+                ai = by_accel[k];
+            }
+            run_t r;
+            rung_result_t *q = &res[i];
+            if (bench_render(s, ai, ladder[i].rs, bx->threads, &r) == 0 &&
+                (round == 0 || q->ok)) {
+                times[i][round] = r.render_s;
+                if (round == 0) {
+                    q->ok = 1;
+                    q->c = r.c;
+                    q->rmse = rmse(r.img, ref.img);
+                    q->psnr = psnr(q->rmse);
+                    q->spp = (double)r.c.samples / ((double)w * h);
+                }
+            } else {
+                q->ok = 0;
+            }
+            image_destroy(&r.img);
         }
-        run_t r;
-        rung_result_t *q = &res[i];
-        if (bench_timed(s, ai, &ladder[i].rs, bx->threads, bx->reps, &r, &q->t, &q->tmin,
-                        &q->tmax) == 0) {
-            q->ok = 1;
-            q->c = r.c;
-            q->rmse = rmse(r.img, ref.img);
-            q->psnr = psnr(q->rmse);
-            q->spp = (double)r.c.samples / ((double)w * h);
-            printf("%-8s %-20s %9.3f %10llu %10llu %10llu %10llu %8.2f %9.5f %7.2f\n",
-                   ladder[i].knob, ladder[i].label, q->t, (unsigned long long)q->c.primary,
-                   (unsigned long long)q->c.shadow, (unsigned long long)q->c.reflected,
-                   (unsigned long long)q->c.refracted, q->spp, q->rmse, q->psnr);
-            if (bx->csv)
-                fprintf(bx->csv, "%s,%s,%s,%.4f,%.4f,%.4f,%llu,%llu,%llu,%llu,%.3f,%.6f,%.3f\n",
-                        name, ladder[i].knob, ladder[i].label, q->t, q->tmin, q->tmax,
-                        (unsigned long long)q->c.primary, (unsigned long long)q->c.shadow,
-                        (unsigned long long)q->c.reflected, (unsigned long long)q->c.refracted,
-                        q->spp, q->rmse, q->psnr);
-            if (bx->md)
-                fprintf(bx->md, "| %s | %s | %.3f | %llu | %llu | %llu | %llu | %.2f | %.5f | %.2f |\n",
-                        ladder[i].knob, ladder[i].label, q->t, (unsigned long long)q->c.primary,
-                        (unsigned long long)q->c.shadow, (unsigned long long)q->c.reflected,
-                        (unsigned long long)q->c.refracted, q->spp, q->rmse, q->psnr);
-        }
-        image_destroy(&r.img);
     }
+    for (int i = 0; times && i < n; i++) {
+        rung_result_t *q = &res[i];
+        if (!q->ok)
+            continue;
+        median_of(times[i], bx->reps, &q->t, &q->tmin, &q->tmax);
+        printf("%-8s %-20s %9.3f %10llu %10llu %10llu %10llu %8.2f %9.5f %7.2f\n",
+               ladder[i].knob, ladder[i].label, q->t, (unsigned long long)q->c.primary,
+               (unsigned long long)q->c.shadow, (unsigned long long)q->c.reflected,
+               (unsigned long long)q->c.refracted, q->spp, q->rmse, q->psnr);
+        if (bx->csv)
+            fprintf(bx->csv, "%s,%s,%s,%.4f,%.4f,%.4f,%llu,%llu,%llu,%llu,%.3f,%.6f,%.3f\n",
+                    name, ladder[i].knob, ladder[i].label, q->t, q->tmin, q->tmax,
+                    (unsigned long long)q->c.primary, (unsigned long long)q->c.shadow,
+                    (unsigned long long)q->c.reflected, (unsigned long long)q->c.refracted,
+                    q->spp, q->rmse, q->psnr);
+        if (bx->md)
+            fprintf(bx->md, "| %s | %s | %.3f | %llu | %llu | %llu | %llu | %.2f | %.5f | %.2f |\n",
+                    ladder[i].knob, ladder[i].label, q->t, (unsigned long long)q->c.primary,
+                    (unsigned long long)q->c.shadow, (unsigned long long)q->c.reflected,
+                    (unsigned long long)q->c.refracted, q->spp, q->rmse, q->psnr);
+    }
+    free(times);
     for (int k = 0; k < 4; k++)
         accel_destroy(&by_accel[k]);
     load_average(load1, sizeof load1);
