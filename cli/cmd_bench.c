@@ -35,23 +35,38 @@ typedef struct run {
     double render_s;
 } run_t;
 
+/* Renders s with resolved settings rs, timed; 0 / -1. */
+static int bench_render_resolved(const scene_t *s, const accel_t *a, const render_settings_t *rs,
+                                 int threads, run_t *out)
+{
+    memset(out, 0, sizeof *out);
+    out->img = image_new(rs->width, rs->height);
+    if (!out->img)
+        return -1;
+    double t0 = stats_now();
+    int rc = render_image(s, a, rs, threads, 0, out->img->rgb, &out->c, NULL, NULL);
+    out->render_s = stats_now() - t0;
+    return rc;
+}
+
+/* Resolves rs for s; 0, or -1 with the reason on stderr. */
+static int bench_resolve(render_settings_t *rs, const scene_t *s)
+{
+    char err[256];
+    if (render_settings_resolve(rs, s, err, sizeof err) == 0)
+        return 0;
+    fprintf(stderr, "rayfarm bench: %s\n", err);
+    return -1;
+}
+
 /* Renders s with rs (resolved here); 0 / -1. */
 static int bench_render(const scene_t *s, const accel_t *a, render_settings_t rs, int threads,
                         run_t *out)
 {
-    char err[256];
     memset(out, 0, sizeof *out);
-    if (render_settings_resolve(&rs, s, err, sizeof err)) {
-        fprintf(stderr, "rayfarm bench: %s\n", err);
+    if (bench_resolve(&rs, s))
         return -1;
-    }
-    out->img = image_new(rs.width, rs.height);
-    if (!out->img)
-        return -1;
-    double t0 = stats_now();
-    int rc = render_image(s, a, &rs, threads, 0, out->img->rgb, &out->c, NULL, NULL);
-    out->render_s = stats_now() - t0;
-    return rc;
+    return bench_render_resolved(s, a, &rs, threads, out);
 }
 
 static double clamp01(double x) { return x < 0 ? 0 : x > 1 ? 1 : x; }
@@ -236,6 +251,7 @@ enum { NTARGETS = 4 };
 static const int budget_grids[] = {2, 4, 8}; /* equal time: the time of these grids */
 enum { NBUDGETS = 3 };
 
+
 /* The ladder of scene settings base; returns the number of rungs. */
 static int ladder_of(const render_settings_t *base, rung_t *r)
 {
@@ -312,25 +328,16 @@ static void median_of(const double *t, int n, double *med, double *lo, double *h
 static int bench_reference(const scene_t *s, const accel_t *a, const render_settings_t *base,
                            int threads, run_t *out)
 {
-    char err[256];
     render_settings_t rs = *base;
     rs.aa = AA_GRID;
     rs.aa_grid = 16;
     rs.max_depth = 16;
     rs.cutoff = 0;
     memset(out, 0, sizeof *out);
-    if (render_settings_resolve(&rs, s, err, sizeof err)) {
-        fprintf(stderr, "rayfarm bench: %s\n", err);
+    if (bench_resolve(&rs, s))
         return -1;
-    }
     rs.aa_grid = 32;
-    out->img = image_new(rs.width, rs.height);
-    if (!out->img)
-        return -1;
-    double t0 = stats_now();
-    int rc = render_image(s, a, &rs, threads, 0, out->img->rgb, &out->c, NULL, NULL);
-    out->render_s = stats_now() - t0;
-    return rc;
+    return bench_render_resolved(s, a, &rs, threads, out);
 }
 
 /* The 1-, 5- and 15-minute load averages of the machine, or "unknown". */
@@ -440,6 +447,41 @@ static void fmt_ratio(char *buf, size_t n, enum reach ka, double ta, enum reach 
         snprintf(buf, n, "%s%.2f", ka == REACH_FIRST ? "<=" : "", ta / tg);
 }
 
+/* One row of a comparison table: to standard output in columns (the
+ * first w0 wide, the others w), and to md as a Markdown row when md is
+ * set. */
+static void table_row(FILE *md, int w0, int w, const char *first, const char *const *cells,
+                      int n)
+{
+    printf("  %-*s", w0, first);
+    for (int i = 0; i < n; i++)
+        printf(" %*s", w, cells[i]);
+    printf("\n");
+    if (md) {
+        fprintf(md, "| %s |", first);
+        for (int i = 0; i < n; i++)
+            fprintf(md, " %s |", cells[i]);
+        fprintf(md, "\n");
+    }
+}
+
+/* A table's title and header row (in md, the rule under it: the first
+ * column to the left, the numbers to the right). */
+static void table_head(FILE *md, const char *title, int w0, int w, const char *first,
+                       const char *const *cols, int n)
+{
+    printf("%s\n", title);
+    if (md)
+        fprintf(md, "%s\n\n", title);
+    table_row(md, w0, w, first, cols, n);
+    if (md) {
+        fprintf(md, "|---|");
+        for (int i = 0; i < n; i++)
+            fprintf(md, "---:|");
+        fprintf(md, "\n");
+    }
+}
+
 /* Prints (and writes to md) the equal-error and equal-time tables. */
 static void compare_schemes(const rung_t *r, const rung_result_t *res, int n, FILE *md)
 {
@@ -459,79 +501,43 @@ static void compare_schemes(const rung_t *r, const rung_result_t *res, int n, FI
         fmt_ratio(cell[NSCHEMES][d], sizeof cell[NSCHEMES][d], kk[ADAPTIVE], t[ADAPTIVE],
                   kk[GRID], t[GRID], env[GRID], ne[GRID]);
     }
-    printf("equal error: seconds to reach (interpolated on each scheme's ladder)\n");
-    printf("  %-18s", "scheme");
-    for (int d = 0; d < NTARGETS; d++)
-        printf(" %8.0f dB", targets_db[d]);
-    printf("\n");
-    if (md) {
-        fprintf(md, "Equal error: seconds to reach each PSNR\n\n| scheme |");
-        for (int d = 0; d < NTARGETS; d++)
-            fprintf(md, " %.0f dB |", targets_db[d]);
-        fprintf(md, "\n|---|");
-        for (int d = 0; d < NTARGETS; d++)
-            fprintf(md, "---:|");
-        fprintf(md, "\n");
+    char head[NTARGETS][16];
+    const char *cols[NTARGETS];
+    for (int d = 0; d < NTARGETS; d++) {
+        snprintf(head[d], sizeof head[d], "%.0f dB", targets_db[d]);
+        cols[d] = head[d];
     }
+    table_head(md, "Equal error: seconds to reach each PSNR (interpolated on each scheme's ladder)",
+               18, 11, "scheme", cols, NTARGETS);
     for (int k = 0; k <= NSCHEMES; k++) {
-        const char *name = k < NSCHEMES ? aa_schemes[k] : "adaptive / grid";
-        printf("  %-18s", name);
         for (int d = 0; d < NTARGETS; d++)
-            printf(" %11s", cell[k][d]);
-        printf("\n");
-        if (md) {
-            fprintf(md, "| %s |", name);
-            for (int d = 0; d < NTARGETS; d++)
-                fprintf(md, " %s |", cell[k][d]);
-            fprintf(md, "\n");
-        }
+            cols[d] = cell[k][d];
+        table_row(md, 18, 11, k < NSCHEMES ? aa_schemes[k] : "adaptive / grid", cols, NTARGETS);
     }
     /* equal time: the budgets are the grid's own rungs */
-    double budget[NBUDGETS];
-    char bname[NBUDGETS][48];
-    int nb = 0;
-    for (int b = 0; b < NBUDGETS; b++)
-        for (int i = 0; i < n; i++)
-            if (res[i].ok && r[i].rs.aa == AA_GRID && strcmp(r[i].knob, "grid") == 0 &&
-                r[i].rs.aa_grid == budget_grids[b]) {
-                budget[nb] = res[i].t;
-                snprintf(bname[nb], sizeof bname[nb], "time of grid %dx%d (%.3f s)",
-                         budget_grids[b], budget_grids[b], res[i].t);
-                nb++;
-            }
-    printf("equal time: PSNR (dB) reached in the time of a grid\n  %-30s", "budget");
-    for (int k = 0; k < NSCHEMES; k++)
-        printf(" %10s", aa_schemes[k]);
-    printf("\n");
-    if (md) {
-        fprintf(md, "\nEqual time: PSNR (dB) reached in the time a grid takes\n\n| budget |");
-        for (int k = 0; k < NSCHEMES; k++)
-            fprintf(md, " %s |", aa_schemes[k]);
-        fprintf(md, "\n|---|");
-        for (int k = 0; k < NSCHEMES; k++)
-            fprintf(md, "---:|");
+    if (md)
         fprintf(md, "\n");
-    }
-    for (int b = 0; b < nb; b++) {
-        printf("  %-30s", bname[b]);
-        if (md)
-            fprintf(md, "| %s |", bname[b]);
-        for (int k = 0; k < NSCHEMES; k++) {
-            double db = 0;
-            enum reach kk = db_at(env[k], ne[k], budget[b], &db);
-            char c[24];
-            if (kk == REACH_NEVER)
-                snprintf(c, sizeof c, "-");
-            else
-                snprintf(c, sizeof c, "%s%.2f", kk == REACH_FIRST ? ">=" : "", db);
-            printf(" %10s", c);
-            if (md)
-                fprintf(md, " %s |", c);
+    table_head(md, "Equal time: PSNR (dB) reached in the time a grid takes", 30, 10, "budget",
+               aa_schemes, NSCHEMES);
+    for (int b = 0; b < NBUDGETS; b++)
+        for (int i = 0; i < n; i++) {
+            if (!res[i].ok || strcmp(r[i].knob, "grid") != 0 || r[i].rs.aa_grid != budget_grids[b])
+                continue;
+            char name[48], c[NSCHEMES][24];
+            const char *cp[NSCHEMES];
+            snprintf(name, sizeof name, "time of grid %dx%d (%.3f s)", budget_grids[b],
+                     budget_grids[b], res[i].t);
+            for (int k = 0; k < NSCHEMES; k++) {
+                double db = 0;
+                enum reach kk = db_at(env[k], ne[k], res[i].t, &db);
+                if (kk == REACH_NEVER)
+                    snprintf(c[k], sizeof c[k], "-");
+                else
+                    snprintf(c[k], sizeof c[k], "%s%.2f", kk == REACH_FIRST ? ">=" : "", db);
+                cp[k] = c[k];
+            }
+            table_row(md, 30, 10, name, cp, NSCHEMES);
         }
-        printf("\n");
-        if (md)
-            fprintf(md, "\n");
-    }
     if (md)
         fprintf(md, "\n");
 }

@@ -16,22 +16,9 @@
 #include "scene/scene.h"
 #include "scene/texture.h"
 #include "support/commit.h"
+#include "support/scenes.h"
 
 enum { W = 48, H = 36 };
-
-/* Rows [0, H) in bands of `band` rows through tile_render(). */
-static float *render_bands(const scene_t *s, const accel_t *a, const render_settings_t *rs,
-                           int band, counters_t *c)
-{
-    float *rgb = calloc((size_t)rs->width * (size_t)rs->height * 3, sizeof(float));
-    assert_non_null(rgb);
-    for (int y = 0; y < rs->height; y += band) {
-        int y1 = y + band < rs->height ? y + band : rs->height;
-        assert_int_equal(
-            tile_render(s, a, rs, y, y1, rgb + (size_t)y * (size_t)rs->width * 3, c), 0);
-    }
-    return rgb;
-}
 
 /* Settings for the adaptive sampler at tolerance tol, resolved for s. */
 static render_settings_t adaptive(const scene_t *s, double tol)
@@ -50,7 +37,7 @@ static int *samples_of(const scene_t *s, const accel_t *a, render_settings_t rs)
 {
     rs.debug = DEBUG_SAMPLES;
     counters_t c = {0};
-    float *img = render_bands(s, a, &rs, rs.height, &c);
+    float *img = test_render_bands(s, a, &rs, rs.height, &c);
     int *n = malloc(sizeof(int) * (size_t)rs.width * (size_t)rs.height);
     assert_non_null(n);
     for (int i = 0; i < rs.width * rs.height; i++)
@@ -69,53 +56,24 @@ static material_t flat(vec3 color)
     return m;
 }
 
-/* ---- the same bits for any band split ------------------------------------ */
-
-/* Checker floor, glass, a mirror, a thin cylinder, two lights. */
-static scene_t *scene_busy(void)
+/* An empty W x H scene seen from (0, -d, 0) towards the origin (z up) with
+ * vertical field of view fov degrees, white ambient light. */
+static scene_t *scene_facing(double d, double fov, vec3 background)
 {
-    char err[256];
     scene_t *s = scene_new();
     assert_non_null(s);
-    s->camera.eye = v3(0, -6, 2);
-    s->camera.look_at = v3(0, 0, 0.8);
+    s->camera.eye = v3(0, -d, 0);
+    s->camera.look_at = v3(0, 0, 0);
     s->camera.up = v3(0, 0, 1);
-    s->camera.fov = 45;
+    s->camera.fov = fov;
     s->camera.width = W;
     s->camera.height = H;
-    s->background = v3(0.1, 0.2, 0.3);
+    s->background = background;
     s->ambient = v3(1, 1, 1);
-    int tex = scene_add_texture(s, texture_new_checker(v3(1, 1, 1), v3(0.1, 0.1, 0.1)), err,
-                                sizeof err);
-    assert_true(tex >= 0);
-    material_t floor = material_default();
-    floor.texture = tex;
-    material_t glass = material_default();
-    glass.kd = 0.05;
-    glass.ks = 0.5;
-    glass.shininess = 100;
-    glass.kt = 0.8;
-    glass.kr = 0.1;
-    glass.ior = 1.5;
-    glass.fresnel = true;
-    material_t mirror = material_default();
-    mirror.kr = 0.8;
-    mirror.kd = 0.2;
-    material_t red = flat(v3(0.9, 0.2, 0.1));
-    int mf = scene_add_material(s, &floor, err, sizeof err);
-    int mg = scene_add_material(s, &glass, err, sizeof err);
-    int mm = scene_add_material(s, &mirror, err, sizeof err);
-    int mr = scene_add_material(s, &red, err, sizeof err);
-    assert_true(mf >= 0 && mg >= 0 && mm >= 0 && mr >= 0);
-    assert_true(scene_add_plane(s, v3(0, 0, 0), v3(0, 0, 1), (uint32_t)mf, err, sizeof err) >= 0);
-    assert_true(scene_add_sphere(s, v3(-0.6, 0, 1), 0.8, (uint32_t)mg, err, sizeof err) >= 0);
-    assert_true(scene_add_sphere(s, v3(1.2, 1.5, 1), 1.0, (uint32_t)mm, err, sizeof err) >= 0);
-    assert_true(scene_add_cone(s, v3(0.4, -1, 0), 0.01, v3(0.7, -1, 2.5), 0.01, (uint32_t)mr, err,
-                               sizeof err) >= 0);
-    assert_true(scene_add_light(s, v3(4, -4, 6), v3(0.7, 0.7, 0.7), err, sizeof err) >= 0);
-    assert_true(scene_add_light(s, v3(-4, -3, 5), v3(0.3, 0.3, 0.35), err, sizeof err) >= 0);
     return s;
 }
+
+/* ---- the same bits for any band split ------------------------------------ */
 
 /* Band heights 1, 2, 7 and H, and 1 and 2 threads, give the same image
  * and the same counters, with a minimum pattern of 2 samples (tolerance
@@ -123,18 +81,18 @@ static scene_t *scene_busy(void)
 static void test_bands_and_threads(void **state)
 {
     (void)state;
-    scene_t *s = scene_busy();
+    scene_t *s = test_scene_all_effects(W, H);
     accel_t *acc = test_commit(s, ACCEL_BVH);
     const double tols[] = {0.1, 0.01};
     const size_t bytes = sizeof(float) * 3 * W * H;
     for (size_t t = 0; t < sizeof tols / sizeof tols[0]; t++) {
         render_settings_t rs = adaptive(s, tols[t]);
         counters_t cH = {0};
-        float *ref = render_bands(s, acc, &rs, H, &cH);
+        float *ref = test_render_bands(s, acc, &rs, H, &cH);
         const int bands[] = {1, 2, 7};
         for (size_t b = 0; b < sizeof bands / sizeof bands[0]; b++) {
             counters_t c = {0};
-            float *img = render_bands(s, acc, &rs, bands[b], &c);
+            float *img = test_render_bands(s, acc, &rs, bands[b], &c);
             assert_memory_equal(ref, img, bytes);
             assert_memory_equal(&cH, &c, sizeof c);
             free(img);
@@ -223,17 +181,8 @@ static void test_agreeing_pixels_never_refined(void **state)
 {
     (void)state;
     char err[256];
-    scene_t *s = scene_new();
-    assert_non_null(s);
     const double d = 5, r = 1.4;
-    s->camera.eye = v3(0, -d, 0);
-    s->camera.look_at = v3(0, 0, 0);
-    s->camera.up = v3(0, 0, 1);
-    s->camera.fov = 40;
-    s->camera.width = W;
-    s->camera.height = H;
-    s->background = v3(0.1, 0.2, 0.4);
-    s->ambient = v3(1, 1, 1);
+    scene_t *s = scene_facing(d, 40, v3(0.1, 0.2, 0.4));
     material_t m = flat(v3(0.8, 0.3, 0.2));
     int mi = scene_add_material(s, &m, err, sizeof err);
     assert_true(scene_add_sphere(s, v3(0, 0, 0), r, (uint32_t)mi, err, sizeof err) >= 0);
@@ -284,17 +233,8 @@ static void test_agreeing_pixels_never_refined(void **state)
 static scene_t *scene_line(int texels, int k)
 {
     char err[256];
-    scene_t *s = scene_new();
-    assert_non_null(s);
     const double d = 4;
-    s->camera.eye = v3(0, -d, 0);
-    s->camera.look_at = v3(0, 0, 0);
-    s->camera.up = v3(0, 0, 1);
-    s->camera.fov = 30;
-    s->camera.width = W;
-    s->camera.height = H;
-    s->background = v3(0, 0, 0);
-    s->ambient = v3(1, 1, 1);
+    scene_t *s = scene_facing(d, 30, v3(0, 0, 0));
     texture_t *t = calloc(1, sizeof *t);
     assert_non_null(t);
     t->kind = TEX_IMAGE;
@@ -356,7 +296,7 @@ static void test_one_texel_line(void **state)
     accel_t *acc = test_commit(s, ACCEL_BVH);
     render_settings_t rs = adaptive(s, 0.01);
     counters_t c = {0};
-    float *img = render_bands(s, acc, &rs, 5, &c);
+    float *img = test_render_bands(s, acc, &rs, 5, &c);
     int *n = samples_of(s, acc, rs);
     expect_line(img, n, 4, 25.2, 25.8, 0.02);
     free(img);
@@ -367,7 +307,7 @@ static void test_one_texel_line(void **state)
     wh.aa = AA_WHITTED;
     char err[256];
     assert_int_equal(render_settings_resolve(&wh, s, err, sizeof err), 0);
-    img = render_bands(s, acc, &wh, 5, &c);
+    img = test_render_bands(s, acc, &wh, 5, &c);
     for (int i = 0; i < W * H * 3; i++)
         assert_true(img[i] == 0); /* the corners are all black: nothing subdivides */
     free(img);
@@ -378,7 +318,7 @@ static void test_one_texel_line(void **state)
     s = scene_line(40, 21);
     acc = test_commit(s, ACCEL_BVH);
     rs = adaptive(s, 0.1);
-    img = render_bands(s, acc, &rs, 3, &c);
+    img = test_render_bands(s, acc, &rs, 3, &c);
     n = samples_of(s, acc, rs);
     expect_line(img, n, 2, 25.2, 26.4, 0.15);
     free(img);
@@ -392,7 +332,7 @@ static void test_one_texel_line(void **state)
 static void test_tolerance_orders_error(void **state)
 {
     (void)state;
-    scene_t *s = scene_busy();
+    scene_t *s = test_scene_all_effects(W, H);
     accel_t *acc = test_commit(s, ACCEL_BVH);
     render_settings_t ref;
     render_settings_default(&ref);
@@ -400,7 +340,7 @@ static void test_tolerance_orders_error(void **state)
     char err[256];
     assert_int_equal(render_settings_resolve(&ref, s, err, sizeof err), 0);
     counters_t c = {0};
-    float *want = render_bands(s, acc, &ref, H, &c);
+    float *want = test_render_bands(s, acc, &ref, H, &c);
     render_settings_t none;
     render_settings_default(&none);
     assert_int_equal(render_settings_resolve(&none, s, err, sizeof err), 0);
@@ -408,7 +348,7 @@ static void test_tolerance_orders_error(void **state)
     double last = INFINITY;
     for (size_t t = 0; t < sizeof tols / sizeof tols[0]; t++) {
         render_settings_t rs = tols[t] < 0 ? none : adaptive(s, tols[t]);
-        float *img = render_bands(s, acc, &rs, H, &c);
+        float *img = test_render_bands(s, acc, &rs, H, &c);
         double sum = 0;
         for (int i = 0; i < W * H * 3; i++) {
             double e = fmin(1, fmax(0, img[i])) - fmin(1, fmax(0, want[i]));

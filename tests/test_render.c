@@ -12,76 +12,11 @@
 
 #include "render/render.h"
 #include "support/commit.h"
+#include "support/scenes.h"
 #include "scene/scene.h"
 #include "scene/texture.h"
 
 enum { W = 48, H = 36 };
-
-/* A small scene with every effect: checkered floor, glass, mirror,
- * diffuse spheres, a triangle, two lights. */
-static scene_t *scene_all_effects(void)
-{
-    scene_t *s = scene_new();
-    assert_non_null(s);
-    char err[256];
-    s->camera.eye = v3(0, -6, 2);
-    s->camera.look_at = v3(0, 0, 0.8);
-    s->camera.up = v3(0, 0, 1);
-    s->camera.fov = 45;
-    s->camera.width = W;
-    s->camera.height = H;
-    s->background = v3(0.1, 0.2, 0.3);
-    s->ambient = v3(1, 1, 1);
-    int tex = scene_add_texture(s, texture_new_checker(v3(1, 1, 1), v3(0.1, 0.1, 0.1)), err,
-                                sizeof err);
-    assert_true(tex >= 0);
-    material_t floor = material_default();
-    floor.texture = tex;
-    material_t glass = material_default();
-    glass.kd = 0.05;
-    glass.ks = 0.5;
-    glass.shininess = 100;
-    glass.kt = 0.8;
-    glass.kr = 0.1;
-    glass.ior = 1.5;
-    glass.fresnel = true;
-    material_t mirror = material_default();
-    mirror.kr = 0.8;
-    mirror.kd = 0.2;
-    material_t red = material_default();
-    red.color = v3(0.9, 0.2, 0.1);
-    red.ks = 0.4;
-    red.shininess = 30;
-    int mf = scene_add_material(s, &floor, err, sizeof err);
-    int mg = scene_add_material(s, &glass, err, sizeof err);
-    int mm = scene_add_material(s, &mirror, err, sizeof err);
-    int mr = scene_add_material(s, &red, err, sizeof err);
-    assert_true(mf >= 0 && mg >= 0 && mm >= 0 && mr >= 0);
-    assert_true(scene_add_plane(s, v3(0, 0, 0), v3(0, 0, 1), (uint32_t)mf, err, sizeof err) >= 0);
-    assert_true(scene_add_sphere(s, v3(-0.6, 0, 1), 0.8, (uint32_t)mg, err, sizeof err) >= 0);
-    assert_true(scene_add_sphere(s, v3(1.2, 1.5, 1), 1.0, (uint32_t)mm, err, sizeof err) >= 0);
-    assert_true(scene_add_sphere(s, v3(0.9, -0.8, 0.4), 0.4, (uint32_t)mr, err, sizeof err) >= 0);
-    int v0 = scene_add_vertex(s, v3(-2.5, 2, 0), NULL, NULL, err, sizeof err);
-    int v1 = scene_add_vertex(s, v3(-0.5, 2.5, 0), NULL, NULL, err, sizeof err);
-    int v2 = scene_add_vertex(s, v3(-1.5, 2.2, 2.0), NULL, NULL, err, sizeof err);
-    assert_true(scene_add_tri(s, (uint32_t)v0, (uint32_t)v1, (uint32_t)v2, (uint32_t)mr, err,
-                              sizeof err) >= 0);
-    assert_true(scene_add_light(s, v3(4, -4, 6), v3(0.7, 0.7, 0.7), err, sizeof err) >= 0);
-    assert_true(scene_add_light(s, v3(-4, -3, 5), v3(0.3, 0.3, 0.35), err, sizeof err) >= 0);
-    return s;
-}
-
-static float *render_bands(const scene_t *s, const accel_t *a, const render_settings_t *rs,
-                           int band, counters_t *c)
-{
-    float *rgb = calloc((size_t)rs->width * rs->height * 3, sizeof(float));
-    assert_non_null(rgb);
-    for (int y = 0; y < rs->height; y += band) {
-        int y1 = y + band < rs->height ? y + band : rs->height;
-        assert_int_equal(tile_render(s, a, rs, y, y1, rgb + (size_t)y * rs->width * 3, c), 0);
-    }
-    return rgb;
-}
 
 /* Naive adaptive samplers subdivide per tile or reuse corners across tile
  * boundaries differently; the image then changes with the band height.
@@ -90,7 +25,7 @@ static float *render_bands(const scene_t *s, const accel_t *a, const render_sett
 static void test_band_and_thread_independence(void **state)
 {
     (void)state;
-    scene_t *s = scene_all_effects();
+    scene_t *s = test_scene_all_effects(W, H);
     char err[256];
     accel_t *acc = test_commit(s, ACCEL_BVH);
     const char *modes[] = {"none", "whitted", "grid:3"};
@@ -103,9 +38,9 @@ static void test_band_and_thread_independence(void **state)
             rs.spd = spd;
             assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
             counters_t c1 = {0}, c7 = {0}, cH = {0}, ct1 = {0}, ct2 = {0};
-            float *a = render_bands(s, acc, &rs, 1, &c1);
-            float *b = render_bands(s, acc, &rs, 7, &c7);
-            float *c = render_bands(s, acc, &rs, H, &cH);
+            float *a = test_render_bands(s, acc, &rs, 1, &c1);
+            float *b = test_render_bands(s, acc, &rs, 7, &c7);
+            float *c = test_render_bands(s, acc, &rs, H, &cH);
             size_t bytes = sizeof(float) * 3 * W * H;
             assert_memory_equal(a, b, bytes);
             assert_memory_equal(a, c, bytes);
@@ -154,7 +89,7 @@ static void test_only_effects_called_for(void **state)
     render_settings_default(&rs);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
     counters_t c = {0};
-    float *img = render_bands(s, acc, &rs, H, &c);
+    float *img = test_render_bands(s, acc, &rs, H, &c);
     assert_true(c.eye_hits > 0);
     assert_true(c.shadow > 0);
     assert_int_equal(c.reflected, 0);
@@ -174,7 +109,7 @@ static void test_only_effects_called_for(void **state)
     assert_false(s->effects.shadows);
     memset(&c, 0, sizeof c);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
-    img = render_bands(s, acc, &rs, H, &c);
+    img = test_render_bands(s, acc, &rs, H, &c);
     assert_true(c.eye_hits > 0);
     assert_int_equal(c.shadow, 0);
     free(img);
@@ -182,12 +117,12 @@ static void test_only_effects_called_for(void **state)
     scene_destroy(&s);
 
     /* the full scene does use them all */
-    s = scene_all_effects();
+    s = test_scene_all_effects(W, H);
     acc = test_commit(s, ACCEL_BVH);
     memset(&c, 0, sizeof c);
     render_settings_default(&rs);
     assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
-    img = render_bands(s, acc, &rs, H, &c);
+    img = test_render_bands(s, acc, &rs, H, &c);
     assert_true(c.reflected > 0);
     assert_true(c.refracted > 0);
     assert_true(c.shadow > 0);
@@ -205,14 +140,14 @@ static void test_schemes_identical(void **state)
     float *ref = NULL;
     counters_t cref = {0};
     for (int k = ACCEL_NONE; k <= ACCEL_BVH; k++) {
-        scene_t *s = scene_all_effects();
+        scene_t *s = test_scene_all_effects(W, H);
         accel_t *acc = test_commit(s, (enum accel_kind)k);
         render_settings_t rs;
         render_settings_default(&rs);
         rs.aa = AA_WHITTED;
         assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
         counters_t c = {0};
-        float *img = render_bands(s, acc, &rs, 5, &c);
+        float *img = test_render_bands(s, acc, &rs, 5, &c);
         if (!ref) {
             ref = img;
             cref = c;
@@ -233,7 +168,7 @@ static void test_finite_and_depth_limited(void **state)
 {
     (void)state;
     char err[256];
-    scene_t *s = scene_all_effects();
+    scene_t *s = test_scene_all_effects(W, H);
     accel_t *acc = test_commit(s, ACCEL_BVH);
     for (int d = 1; d <= 8; d++) {
         render_settings_t rs;
@@ -241,7 +176,7 @@ static void test_finite_and_depth_limited(void **state)
         rs.max_depth = d;
         assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
         counters_t c = {0};
-        float *img = render_bands(s, acc, &rs, H, &c);
+        float *img = test_render_bands(s, acc, &rs, H, &c);
         for (size_t i = 0; i < (size_t)W * H * 3; i++)
             assert_true(isfinite(img[i]));
         if (d == 1)
