@@ -20,6 +20,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "accel/accel.h"
@@ -353,6 +354,34 @@ static void load_average(char *buf, size_t n)
     fclose(f);
 }
 
+/* CPU seconds the whole machine has spent busy (every CPU, from
+ * /proc/stat), or -1 when unknown. */
+static double machine_busy_s(void)
+{
+    FILE *f = fopen("/proc/stat", "r");
+    if (!f)
+        return -1;
+    unsigned long long v[8] = {0};
+    int n = fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2], &v[3],
+                   &v[4], &v[5], &v[6], &v[7]);
+    fclose(f);
+    long hz = sysconf(_SC_CLK_TCK);
+    if (n < 4 || hz <= 0)
+        return -1;
+    /* user, nice, system, (idle, iowait), irq, softirq, steal */
+    unsigned long long busy = v[0] + v[1] + v[2] + v[5] + v[6] + v[7];
+    return (double)busy / (double)hz;
+}
+
+/* CPU seconds this process has used. */
+static double own_cpu_s(void)
+{
+    struct timespec t;
+    if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0)
+        return 0;
+    return (double)t.tv_sec + t.tv_nsec * 1e-9;
+}
+
 /* ---- the schemes' curves ----------------------------------------------- */
 
 typedef struct pt {
@@ -428,7 +457,7 @@ static void fmt_time(char *buf, size_t n, enum reach k, double t)
     if (k == REACH_NEVER)
         snprintf(buf, n, "-");
     else
-        snprintf(buf, n, "%s%.3f", k == REACH_FIRST ? "<=" : "", t);
+        snprintf(buf, n, "%s%.4f", k == REACH_FIRST ? "<=" : "", t);
 }
 
 /* adaptive / grid: "0.61", "<=0.61" (the adaptive sampler's fastest rung
@@ -525,7 +554,7 @@ static void compare_schemes(const rung_t *r, const rung_result_t *res, int n, FI
                 continue;
             char name[48], c[NSCHEMES][24];
             const char *cp[NSCHEMES];
-            snprintf(name, sizeof name, "time of grid %dx%d (%.3f s)", budget_grids[b],
+            snprintf(name, sizeof name, "time of grid %dx%d (%.4f s)", budget_grids[b],
                      budget_grids[b], res[i].t);
             for (int k = 0; k < NSCHEMES; k++) {
                 double db = 0;
@@ -597,6 +626,7 @@ static int accuracy_scene(const char *path, int index, const render_opts_t *o, b
     int n = ladder_of(&base, ladder);
 
     load_average(load0, sizeof load0);
+    double busy0 = machine_busy_s(), own0 = own_cpu_s(), wall0 = stats_now();
     run_t ref;
     fprintf(stderr, "%s: rendering the reference (grid 32x32, depth 16)...\n", name);
     int rc = bench_reference(s, bvh, &base, bx->threads, &ref);
@@ -664,7 +694,7 @@ static int accuracy_scene(const char *path, int index, const render_opts_t *o, b
         if (!q->ok)
             continue;
         median_of(times[i], bx->reps, &q->t, &q->tmin, &q->tmax);
-        printf("%-8s %-20s %9.3f %10llu %10llu %10llu %10llu %8.2f %9.5f %7.2f\n",
+        printf("%-8s %-20s %9.4f %10llu %10llu %10llu %10llu %8.2f %9.5f %7.2f\n",
                ladder[i].knob, ladder[i].label, q->t, (unsigned long long)q->c.primary,
                (unsigned long long)q->c.shadow, (unsigned long long)q->c.reflected,
                (unsigned long long)q->c.refracted, q->spp, q->rmse, q->psnr);
@@ -675,7 +705,7 @@ static int accuracy_scene(const char *path, int index, const render_opts_t *o, b
                     (unsigned long long)q->c.reflected, (unsigned long long)q->c.refracted,
                     q->spp, q->rmse, q->psnr);
         if (bx->md)
-            fprintf(bx->md, "| %s | %s | %.3f | %llu | %llu | %llu | %llu | %.2f | %.5f | %.2f |\n",
+            fprintf(bx->md, "| %s | %s | %.4f | %llu | %llu | %llu | %llu | %.2f | %.5f | %.2f |\n",
                     ladder[i].knob, ladder[i].label, q->t, (unsigned long long)q->c.primary,
                     (unsigned long long)q->c.shadow, (unsigned long long)q->c.reflected,
                     (unsigned long long)q->c.refracted, q->spp, q->rmse, q->psnr);
@@ -684,9 +714,20 @@ static int accuracy_scene(const char *path, int index, const render_opts_t *o, b
     for (int k = 0; k < 4; k++)
         accel_destroy(&by_accel[k]);
     load_average(load1, sizeof load1);
-    printf("load average (1, 5, 15 min): %s before, %s after\n", load0, load1);
+    /* what other processes took of the machine meanwhile: a fairer
+     * measure of the load than its average, which counts waiting for I/O */
+    char others[96] = "unknown";
+    double busy1 = machine_busy_s(), wall = stats_now() - wall0;
+    if (busy0 >= 0 && busy1 >= 0 && wall > 0)
+        snprintf(others, sizeof others, "%.2f of the %d CPUs",
+                 fmax(0, busy1 - busy0 - (own_cpu_s() - own0)) / wall, render_ncpus());
+    printf("load average (1, 5, 15 min): %s before, %s after; other processes used %s\n",
+           load0, load1, others);
     if (bx->md)
-        fprintf(bx->md, "\nLoad average (1, 5, 15 min): %s before, %s after.\n\n", load0, load1);
+        fprintf(bx->md,
+                "\nLoad average (1, 5, 15 min): %s before, %s after; other processes used %s "
+                "meanwhile.\n\n",
+                load0, load1, others);
     compare_schemes(ladder, res, n, bx->md);
 
     if (index < BENCH_MAX_SCENES) {
