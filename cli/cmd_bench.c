@@ -24,6 +24,7 @@
 #include <unistd.h>
 
 #include "accel/accel.h"
+#include "base/fileio.h"
 #include "cli.h"
 #include "render/image.h"
 #include "render/render.h"
@@ -203,7 +204,7 @@ static int bench_extents(int argc, char **argv)
             scene, o.rs.width, o.rs.height, o.threads, table, identical ? "yes" : "no",
             runs[0].render_s / runs[3].render_s, host, render_ncpus());
         char err[512];
-        if (dn > 0 && report_write_file(md, doc, (size_t)dn, err, sizeof err))
+        if (dn > 0 && fileio_write_atomic(md, doc, (size_t)dn, 0644, err, sizeof err))
             fprintf(stderr, "rayfarm bench: %s\n", err);
         else
             printf("wrote %s\n", md);

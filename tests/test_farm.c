@@ -64,16 +64,8 @@ typedef struct farm {
     net_t *net;
 } farm_t;
 
-static char bin_dir[1024];
 
-static const char *bin(const char *name)
-{
-    static char buf[4][1200];
-    static int k;
-    k = (k + 1) % 4;
-    snprintf(buf[k], sizeof buf[k], "%s/%s", bin_dir, name);
-    return buf[k];
-}
+static const char *bin(const char *name) { return test_bin(name); }
 
 /* ---- processes ------------------------------------------------------------ */
 
@@ -155,13 +147,9 @@ static void kill_all(farm_t *f)
     f->npids = 0;
 }
 
-static char *path_in(const farm_t *f, const char *name)
+static const char *path_in(const farm_t *f, const char *name)
 {
-    static char buf[8][600];
-    static int k;
-    k = (k + 1) % 8;
-    snprintf(buf[k], sizeof buf[k], "%s/%s", f->dir, name);
-    return buf[k];
+    return path_under(f->dir, name);
 }
 
 static void assert_same_file(const char *a, const char *b)
@@ -296,7 +284,7 @@ static int start_master_args(farm_t *f, const char *const *extra);
 static void start_master_full(farm_t *f, const char *bind, const char *heartbeat,
                               const char *maxmsg, const char *state_dir)
 {
-    char *epfile = path_in(f, "endpoint");
+    const char *epfile = path_in(f, "endpoint");
     unlink(epfile);
     const char *argv[14] = {bin("rayfarm-master"), "--bind", bind,
                             "--endpoint-file", epfile, "--heartbeat", heartbeat};
@@ -434,7 +422,7 @@ static uint64_t submit_scene(farm_t *f, const char *scene, const char *const *op
     for (int i = 0; opts && opts[i]; i++)
         argv[n++] = opts[i];
     argv[n] = NULL;
-    char *out = path_in(f, "jobid");
+    const char *out = path_in(f, "jobid");
     assert_int_equal(run(f, argv, out, DEADLINE_S), 0);
     size_t len;
     char *b = slurp(out, &len);
@@ -1607,7 +1595,7 @@ static void test_encode_heartbeats(void **state)
     uint64_t before = only_worker_id(f);
     /* cheap to trace (a plane, a sphere, one light), not cheap to
      * compress (16 bits, shading gradients, a fine checkerboard) */
-    char *scene = path_in(f, "floor.json");
+    const char *scene = path_in(f, "floor.json");
     FILE *fp = fopen(scene, "wb");
     assert_non_null(fp);
     fputs("{\"camera\": {\"eye\": [0, -8, 3], \"look_at\": [0, 0, 0], \"up\": [0, 0, 1],"
@@ -1732,7 +1720,7 @@ static uint64_t submit_raw_scene(farm_t *f, const char *name, const char *text)
 static void test_submit_token(void **state)
 {
     farm_t *f = *state;
-    char *dir = path_in(f, "state");
+    const char *dir = path_in(f, "state");
     start_master_full(f, "tcp://127.0.0.1:*", "200", NULL, dir);
     const char *a = "{\"objects\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 1}]}";
     const char *b = "{\"objects\": [{\"type\": \"sphere\", \"center\": [0, 0, 0], \"radius\": 2}]}";
@@ -1813,7 +1801,7 @@ static void test_scene_failures(void **state)
  * the index of its log. */
 static int start_master_args(farm_t *f, const char *const *extra)
 {
-    char *epfile = path_in(f, "endpoint");
+    const char *epfile = path_in(f, "endpoint");
     unlink(epfile);
     const char *argv[32] = {bin("rayfarm-master"), "--bind", "tcp://127.0.0.1:*",
                             "--endpoint-file", epfile, "--heartbeat", "200"};
@@ -1917,7 +1905,7 @@ static void test_insecure_bind(void **state)
     assert_non_null(strstr(t, "without --keys"));
     free(t);
     const char *extra[] = {"--insecure", NULL};
-    char *epfile = path_in(f, "endpoint");
+    const char *epfile = path_in(f, "endpoint");
     unlink(epfile);
     const char *iargv[] = {bin("rayfarm-master"), "--bind", "tcp://0.0.0.0:*", "--insecure",
                            "--endpoint-file", epfile, NULL};
@@ -2303,8 +2291,6 @@ static void test_no_master(void **state)
 
 int main(void)
 {
-    const char *b = getenv("RAYFARM_BIN");
-    snprintf(bin_dir, sizeof bin_dir, "%s", b && *b ? b : "bin");
     const char *vg = getenv("RAYFARM_VALGRIND");
     if (vg && strcmp(vg, "1") == 0)
         deadline_scale = 4.0;

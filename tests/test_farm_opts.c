@@ -34,9 +34,8 @@ static char dir[] = "/tmp/rf-farm-opts-XXXXXX";
  * exit status. */
 static int run(const char *prog, const char *const *args, char **out)
 {
-    const char *b = getenv("RAYFARM_BIN");
-    char path[1024], log[256];
-    snprintf(path, sizeof path, "%s/%s", b && *b ? b : "bin", prog);
+    const char *path = test_bin(prog);
+    char log[256];
     if (access(path, X_OK) != 0)
         fail_msg("%s not found (set RAYFARM_BIN)", path);
     snprintf(log, sizeof log, "%s/out.txt", dir);

@@ -316,9 +316,7 @@ static void run_row(const char *bin, const char *top, size_t i)
 static void test_malformed_rows(void **state)
 {
     (void)state;
-    const char *bindir = getenv("RAYFARM_BIN");
-    char bin[512];
-    snprintf(bin, sizeof bin, "%s/rayfarm", bindir && bindir[0] ? bindir : "bin");
+    const char *bin = test_bin("rayfarm");
     if (access(bin, X_OK) != 0)
         fail_msg("%s not found (set RAYFARM_BIN)", bin);
     char top[] = "/tmp/rf-malformed-XXXXXX";

@@ -16,16 +16,18 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "support/proc.h"
+
 #include <stdio.h>
 
 static void test_soak(void **state)
 {
     (void)state;
-    const char *b = getenv("RAYFARM_BIN");
+    const char *b = test_bin_dir();
     const char *jobs = getenv("SOAK_JOBS");
     char cmd[2048];
     snprintf(cmd, sizeof cmd, "SOAK_JOBS=%s timeout -k 5 400 sh tests/soak.sh '%s' 2>&1",
-             jobs && *jobs ? jobs : "10", b && *b ? b : "bin");
+             jobs && *jobs ? jobs : "10", b);
     FILE *p = popen(cmd, "r");
     assert_non_null(p);
     char line[1024], summary[1024] = "";

@@ -24,6 +24,8 @@
 
 #include <cmocka.h>
 
+#include "support/proc.h"
+
 #define TIMEOUT_MS 30000
 
 /* Runs rayfarm-worker with args (NULL-terminated) and the environment
@@ -32,9 +34,7 @@
  * TIMEOUT_MS). */
 static int run_worker(const char *const *args, const char *env, char *out, size_t outlen)
 {
-    const char *dir = getenv("RAYFARM_BIN");
-    char path[1024];
-    snprintf(path, sizeof path, "%s/rayfarm-worker", dir && *dir ? dir : "bin");
+    const char *path = test_bin("rayfarm-worker");
     const char *argv[32] = {path};
     int n = 1;
     for (; args[n - 1] && n < 31; n++)

@@ -96,11 +96,6 @@ char *report_json(int w, int h, const counters_t *c, const render_times_t *t, co
     return b.p;
 }
 
-int report_write_file(const char *path, const char *data, size_t len, char *err, size_t errlen)
-{
-    return fileio_write_atomic(path, data, len, 0644, err, errlen);
-}
-
 int report_write_json(const char *path, int w, int h, const counters_t *c,
                       const render_times_t *t, const scene_t *s, const accel_t *a, char *err,
                       size_t errlen)

@@ -36,8 +36,4 @@ int report_write_json(const char *path, int w, int h, const counters_t *c,
 /* One line: size, rays by kind, rays/s, load/build/render times. */
 void report_line(FILE *f, int w, int h, const counters_t *c, const render_times_t *t);
 
-/* fileio_write_atomic(path, data, len, 0644, err, errlen), for the
- * callers in master/ and cli/ until they call fileio directly. */
-int report_write_file(const char *path, const char *data, size_t len, char *err, size_t errlen);
-
 #endif

@@ -23,12 +23,19 @@
 
 #include "base/stats.h"
 
+const char *test_bin_dir(void)
+{
+    const char *d = getenv("RAYFARM_BIN");
+    return d && d[0] ? d : "bin";
+}
+
 const char *test_bin(const char *prog)
 {
-    static char path[512];
-    const char *d = getenv("RAYFARM_BIN");
-    snprintf(path, sizeof path, "%s/%s", d && d[0] ? d : "bin", prog);
-    return path;
+    static char paths[8][1024];
+    static int k;
+    char *p = paths[k++ % 8];
+    snprintf(p, sizeof paths[0], "%s/%s", test_bin_dir(), prog);
+    return p;
 }
 
 void sleep_ms(long ms)

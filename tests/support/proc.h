@@ -11,9 +11,13 @@
 
 #include <sys/types.h>
 
-/* The path of the program prog under test: "$RAYFARM_BIN/prog", or
- * "bin/prog" when RAYFARM_BIN is unset or empty. In a static buffer, valid
- * until the next call. */
+/* The directory of the programs under test: $RAYFARM_BIN, or "bin" when
+ * it is unset or empty. */
+const char *test_bin_dir(void);
+
+/* The path of the program prog under test: test_bin_dir()/prog. In one of
+ * 8 static buffers used in turn, so that the paths of several programs can
+ * stand in one argv. */
 const char *test_bin(const char *prog);
 
 /* Sleeps ms milliseconds (less when a signal arrives). */
