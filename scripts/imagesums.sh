@@ -73,3 +73,15 @@ for f in scenes/*.json scenes/*.nff ../shared/spd/*.nff; do
     "$bin/rayfarm" render "$f" -o "$out/$name.png" --size "$size" -q $extra
     echo "$(pixels_md5 "$out/$name.png")  $name"
 done
+
+# The SPD databases the repository generates (rayfarm spd NAME), in normal
+# mode, as the bench renders them, and under --spd.
+for name in gears mount rings shells tree; do
+    "$bin/rayfarm" spd "$name" > "$out/$name.nff"
+    for mode in normal spd; do
+        extra=""
+        [ "$mode" = spd ] && extra="--spd"
+        "$bin/rayfarm" render "$out/$name.nff" -o "$out/$name-$mode.png" --size "$size" -q $extra
+        echo "$(pixels_md5 "$out/$name-$mode.png")  spd $name ($mode)"
+    done
+done
