@@ -1,7 +1,8 @@
 # rayfarm - one honest Makefile.
 #
 #   make            bin/rayfarm, bin/rayfarm-master, bin/rayfarm-worker,
-#                   bin/rayfarm-web (with libmicrohttpd)
+#                   bin/rayfarm-encode (with FFmpeg), bin/rayfarm-web (with
+#                   libmicrohttpd)
 #   make deps       install the Debian packages needed (as root, apt-get)
 #   make demo       render scenes/seed.json with a local farm -> out/seed.png
 #   make test       unit + integration tests, then again under ASan/UBSan
@@ -90,9 +91,11 @@ endif
 # Optional video output (`rayfarm encode`: MP4, animated GIF and WebP)
 # through FFmpeg's libraries (libavcodec-dev libavformat-dev
 # libavfilter-dev libswscale-dev libavutil-dev): used when pkg-config finds
-# all five; HAVE_FFMPEG= builds without them. Only bin/rayfarm and the test
-# of the encoder link them (FFMPEG_LIBS), so the master and the worker, and
-# the render nodes that run them, never need FFmpeg.
+# all five; HAVE_FFMPEG= builds without them. Only bin/rayfarm-encode, the
+# program `rayfarm encode` runs (encode/), and the test of the encoder link
+# them (FFMPEG_LIBS): bin/rayfarm does not, so that no other command loads
+# and relocates their hundred-odd shared objects at start-up, and the
+# master, the worker and the render nodes that run them never need FFmpeg.
 FFMPEG_PC := libavformat libavcodec libavfilter libswscale libavutil
 HAVE_FFMPEG ?= $(shell $(PKG_CONFIG) --exists $(FFMPEG_PC) 2>/dev/null && echo 1)
 FFMPEG_LIBS :=
@@ -121,6 +124,9 @@ LIB := $(BUILD)/librayfarm.a
 CLI_SRC := $(wildcard cli/*.c)
 MASTER_SRC := $(wildcard master/*.c)
 WORKER_SRC := $(wildcard worker/*.c)
+ENCODE_SRC := $(wildcard encode/*.c)
+# rayfarm encode's command line, read by bin/rayfarm and bin/rayfarm-encode
+ENCODE_ARGS_OBJ := $(BUILD)/cli/encode_args.o
 WEB_SRC := $(wildcard web/*.c)
 PAGE_FILES := $(sort $(wildcard web/page/*))
 
@@ -130,6 +136,9 @@ ifneq ($(MASTER_SRC),)
 endif
 ifneq ($(WORKER_SRC),)
   PROGS += $(BIN)/rayfarm-worker
+endif
+ifeq ($(HAVE_FFMPEG)$(if $(ENCODE_SRC),y),1y)
+  PROGS += $(BIN)/rayfarm-encode
 endif
 ifeq ($(HAVE_MHD)$(if $(WEB_SRC),y),1y)
   PROGS += $(BIN)/rayfarm-web
@@ -152,6 +161,13 @@ $(LIB): $(COMMON_OBJ)
 	$(AR) rcs $@ $^
 
 $(BIN)/rayfarm: $(CLI_SRC:%.c=$(BUILD)/%.o) $(LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(ALL_LDFLAGS) $^ $(ALL_LDLIBS) -o $@
+
+# rayfarm-encode: encode/*.c with rayfarm's parser of the encode command
+# line (cli/encode_args.c) and FFmpeg
+$(BUILD)/encode/%.o: RF_CPPFLAGS += -Icli
+$(BIN)/rayfarm-encode: $(ENCODE_SRC:%.c=$(BUILD)/%.o) $(ENCODE_ARGS_OBJ) $(LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_LDFLAGS) $^ $(FFMPEG_LIBS) $(ALL_LDLIBS) -o $@
 
@@ -235,7 +251,8 @@ deps:
 	    $(DEPLOY_PKGS) $(BROWSER_PKGS)
 
 # ---- install: make install [PREFIX=/usr/local] [DESTDIR=STAGING] -----------
-# The three programs, their man pages, the systemd units (ExecStart pointed
+# The programs (rayfarm-encode with FFmpeg, rayfarm-web with
+# libmicrohttpd), their man pages, the systemd units (ExecStart pointed
 # at BINDIR), the example environment file and the example scenes; the
 # exact list is in docs/deploy.md ("make install") and tests/install.sh
 # checks it. debian/rules installs with PREFIX=/usr and Debian's unit dir.
@@ -247,6 +264,9 @@ UNITDIR ?= $(PREFIX)/lib/systemd/system
 MAN_PAGES := docs/man/rayfarm.1 docs/man/rayfarm-master.1 docs/man/rayfarm-worker.1
 ifneq ($(filter $(BIN)/rayfarm-web,$(PROGS)),)
   MAN_PAGES += docs/man/rayfarm-web.1
+endif
+ifneq ($(filter $(BIN)/rayfarm-encode,$(PROGS)),)
+  MAN_PAGES += docs/man/rayfarm-encode.1
 endif
 UNITS := scripts/systemd/rayfarm-master.service scripts/systemd/rayfarm-worker.service
 SCENE_FILES := $(filter-out %.py,$(wildcard scenes/*.* scenes/assets/*.*))
@@ -319,7 +339,7 @@ bench: all
 clean:
 	rm -rf $(BUILD) $(BIN) out
 
--include $(COMMON_OBJ:.o=.d) $(wildcard $(BUILD)/cli/*.d $(BUILD)/master/*.d $(BUILD)/worker/*.d $(BUILD)/web/*.d $(BUILD)/tests/*.d $(BUILD)/tests/support/*.d)
+-include $(COMMON_OBJ:.o=.d) $(wildcard $(BUILD)/cli/*.d $(BUILD)/master/*.d $(BUILD)/worker/*.d $(BUILD)/encode/*.d $(BUILD)/web/*.d $(BUILD)/tests/*.d $(BUILD)/tests/support/*.d)
 
 # ---- fuzz: libFuzzer targets (tests/fuzz/, docs/fuzzing.md) -----------------
 #

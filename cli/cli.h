@@ -8,6 +8,8 @@
 #ifndef RF_CLI_H
 #define RF_CLI_H
 
+#include <stddef.h>
+
 int cmd_render(int argc, char **argv);   /* cli/cmd_render.c */
 int cmd_bench(int argc, char **argv);    /* cli/cmd_bench.c: bench extents|accuracy */
 int bench_rays(int argc, char **argv);   /* cli/bench_rays.c: bench rays (argv[0] = "rays") */
@@ -29,5 +31,13 @@ int cmd_encode(int argc, char **argv);   /* cli/cmd_encode.c: frames as a video 
  * already parsed by cmd_render (see cli/render_opts.h). */
 struct render_opts;
 int farm_render_local(const struct render_opts *o);
+
+/* The path of the program prog installed beside this one (the directory
+ * of /proc/self/exe): rayfarm-master and rayfarm-worker for
+ * `render --workers`, rayfarm-encode for `encode`; from the build tree,
+ * after `make install` and in the package alike. 0, or -1 with the reason
+ * printed (no /proc, a path too long). Whether it exists is the caller's
+ * to check. Defined in cli/sibling.c. */
+int cli_sibling(const char *prog, char *path, size_t pathlen);
 
 #endif

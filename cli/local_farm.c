@@ -119,20 +119,10 @@ static int farm_alive(void *ctx, char *err, size_t errlen)
 
 int farm_render_local(const struct render_opts *o)
 {
-    char exe[4096];
-    ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
-    if (n <= 0) {
-        fprintf(stderr, "rayfarm: cannot find my own binary (/proc/self/exe)\n");
-        return 1;
-    }
-    exe[n] = 0;
-    char *slash = strrchr(exe, '/');
-    if (!slash)
-        return 1;
-    *slash = 0;
     char master_bin[4200], worker_bin[4200];
-    snprintf(master_bin, sizeof master_bin, "%s/rayfarm-master", exe);
-    snprintf(worker_bin, sizeof worker_bin, "%s/rayfarm-worker", exe);
+    if (cli_sibling("rayfarm-master", master_bin, sizeof master_bin) < 0 ||
+        cli_sibling("rayfarm-worker", worker_bin, sizeof worker_bin) < 0)
+        return 1;
     if (access(master_bin, X_OK) != 0 || access(worker_bin, X_OK) != 0) {
         fprintf(stderr, "rayfarm: --workers needs %s and %s\n", master_bin, worker_bin);
         return 1;

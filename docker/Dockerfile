@@ -34,6 +34,7 @@ COPY common common
 COPY cli cli
 COPY master master
 COPY worker worker
+COPY encode encode
 COPY web web
 COPY scenes scenes
 ARG GIT_REV=unknown

@@ -7,12 +7,14 @@
 #    systemd units' ExecStart point at the installed binaries; the man pages
 #    carry this version and pass `man --warnings` (when man is installed);
 #  - PREFIX=/opt/rayfarm moves every file (nothing is written elsewhere);
-#  - the three installed programs' --version: "PROG VERSION" with
+#  - the installed programs' --version: "PROG VERSION" with
 #    debian/changelog's version, the same git revision (this tree's HEAD),
 #    protocol and Embree lines;
 #  - the installed `rayfarm render` renders an installed example scene;
 #    an installed master and worker render it byte-identical, and the
-#    master logs the worker's build when it joins.
+#    master logs the worker's build when it joins;
+#  - the installed rayfarm links no FFmpeg, and its `encode` runs the
+#    installed rayfarm-encode (or says video is not built in, without it).
 #
 # Needs only the build (RAYFARM_BIN: not used, the binaries come from
 # `make install`, which builds them when needed); every wait is bounded.
@@ -46,6 +48,13 @@ if [ ! -f /usr/include/microhttpd.h ]; then
     grep -v '/rayfarm-web' "$tmp/want" >"$tmp/want.noweb" && mv "$tmp/want.noweb" "$tmp/want"
     web=""
 fi
+# rayfarm-encode and its man page only where FFmpeg is built (the Makefile's
+# HAVE_FFMPEG: pkg-config finds its five libraries)
+encode=rayfarm-encode
+if ! pkg-config --exists libavformat libavcodec libavfilter libswscale libavutil 2>/dev/null; then
+    grep -v '/rayfarm-encode' "$tmp/want" >"$tmp/want.noencode" && mv "$tmp/want.noencode" "$tmp/want"
+    encode=""
+fi
 
 make -s --no-print-directory install DESTDIR="$tmp/stage" >"$tmp/make.log" 2>&1 ||
     fail "make install: $(cat "$tmp/make.log")"
@@ -63,7 +72,7 @@ for u in rayfarm-master rayfarm-worker; do
 done
 
 version=$(sed -n '1s/^[^(]*(\([^)]*\)).*/\1/p' debian/changelog)
-for m in rayfarm rayfarm-master rayfarm-worker $web; do
+for m in rayfarm rayfarm-master rayfarm-worker $web $encode; do
     grep -q "^\.TH .* \"rayfarm $version\"" "$p/share/man/man1/$m.1" ||
         fail "$m.1: .TH does not name rayfarm $version"
     if command -v man >/dev/null 2>&1; then
@@ -87,7 +96,7 @@ rev=""
 if git rev-parse --git-dir >/dev/null 2>&1; then
     rev=$(git rev-parse --short=12 HEAD)
 fi
-for m in rayfarm rayfarm-master rayfarm-worker $web; do
+for m in rayfarm rayfarm-master rayfarm-worker $web $encode; do
     "$p/bin/$m" --version >"$tmp/version-$m" || fail "$m --version: exit status $?"
     [ "$(sed -n 1p "$tmp/version-$m")" = "$m $version" ] ||
         fail "$m --version: first line '$(sed -n 1p "$tmp/version-$m")', expected '$m $version'"
@@ -95,8 +104,9 @@ for m in rayfarm rayfarm-master rayfarm-worker $web; do
 done
 cmp -s "$tmp/build-rayfarm" "$tmp/build-rayfarm-master" &&
     cmp -s "$tmp/build-rayfarm" "$tmp/build-rayfarm-worker" &&
-    { [ -z "$web" ] || cmp -s "$tmp/build-rayfarm" "$tmp/build-rayfarm-web"; } ||
-    fail "the three programs report different builds"
+    { [ -z "$web" ] || cmp -s "$tmp/build-rayfarm" "$tmp/build-rayfarm-web"; } &&
+    { [ -z "$encode" ] || cmp -s "$tmp/build-rayfarm" "$tmp/build-rayfarm-encode"; } ||
+    fail "the programs report different builds"
 grep -Eq '^protocol RAYFARM[0-9]{2} \(version [0-9]+\)$' "$tmp/build-rayfarm" || fail "no protocol line"
 grep -Eq '^embree (yes|no)$' "$tmp/build-rayfarm" || fail "no embree line"
 if [ -n "$rev" ]; then
@@ -123,3 +133,24 @@ build=$(sed -n 's/^git revision //p' "$tmp/version-rayfarm")
 grep -q "worker 1 (.*) joined: 1 threads, credit 2, rayfarm $version git $build\$" "$tmp/master.log" ||
     fail "the master did not log the worker's build: $(cat "$tmp/master.log")"
 echo "ok: the installed render, master and worker: byte-identical PNG, worker build logged"
+
+# The installed `rayfarm encode` runs the installed rayfarm-encode beside
+# it; rayfarm itself does not load FFmpeg (docs/deploy.md, "Start-up").
+if ldd "$p/bin/rayfarm" | grep -q 'libav'; then
+    fail "the installed rayfarm links FFmpeg: $(ldd "$p/bin/rayfarm" | grep libav)"
+fi
+if [ -n "$encode" ]; then
+    "$p/bin/rayfarm" render "$p/share/rayfarm/scenes/orbit.json" -o "$tmp/orbit_%02d.png" \
+        --size 32x24 --frames 0-2 --threads 1 -q || fail "installed rayfarm render --frames"
+    "$p/bin/rayfarm" encode "$tmp/orbit_%02d.png" -o "$tmp/orbit.gif" 2>"$tmp/encode.log" ||
+        fail "the installed rayfarm encode: $(cat "$tmp/encode.log")"
+    grep -q "orbit.gif: 3 frames (0..2), 32x24" "$tmp/encode.log" ||
+        fail "the installed rayfarm encode said: $(cat "$tmp/encode.log")"
+    echo "ok: the installed rayfarm encode runs the installed rayfarm-encode; rayfarm links no FFmpeg"
+else
+    "$p/bin/rayfarm" encode "$tmp/none_%02d.png" -o "$tmp/none.gif" 2>"$tmp/encode.log" &&
+        fail "rayfarm encode succeeded in a build without FFmpeg"
+    grep -q "video encoding is not built in" "$tmp/encode.log" ||
+        fail "rayfarm encode without FFmpeg said: $(cat "$tmp/encode.log")"
+    echo "ok: without FFmpeg, rayfarm encode says it is not built in; rayfarm links no FFmpeg"
+fi

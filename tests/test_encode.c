@@ -7,8 +7,12 @@
  * exact, the sequence having fewer than 256 colours); the same bytes from
  * two encodes; the errors: patterns, missing frames, a frame of another
  * size, unknown extensions, options for another format, encoders this
- * FFmpeg lacks. Skipped (77) in a build without FFmpeg. */
+ * FFmpeg lacks; `rayfarm encode` as a command (RAYFARM_BIN): the same
+ * bytes, its messages and exit status, bin/rayfarm without FFmpeg and
+ * without rayfarm-encode beside it. Skipped (77) in a build without
+ * FFmpeg. */
 #include <setjmp.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -27,6 +31,7 @@
 #include "render/video.h"
 
 #include "support/files.h"
+#include "support/proc.h"
 #include "support/skip.h"
 
 #define W 64
@@ -626,6 +631,103 @@ static void test_errors(void **state)
     expect_encode_error(pattern, in_tmp("o.mp4"), &o, "--quality is for .webp", NULL);
 }
 
+/* ---- the command: rayfarm encode runs rayfarm-encode ---------------------- */
+
+/* Runs argv (argv[0] a program of test_bin_dir()) with stdout and stderr
+ * into tmpdir/cli.log; its exit status, the log in *log (freed by the
+ * caller). */
+static int run_cli(const char *const *argv, char **log)
+{
+    const char *path = in_tmp("cli.log");
+    pid_t pid = proc_spawn(argv, path, path, SIGKILL);
+    int rc = proc_reap(pid, 120);
+    *log = slurp_or_fail(path, NULL);
+    return rc;
+}
+
+static void expect_cli(const char *const *argv, int status, const char *says)
+{
+    char *log;
+    int rc = run_cli(argv, &log);
+    if (rc != status || (says && !strstr(log, says)))
+        fail_msg("%s %s: exit %d (expected %d), said '%s' (expected '%s')", argv[0], argv[1], rc,
+                 status, log, says ? says : "");
+    free(log);
+}
+
+/* `rayfarm encode` writes the bytes the library writes, and says what it
+ * wrote; its usage errors (answered by rayfarm) and its failures
+ * (rayfarm-encode's) keep their exit status and messages. */
+static void test_cli(void **state)
+{
+    (void)state;
+    square_frames();
+    const char *lib = in_tmp("lib.gif");
+    encode(pattern, lib, 25, NULL);
+    char out[256];
+    snprintf(out, sizeof out, "%s", in_tmp("cli.gif"));
+    const char *rayfarm = test_bin("rayfarm");
+    const char *ok[] = {rayfarm, "encode", pattern, "-o", out, "--fps", "25", NULL};
+    char says[300];
+    snprintf(says, sizeof says, "%s: 10 frames (0..9), 64x48, 25 fps, gif, ", out);
+    expect_cli(ok, 0, says);
+    size_t na, nb;
+    char *a = slurp_or_fail(lib, &na), *b = slurp_or_fail(out, &nb);
+    assert_int_equal(na, nb);
+    assert_memory_equal(a, b, na);
+    free(a);
+    free(b);
+
+    const char *help[] = {rayfarm, "encode", "--help", NULL};
+    expect_cli(help, 0, "usage: rayfarm encode PATTERN");
+    const char *ext[] = {rayfarm, "encode", pattern, "-o", in_tmp("x.avi"), NULL};
+    expect_cli(ext, 2, "unknown video format '.avi'");
+    const char *opt[] = {rayfarm, "encode", pattern, "-o", "x.gif", "--fps", "0", NULL};
+    expect_cli(opt, 2, "rayfarm encode: --fps");
+    const char *none[] = {rayfarm, "encode", in_tmp("none_%02d.png"), "-o", "x.gif", NULL};
+    expect_cli(none, 1, "rayfarm encode: ");
+    expect_cli(none, 1, "no frame found");
+    const char *crf[] = {rayfarm, "encode", pattern, "-o", in_tmp("c.gif"), "--crf", "3", NULL};
+    expect_cli(crf, 1, "rayfarm encode: --crf is for .mp4");
+    assert_false(exists(in_tmp("c.gif")));
+
+    const char *version[] = {test_bin("rayfarm-encode"), "--version", NULL};
+    expect_cli(version, 0, "rayfarm-encode ");
+}
+
+/* bin/rayfarm does not link FFmpeg (every render would load it), and a
+ * rayfarm without rayfarm-encode beside it names the program it lacks. */
+static void test_cli_apart(void **state)
+{
+    (void)state;
+    char cmd[600];
+    snprintf(cmd, sizeof cmd, "ldd '%s' 2>&1", test_bin("rayfarm"));
+    FILE *p = popen(cmd, "r");
+    assert_non_null(p);
+    char line[1024];
+    int libs = 0;
+    while (fgets(line, sizeof line, p)) {
+        libs++;
+        if (strstr(line, "libavcodec") || strstr(line, "libavformat") || strstr(line, "libavutil"))
+            fail_msg("%s links FFmpeg: %s", test_bin("rayfarm"), line);
+    }
+    assert_int_equal(pclose(p), 0);
+    assert_true(libs > 1);
+
+    mkdir(in_tmp("alone"), 0755);
+    size_t n;
+    char *exe = slurp_or_fail(test_bin("rayfarm"), &n);
+    char alone[256];
+    snprintf(alone, sizeof alone, "%s", in_tmp("alone/rayfarm"));
+    write_file(alone, exe, n);
+    free(exe);
+    assert_int_equal(chmod(alone, 0755), 0);
+    square_frames();
+    const char *argv[] = {alone, "encode", pattern, "-o", in_tmp("alone.gif"), NULL};
+    expect_cli(argv, 1, "alone/rayfarm-encode: No such file or directory");
+    assert_false(exists(in_tmp("alone.gif")));
+}
+
 int main(void)
 {
     if (!video_have()) {
@@ -639,6 +741,7 @@ int main(void)
         cmocka_unit_test(test_mp4_sizes),
         cmocka_unit_test(test_gif),          cmocka_unit_test(test_webp),
         cmocka_unit_test(test_deterministic), cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_cli),          cmocka_unit_test(test_cli_apart),
     };
     return tests_status(cmocka_run_group_tests(tests, setup, teardown), TESTS_COUNT(tests));
 }
