@@ -175,6 +175,44 @@ static void test_encode8_monotone_all_codes(void **state)
     assert_int_equal(prev, 255);
 }
 
+/* The table of colour_srgb8_lut_encode() gives colour_srgb_encode8()'s
+ * code: at each midpoint and the float below it (where the code steps),
+ * at each bucket's first float and the float below it (where the table
+ * steps), at the edges, and on every 61st float of [0, 1]. */
+static void test_lut8_is_encode8(void **state)
+{
+    (void)state;
+    colour_srgb8_lut_t lut;
+    colour_srgb8_lut_init(&lut);
+    const float edges[] = {0.0f, -0.0f, -1.0f, NAN, INFINITY, -INFINITY, 1.0f, 3.0f,
+                           FLT_MIN, FLT_TRUE_MIN, 0x1p-14f, nextafterf(0x1p-14f, 0),
+                           nextafterf(1.0f, 0)};
+    for (size_t i = 0; i < sizeof edges / sizeof edges[0]; i++)
+        assert_int_equal(colour_srgb8_lut_encode(&lut, edges[i]), colour_srgb_encode8(edges[i]));
+    for (int k = 0; k < 255; k++) {
+        float t = colour_srgb_mid8[k];
+        assert_int_equal(colour_srgb8_lut_encode(&lut, t), k + 1);
+        assert_int_equal(colour_srgb8_lut_encode(&lut, nextafterf(t, 0)), k);
+    }
+    for (uint32_t top = (127 - COLOUR_SRGB8_LUT_OCTAVES) << 7; top < 127u << 7; top++) {
+        uint32_t bits[2] = {top << 16, (top << 16) - 1};
+        for (int j = 0; j < 2; j++) {
+            float x;
+            memcpy(&x, &bits[j], sizeof x);
+            if (colour_srgb8_lut_encode(&lut, x) != colour_srgb_encode8(x))
+                fail_msg("%a: %u, encode8 %u", (double)x, colour_srgb8_lut_encode(&lut, x),
+                         colour_srgb_encode8(x));
+        }
+    }
+    for (uint32_t bits = 0; bits <= 0x3f800000u; bits += 61) {
+        float x;
+        memcpy(&x, &bits, sizeof x);
+        if (colour_srgb8_lut_encode(&lut, x) != colour_srgb_encode8(x))
+            fail_msg("%a: %u, encode8 %u", (double)x, colour_srgb8_lut_encode(&lut, x),
+                     colour_srgb_encode8(x));
+    }
+}
+
 /* An encoder's clamping, and code -> linear (float) -> code for every
  * code up to maxc. */
 static void check_edges_and_round_trip(unsigned (*encode)(float), unsigned maxc)
@@ -282,6 +320,7 @@ int main(void)
         cmocka_unit_test(test_table8_matches_mid16_rule),
         cmocka_unit_test(test_encode8_monotone_all_codes),
         cmocka_unit_test(test_round_trip8),
+        cmocka_unit_test(test_lut8_is_encode8),
         cmocka_unit_test(test_encode8_is_rounding),
         cmocka_unit_test(test_mid16_monotone_all_codes),
         cmocka_unit_test(test_encode16_monotone_all_codes),

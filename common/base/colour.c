@@ -5,6 +5,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <string.h>
 
 /* Every operation below must round to double, never to a wider format:
  * x87 arithmetic (FLT_EVAL_METHOD 2) would give other bits than SSE2 or
@@ -131,6 +132,37 @@ unsigned colour_srgb_encode8(float linear)
             hi = mid;
     }
     return lo;
+}
+
+/* The bucket of float bits fb (of a float in [2^-14, 1)): its top 16 bits
+ * counted from those of 2^-14. */
+#define SRGB8_LUT_BASE ((uint32_t)(127 - COLOUR_SRGB8_LUT_OCTAVES) << 7)
+
+void colour_srgb8_lut_init(colour_srgb8_lut_t *l)
+{
+    for (uint32_t b = 0; b < COLOUR_SRGB8_LUT_N; b++) {
+        uint32_t fb = (b + SRGB8_LUT_BASE) << 16;
+        float f;
+        memcpy(&f, &fb, sizeof f);
+        l->first[b] = (uint8_t)colour_srgb_encode8(f);
+    }
+}
+
+unsigned colour_srgb8_lut_encode(const colour_srgb8_lut_t *l, float linear)
+{
+    if (!(linear > 0))
+        return 0;
+    if (linear >= 1)
+        return 255;
+    uint32_t fb;
+    memcpy(&fb, &linear, sizeof fb);
+    uint32_t top = fb >> 16;
+    if (top < SRGB8_LUT_BASE)
+        return 0; /* below 2^-14: under the first midpoint */
+    unsigned k = l->first[top - SRGB8_LUT_BASE];
+    while (k < 255 && linear >= colour_srgb_mid8[k])
+        k++;
+    return k;
 }
 
 double colour_srgb_mid16(unsigned c)

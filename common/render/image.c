@@ -58,15 +58,42 @@ void image_destroy(image_t **img)
 
 /* ---- quantisation ------------------------------------------------------- */
 
-/* Clamp to [0, 1] (NaN -> 0) and round to nearest of 0..maxv. */
+/* Clamp to [0, 1] (NaN -> 0) and round to nearest of 0..maxv: the
+ * nearest code floor(x * maxv + 0.5), where the conversion's truncation is
+ * the floor (the sum is >= 0.5) and 1 gives maxv + 0.5, so maxv. Written
+ * without branches so that the compiler can do a row in vector registers. */
 static unsigned quantise(float f, unsigned maxv)
 {
     double x = f;
-    if (!(x > 0))
-        return 0;
-    if (x >= 1)
-        return maxv;
-    return (unsigned)floor(x * maxv + 0.5);
+    x = x > 0 ? x : 0; /* also NaN */
+    x = x < 1 ? x : 1;
+    return (unsigned)(x * maxv + 0.5);
+}
+
+/* Row src (n samples) as 8- or 16-bit big-endian samples in out, with the
+ * transfer; one loop per case, so that each is a straight loop. */
+static void quantise_row(const float *src, size_t n, int bits, enum image_transfer transfer,
+                         const colour_srgb8_lut_t *lut, uint8_t *out)
+{
+    if (bits == 16 && transfer == IMAGE_SRGB) {
+        for (size_t i = 0; i < n; i++) {
+            unsigned q = colour_srgb_encode16(src[i]);
+            out[2 * i] = (uint8_t)(q >> 8);
+            out[2 * i + 1] = (uint8_t)(q & 0xff);
+        }
+    } else if (bits == 16) {
+        for (size_t i = 0; i < n; i++) {
+            unsigned q = quantise(src[i], 65535u);
+            out[2 * i] = (uint8_t)(q >> 8);
+            out[2 * i + 1] = (uint8_t)(q & 0xff);
+        }
+    } else if (transfer == IMAGE_SRGB) {
+        for (size_t i = 0; i < n; i++)
+            out[i] = (uint8_t)colour_srgb8_lut_encode(lut, src[i]);
+    } else {
+        for (size_t i = 0; i < n; i++)
+            out[i] = (uint8_t)quantise(src[i], 255u);
+    }
 }
 
 /* ---- encoding to memory ------------------------------------------------- */
@@ -135,6 +162,9 @@ static int encode(const image_t *img, int bits, enum image_transfer transfer, pn
         snprintf(sink->msg, sizeof sink->msg, "out of memory");
         return -1;
     }
+    colour_srgb8_lut_t lut; /* 8-bit sRGB codes, the fast way */
+    if (bits == 8 && transfer == IMAGE_SRGB)
+        colour_srgb8_lut_init(&lut);
     if (setjmp(png_jmpbuf(png))) {
         png_destroy_write_struct(&png, &info);
         free(row);
@@ -158,21 +188,9 @@ static int encode(const image_t *img, int bits, enum image_transfer transfer, pn
     png_set_compression_level(png, bits == 16 ? 2 : 3);
     png_set_filter(png, PNG_FILTER_TYPE_BASE, bits == 16 ? PNG_FILTER_SUB : PNG_FILTER_NONE);
     png_write_info(png, info);
-    unsigned maxv = bits == 16 ? 65535u : 255u;
     for (int y = 0; y < img->h; y++) {
         const float *src = img->rgb + (size_t)y * (size_t)img->w * 3;
-        uint8_t *r = row;
-        for (size_t i = 0; i < (size_t)img->w * 3; i++) {
-            unsigned q = transfer != IMAGE_SRGB ? quantise(src[i], maxv)
-                         : bpc == 2             ? colour_srgb_encode16(src[i])
-                                                : colour_srgb_encode8(src[i]);
-            if (bpc == 2) {
-                r[2 * i] = (uint8_t)(q >> 8);
-                r[2 * i + 1] = (uint8_t)(q & 0xff);
-            } else {
-                r[i] = (uint8_t)q;
-            }
-        }
+        quantise_row(src, (size_t)img->w * 3, bits, transfer, &lut, row);
         png_write_row(png, row);
         if (tick)
             tick(ctx);
