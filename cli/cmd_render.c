@@ -15,6 +15,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "base/fileio.h"
 #include "cli.h"
 #include "render/frame.h"
 #include "render/image.h"
@@ -68,12 +69,41 @@ static void on_progress(void *ctx, int done, int total, const counters_t *c)
     fflush(stderr);
 }
 
+/* A frame's PNG, encoded by rows while the frame renders: the rows
+ * callback of render_image_rows(). */
+typedef struct png_rows {
+    image_png_stream_t *png; /* NULL: the image is encoded after the render */
+    const float *rgb;        /* the frame */
+    int w;
+    char err[512];           /* why the encoder failed */
+} png_rows_t;
+
+static int on_rows(void *ctx, int y0, int y1)
+{
+    png_rows_t *p = ctx;
+    return image_png_stream_rows(p->png, p->rgb + (size_t)y0 * (size_t)p->w * 3, y1 - y0, p->err,
+                                 sizeof p->err);
+}
+
 /* Writes the image (or debug view) to path as io says, with the frame's
- * counters c. 0 / -1. */
+ * counters c; png, when not NULL, holds the image's rows encoded while it
+ * rendered. 0 / -1. */
 static int write_frame(const render_opts_t *o, image_opts_t io, const render_settings_t *rs,
-                       image_t *img, const counters_t *c, const char *path)
+                       image_t *img, const counters_t *c, image_png_stream_t *png,
+                       const char *path)
 {
     char err[512];
+    if (png) {
+        uint8_t *data = NULL;
+        size_t len = 0;
+        int rc = image_png_stream_finish(png, &data, &len, err, sizeof err);
+        if (rc)
+            fprintf(stderr, "rayfarm: %s: %s\n", path, err);
+        else if ((rc = fileio_write_atomic(path, data, len, 0644, err, sizeof err)))
+            fprintf(stderr, "rayfarm: %s\n", err);
+        free(data);
+        return rc;
+    }
     image_t *out = img;
     image_t *heat = NULL;
     if (rs->debug == DEBUG_COST) {
@@ -166,16 +196,31 @@ static int render_frames(const render_opts_t *o, const image_opts_t *io, const s
         p.frame = f;
         p.index = i;
         p.before = total;
+        const char *out = o->frames_opt == 1 ? path : o->out;
+        /* a PNG is encoded as the rows come (a cost view needs the whole
+         * image first, an OpenEXR file is written by blocks at the end) */
+        png_rows_t pr = {NULL, img->rgb, rs.width, ""};
+        if (io->format == IMAGE_PNG && rs.debug != DEBUG_COST &&
+            !(pr.png = image_png_stream_new(rs.width, rs.height, io, err, sizeof err))) {
+            fprintf(stderr, "rayfarm: %s: %s\n", out, err);
+            rc = -1;
+            break;
+        }
         double t0 = stats_now();
-        if (render_image(fsc, fa, &rs, o->threads, o->band_rows, img->rgb, &c,
-                         show ? on_progress : NULL, &p) < 0) {
-            fprintf(stderr, "rayfarm: render failed\n");
+        if (render_image_rows(fsc, fa, &rs, o->threads, o->band_rows, img->rgb, &c,
+                              show ? on_progress : NULL, &p, pr.png ? on_rows : NULL, &pr) < 0) {
+            if (pr.err[0])
+                fprintf(stderr, "rayfarm: %s: %s\n", out, pr.err);
+            else
+                fprintf(stderr, "rayfarm: render failed\n");
+            image_png_stream_destroy(&pr.png);
             rc = -1;
             break;
         }
         t->render_s += stats_now() - t0;
         counters_add(&total, &c);
-        rc = write_frame(o, *io, &rs, img, &c, o->frames_opt == 1 ? path : o->out);
+        rc = write_frame(o, *io, &rs, img, &c, pr.png, out);
+        image_png_stream_destroy(&pr.png);
     }
     if (rc == 0)
         rc = finish(o, &rs, &total, t, s, frameset_base(fs));

@@ -123,6 +123,73 @@ static void test_round_trip_16bit(void **state)
     image_destroy(&img);
 }
 
+/* A PNG fed to image_png_stream in pieces of any size is the bytes of
+ * image_encode() of the whole image, for every depth and transfer; rows
+ * past the end, a finish with rows missing and options that are not a
+ * PNG's are refused. */
+static void test_png_stream(void **state)
+{
+    (void)state;
+    enum { SW = 37, SH = 29 };
+    image_t *img = image_new(SW, SH);
+    uint64_t r = 12345;
+    for (size_t i = 0; i < (size_t)SW * SH * 3; i++) {
+        r = r * 6364136223846793005u + 1442695040888963407u;
+        img->rgb[i] = (float)((double)(r >> 11) * 0x1p-53 * 1.2 - 0.1); /* some out of [0, 1] */
+    }
+    char err[256];
+    for (int v = 0; v < 4; v++) {
+        image_opts_t o;
+        image_opts_default(&o);
+        o.bits = v & 1 ? 16 : 8;
+        o.transfer = v & 2 ? IMAGE_SRGB : IMAGE_LINEAR;
+        uint8_t *whole = NULL;
+        size_t whole_len = 0;
+        assert_int_equal(image_encode(img, &o, NULL, NULL, &whole, &whole_len, err, sizeof err), 0);
+        const int pieces[] = {1, 2, 7, SH};
+        for (size_t k = 0; k < sizeof pieces / sizeof pieces[0]; k++) {
+            image_png_stream_t *ps = image_png_stream_new(SW, SH, &o, err, sizeof err);
+            assert_non_null(ps);
+            for (int y = 0; y < SH; y += pieces[k]) {
+                int n = y + pieces[k] <= SH ? pieces[k] : SH - y;
+                assert_int_equal(image_png_stream_rows(ps, img->rgb + (size_t)y * SW * 3, n, err,
+                                                       sizeof err), 0);
+            }
+            uint8_t *png = NULL;
+            size_t len = 0;
+            assert_int_equal(image_png_stream_finish(ps, &png, &len, err, sizeof err), 0);
+            assert_int_equal(len, whole_len);
+            assert_memory_equal(png, whole, len);
+            free(png);
+            image_png_stream_destroy(&ps);
+            assert_null(ps);
+        }
+        free(whole);
+    }
+
+    image_opts_t o;
+    image_opts_default(&o);
+    image_png_stream_t *ps = image_png_stream_new(SW, SH, &o, err, sizeof err);
+    assert_non_null(ps);
+    assert_int_equal(image_png_stream_rows(ps, img->rgb, SH - 1, err, sizeof err), 0);
+    uint8_t *png = NULL;
+    size_t len = 0;
+    assert_int_equal(image_png_stream_finish(ps, &png, &len, err, sizeof err), -1);
+    assert_non_null(strstr(err, "rows missing"));
+    assert_int_equal(image_png_stream_rows(ps, img->rgb, 2, err, sizeof err), -1);
+    assert_non_null(strstr(err, "too many rows"));
+    image_png_stream_destroy(&ps);
+    image_png_stream_destroy(&ps); /* NULL is fine */
+    o.format = IMAGE_EXR;
+    assert_null(image_png_stream_new(SW, SH, &o, err, sizeof err));
+    image_opts_default(&o);
+    o.bits = 12;
+    assert_null(image_png_stream_new(SW, SH, &o, err, sizeof err));
+    image_opts_default(&o);
+    assert_null(image_png_stream_new(0, SH, &o, err, sizeof err));
+    image_destroy(&img);
+}
+
 static void test_bad_bits(void **state)
 {
     (void)state;
@@ -566,6 +633,7 @@ int main(void)
         cmocka_unit_test(test_round_trip_8bit_exact),
         cmocka_unit_test(test_quantise_8bit),
         cmocka_unit_test(test_round_trip_16bit),
+        cmocka_unit_test(test_png_stream),
         cmocka_unit_test(test_bad_bits),
         cmocka_unit_test(test_write_atomic),
         cmocka_unit_test(test_decode_garbage),

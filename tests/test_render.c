@@ -67,6 +67,71 @@ static void test_band_and_thread_independence(void **state)
     scene_destroy(&s);
 }
 
+/* render_image_rows() hands every row once, top to bottom, each already
+ * final (the same as in a finished render) when it is handed; a rows()
+ * that fails fails the render. */
+enum { RW = 160, RH = 120 }; /* large enough for bands to be in flight when rows() is called */
+
+typedef struct rows_seen {
+    const float *rgb;  /* the image being rendered */
+    const float *ref;  /* the same image, rendered before */
+    int next;          /* first row not seen yet */
+    int calls;
+    int fail_at;       /* fail the call that reaches past this row, -1: never */
+} rows_seen_t;
+
+static int on_rows(void *ctx, int y0, int y1)
+{
+    rows_seen_t *r = ctx;
+    assert_int_equal(y0, r->next);
+    assert_true(y1 > y0 && y1 <= RH);
+    size_t at = (size_t)y0 * RW * 3, n = (size_t)(y1 - y0) * RW * 3;
+    assert_memory_equal(r->rgb + at, r->ref + at, n * sizeof(float));
+    r->next = y1;
+    r->calls++;
+    return r->fail_at >= 0 && y1 > r->fail_at ? -1 : 0;
+}
+
+static void test_rows_in_order(void **state)
+{
+    (void)state;
+    scene_t *s = test_scene_all_effects(RW, RH);
+    char err[256];
+    accel_t *acc = test_commit(s, ACCEL_BVH);
+    render_settings_t rs;
+    render_settings_default(&rs);
+    assert_int_equal(render_parse_aa(&rs, "grid:2"), 0);
+    assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+    size_t bytes = sizeof(float) * 3 * RW * RH;
+    counters_t c0 = {0};
+    float *ref = test_render_bands(s, acc, &rs, RH, &c0);
+    const int threads[] = {1, 2, 3}, bands[] = {0, 1, 5};
+    for (int t = 0; t < 3; t++) {
+        for (int b = 0; b < 3; b++) {
+            float *img = calloc(1, bytes);
+            counters_t c = {0};
+            rows_seen_t r = {img, ref, 0, 0, -1};
+            assert_int_equal(render_image_rows(s, acc, &rs, threads[t], bands[b], img, &c, NULL,
+                                               NULL, on_rows, &r),
+                             0);
+            assert_int_equal(r.next, RH);
+            assert_true(r.calls >= 1);
+            assert_memory_equal(img, ref, bytes);
+            assert_memory_equal(&c, &c0, sizeof c);
+            free(img);
+        }
+    }
+    float *img = calloc(1, bytes);
+    counters_t c = {0};
+    rows_seen_t r = {img, ref, 0, 0, RH / 2};
+    assert_int_equal(render_image_rows(s, acc, &rs, 2, 1, img, &c, NULL, NULL, on_rows, &r), -1);
+    assert_true(r.next > RH / 2);
+    free(img);
+    free(ref);
+    accel_destroy(&acc);
+    scene_destroy(&s);
+}
+
 /* The effects of the scene decide what runs: a diffuse-only scene traces
  * no reflection or refraction rays, a scene without lights no shadow rays,
  * a scene without textures does no texture lookups. */
@@ -191,6 +256,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_band_and_thread_independence),
+        cmocka_unit_test(test_rows_in_order),
         cmocka_unit_test(test_only_effects_called_for),
         cmocka_unit_test(test_schemes_identical),
         cmocka_unit_test(test_finite_and_depth_limited),

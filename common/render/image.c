@@ -137,47 +137,80 @@ static void png_on_warning(png_structp png, png_const_charp msg)
     (void)msg;
 }
 
-/* Encodes img into sink with the given transfer, calling tick(ctx) (if
- * set) after every row. 0 / -1 with the reason in sink->msg. */
-static int encode(const image_t *img, int bits, enum image_transfer transfer, png_sink_t *sink,
-                  void (*tick)(void *), void *ctx)
+/* A PNG being encoded, row by row (image.h). libpng reports errors by
+ * longjmp to the jmp_buf of its write struct, so each function that calls
+ * it sets that first; what changes between the setjmp and a longjmp is in
+ * this struct, not in the caller's locals. */
+struct image_png_stream {
+    png_structp png;
+    png_infop info;
+    png_sink_t sink;           /* the encoded bytes, and libpng's message */
+    uint8_t *row;              /* one row of samples */
+    int w, h, bits;
+    enum image_transfer transfer;
+    int y;                     /* rows written */
+    bool failed;               /* libpng failed: only destroy is left */
+    colour_srgb8_lut_t lut;    /* 8-bit sRGB codes, the fast way */
+};
+
+void image_png_stream_destroy(image_png_stream_t **sp)
 {
-    size_t bpc = bits == 16 ? 2 : 1;
-    size_t rowbytes = (size_t)img->w * 3 * bpc;
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, sink, png_on_error,
-                                              png_on_warning);
-    if (!png) {
-        snprintf(sink->msg, sizeof sink->msg, "out of memory");
-        return -1;
+    if (!sp || !*sp)
+        return;
+    image_png_stream_t *s = *sp;
+    if (s->png)
+        png_destroy_write_struct(&s->png, &s->info);
+    free(s->sink.buf);
+    free(s->row);
+    free(s);
+    *sp = NULL;
+}
+
+/* "png: encoding failed: libpng's reason" into err, s failed. -1. */
+static int stream_fail(image_png_stream_t *s, char *err, size_t errlen)
+{
+    s->failed = true;
+    err_set(err, errlen, "png: encoding failed: %s", s->sink.msg[0] ? s->sink.msg : "libpng error");
+    return -1;
+}
+
+/* The encoder of a w x h PNG of the given depth and transfer, its header
+ * written. NULL with the reason in err. */
+static image_png_stream_t *stream_new(int w, int h, int bits, enum image_transfer transfer,
+                                      char *err, size_t errlen)
+{
+    image_png_stream_t *s = calloc(1, sizeof *s);
+    if (!s) {
+        err_set(err, errlen, "png: encoding failed: out of memory");
+        return NULL;
     }
-    png_infop info = png_create_info_struct(png);
-    if (!info) {
-        png_destroy_write_struct(&png, NULL);
-        snprintf(sink->msg, sizeof sink->msg, "out of memory");
-        return -1;
+    s->w = w;
+    s->h = h;
+    s->bits = bits;
+    s->transfer = transfer;
+    s->row = malloc((size_t)w * 3 * (bits == 16 ? 2 : 1));
+    s->png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &s->sink, png_on_error,
+                                     png_on_warning);
+    s->info = s->png ? png_create_info_struct(s->png) : NULL;
+    if (!s->row || !s->info) {
+        err_set(err, errlen, "png: encoding failed: out of memory");
+        image_png_stream_destroy(&s);
+        return NULL;
     }
-    uint8_t *volatile row = malloc(rowbytes);
-    if (!row) {
-        png_destroy_write_struct(&png, &info);
-        snprintf(sink->msg, sizeof sink->msg, "out of memory");
-        return -1;
-    }
-    colour_srgb8_lut_t lut; /* 8-bit sRGB codes, the fast way */
     if (bits == 8 && transfer == IMAGE_SRGB)
-        colour_srgb8_lut_init(&lut);
-    if (setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, &info);
-        free(row);
-        return -1;
+        colour_srgb8_lut_init(&s->lut);
+    if (setjmp(png_jmpbuf(s->png))) {
+        stream_fail(s, err, errlen);
+        image_png_stream_destroy(&s);
+        return NULL;
     }
-    png_set_write_fn(png, sink, sink_write, sink_flush);
-    png_set_IHDR(png, info, (png_uint_32)img->w, (png_uint_32)img->h, bits,
-                 PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
-                 PNG_FILTER_TYPE_DEFAULT);
+    png_set_write_fn(s->png, &s->sink, sink_write, sink_flush);
+    png_set_IHDR(s->png, s->info, (png_uint_32)w, (png_uint_32)h, bits, PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     /* sRGB samples say so: the sRGB chunk and the gAMA (1/2.2) and cHRM
      * (Rec. 709 primaries, D65) that PNG readers without sRGB support use */
     if (transfer == IMAGE_SRGB)
-        png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+        png_set_sRGB_gAMA_and_cHRM(s->png, s->info, PNG_sRGB_INTENT_PERCEPTUAL);
     /* 8 bits: zlib level 3 on unfiltered rows; 16 bits: level 2 on rows
      * filtered by Sub (unfiltered, the noisy low bytes double the file).
      * A fifth to a quarter of the time of libpng's default (level 6, each
@@ -185,20 +218,85 @@ static int encode(const image_t *img, int bits, enum image_transfer transfer, pn
      * larger on rendered images (docs/performance.md, "The PNG encode").
      * Every PNG rayfarm writes, local or farm, is encoded here, so files
      * made the same way stay byte for byte the same. */
-    png_set_compression_level(png, bits == 16 ? 2 : 3);
-    png_set_filter(png, PNG_FILTER_TYPE_BASE, bits == 16 ? PNG_FILTER_SUB : PNG_FILTER_NONE);
-    png_write_info(png, info);
-    for (int y = 0; y < img->h; y++) {
-        const float *src = img->rgb + (size_t)y * (size_t)img->w * 3;
-        quantise_row(src, (size_t)img->w * 3, bits, transfer, &lut, row);
-        png_write_row(png, row);
-        if (tick)
+    png_set_compression_level(s->png, bits == 16 ? 2 : 3);
+    png_set_filter(s->png, PNG_FILTER_TYPE_BASE, bits == 16 ? PNG_FILTER_SUB : PNG_FILTER_NONE);
+    png_write_info(s->png, s->info);
+    return s;
+}
+
+image_png_stream_t *image_png_stream_new(int w, int h, const image_opts_t *o, char *err,
+                                         size_t errlen)
+{
+    char why[200];
+    if (w < 1 || h < 1 || w > IMAGE_MAX_SIDE || h > IMAGE_MAX_SIDE) {
+        err_set(err, errlen, "png: bad size %dx%d", w, h);
+        return NULL;
+    }
+    if (o->format != IMAGE_PNG) {
+        err_set(err, errlen, "png: the options are not a PNG's");
+        return NULL;
+    }
+    if (render_output_check(o, why, sizeof why) < 0) {
+        err_set(err, errlen, "png: %s", why);
+        return NULL;
+    }
+    return stream_new(w, h, o->bits, o->transfer, err, errlen);
+}
+
+int image_png_stream_rows(image_png_stream_t *s, const float *rgb, int nrows, char *err,
+                          size_t errlen)
+{
+    if (s->failed || nrows < 0 || nrows > s->h - s->y) {
+        err_set(err, errlen, "png: %s", s->failed ? "the encoder failed before" : "too many rows");
+        return -1;
+    }
+    if (setjmp(png_jmpbuf(s->png)))
+        return stream_fail(s, err, errlen);
+    size_t n = (size_t)s->w * 3;
+    for (int i = 0; i < nrows; i++) {
+        quantise_row(rgb + (size_t)i * n, n, s->bits, s->transfer, &s->lut, s->row);
+        png_write_row(s->png, s->row);
+        s->y++;
+    }
+    return 0;
+}
+
+int image_png_stream_finish(image_png_stream_t *s, uint8_t **out, size_t *len, char *err,
+                            size_t errlen)
+{
+    if (s->failed || s->y != s->h) {
+        err_set(err, errlen, "png: %s", s->failed ? "the encoder failed before"
+                                                   : "rows missing at the end");
+        return -1;
+    }
+    if (setjmp(png_jmpbuf(s->png)))
+        return stream_fail(s, err, errlen);
+    png_write_end(s->png, NULL);
+    *out = s->sink.buf;
+    *len = s->sink.len;
+    s->sink.buf = NULL;
+    return 0;
+}
+
+/* Encodes img (a PNG as o says) into *out, *len, calling tick(ctx) (if
+ * set) after every row: image_png_stream over the whole image. 0 / -1 with
+ * the reason in err. */
+static int encode(const image_t *img, const image_opts_t *o, void (*tick)(void *), void *ctx,
+                  uint8_t **out, size_t *len, char *err, size_t errlen)
+{
+    image_png_stream_t *s = stream_new(img->w, img->h, o->bits, o->transfer, err, errlen);
+    if (!s)
+        return -1;
+    int rc = 0;
+    for (int y = 0; rc == 0 && y < img->h; y++) {
+        rc = image_png_stream_rows(s, img->rgb + (size_t)y * (size_t)img->w * 3, 1, err, errlen);
+        if (rc == 0 && tick)
             tick(ctx);
     }
-    png_write_end(png, NULL);
-    png_destroy_write_struct(&png, &info);
-    free(row);
-    return 0;
+    if (rc == 0)
+        rc = image_png_stream_finish(s, out, len, err, errlen);
+    image_png_stream_destroy(&s);
+    return rc;
 }
 
 static int check_args(const image_t *img, const image_opts_t *o, char *err, size_t errlen,
@@ -257,16 +355,7 @@ int image_encode(const image_t *img, const image_opts_t *o, void (*tick)(void *c
         return -1;
     if (o->format == IMAGE_EXR)
         return image_encode_exr(img, o, tick, ctx, out, len, err, errlen);
-    png_sink_t sink;
-    memset(&sink, 0, sizeof sink);
-    if (encode(img, o->bits, o->transfer, &sink, tick, ctx)) {
-        free(sink.buf);
-        err_set(err, errlen, "png: encoding failed: %s", sink.msg);
-        return -1;
-    }
-    *out = sink.buf;
-    *len = sink.len;
-    return 0;
+    return encode(img, o, tick, ctx, out, len, err, errlen);
 }
 
 /* The options of a linear PNG of the given bits. */

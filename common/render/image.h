@@ -84,6 +84,31 @@ bool image_have_exr(void);
 int image_encode(const image_t *img, const image_opts_t *o, void (*tick)(void *ctx), void *ctx,
                  uint8_t **out, size_t *len, char *err, size_t errlen);
 
+/* A PNG encoded row by row, top row first, for a caller that has the rows
+ * in order while the rest is still being made (the local renderer encodes
+ * finished rows while the last bands render): the same bytes as
+ * image_encode() of the whole image with the same options (deflate's
+ * output does not depend on how its input is cut).
+ *
+ *   image_png_stream_t *s = image_png_stream_new(w, h, &opts, err, n);
+ *   image_png_stream_rows(s, rgb, rows, err, n);   // as often as needed
+ *   image_png_stream_finish(s, &png, &len, err, n); // once all h rows are in
+ *   image_png_stream_destroy(&s);                  // always (NULL is fine)
+ *
+ * new: NULL with err for options render_output_check() refuses or that
+ * are not a PNG's, or a bad size. rows: nrows rows of w * 3 floats from
+ * rgb; -1 with err past the last row or after a failure. finish: the PNG
+ * (malloc'd, the caller's) in *out, *len; -1 with err when rows are
+ * missing or libpng failed. Not thread-safe: one thread at a time. */
+typedef struct image_png_stream image_png_stream_t;
+image_png_stream_t *image_png_stream_new(int w, int h, const image_opts_t *o, char *err,
+                                         size_t errlen);
+int image_png_stream_rows(image_png_stream_t *s, const float *rgb, int nrows, char *err,
+                          size_t errlen);
+int image_png_stream_finish(image_png_stream_t *s, uint8_t **out, size_t *len, char *err,
+                            size_t errlen);
+void image_png_stream_destroy(image_png_stream_t **s);
+
 /* image_encode(), then an atomic write to path. 0 / -1 with "PATH:
  * reason" in err. */
 int image_write(const image_t *img, const char *path, const image_opts_t *o, char *err,

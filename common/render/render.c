@@ -3,6 +3,7 @@
  */
 #include "render/render.h"
 
+#include <limits.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -30,13 +31,32 @@ typedef struct job {
     int nthreads;   /* threads started (or 1) */
     int rows_done;  /* rows finished */
     int running;    /* threads still working */
-    int failed;
+    int failed;     /* a band or the rows callback failed: no more bands */
     counters_t total; /* counters of finished bands */
+    int band_y0[256]; /* first row of each thread's band in progress, INT_MAX: none */
 } job_t;
+
+/* A render thread's job and its index in job_t.band_y0. */
+typedef struct worker {
+    job_t *j;
+    int i;
+} worker_t;
+
+/* Rows [0, return) are finished: bands are handed out top to bottom, so
+ * every row above the first row not handed out and above every band in
+ * progress is done. Under j->lock. */
+static int rows_finished(const job_t *j, int nthreads)
+{
+    int y = j->next_row < j->rs->height ? j->next_row : j->rs->height;
+    for (int i = 0; i < nthreads; i++)
+        y = j->band_y0[i] < y ? j->band_y0[i] : y;
+    return y;
+}
 
 static void *render_thread(void *arg)
 {
-    job_t *j = arg;
+    worker_t *wk = arg;
+    job_t *j = wk->j;
     int w = j->rs->width, h = j->rs->height;
     for (;;) {
         pthread_mutex_lock(&j->lock);
@@ -46,7 +66,11 @@ static void *render_thread(void *arg)
         int rows = left / (2 * j->nthreads);
         rows = rows < 1 ? 1 : rows > j->band_rows ? j->band_rows : rows;
         int y1 = y0 + rows < h ? y0 + rows : h;
-        j->next_row = y1;
+        if (j->failed)
+            y0 = h;
+        else
+            j->next_row = y1;
+        j->band_y0[wk->i] = y0 < h ? y0 : INT_MAX;
         pthread_mutex_unlock(&j->lock);
         if (y0 >= h)
             break;
@@ -58,6 +82,7 @@ static void *render_thread(void *arg)
             j->failed = 1;
         counters_add(&j->total, &c);
         j->rows_done += y1 - y0;
+        j->band_y0[wk->i] = INT_MAX;
         pthread_cond_signal(&j->progressed);
         pthread_mutex_unlock(&j->lock);
     }
@@ -70,6 +95,13 @@ static void *render_thread(void *arg)
 
 int render_image(const scene_t *s, const accel_t *a, const render_settings_t *rs, int nthreads,
                  int band_rows, float *rgb, counters_t *c, render_progress_fn progress, void *ctx)
+{
+    return render_image_rows(s, a, rs, nthreads, band_rows, rgb, c, progress, ctx, NULL, NULL);
+}
+
+int render_image_rows(const scene_t *s, const accel_t *a, const render_settings_t *rs,
+                      int nthreads, int band_rows, float *rgb, counters_t *c,
+                      render_progress_fn progress, void *ctx, render_rows_fn rows, void *rows_ctx)
 {
     if (nthreads < 1)
         nthreads = render_ncpus();
@@ -89,16 +121,20 @@ int render_image(const scene_t *s, const accel_t *a, const render_settings_t *rs
     j.rgb = rgb;
     j.band_rows = band_rows;
     j.nthreads = nthreads;
+    for (int i = 0; i < 256; i++)
+        j.band_y0[i] = INT_MAX;
     pthread_mutex_init(&j.lock, NULL);
     pthread_cond_init(&j.progressed, NULL);
 
     pthread_t tids[256];
+    worker_t wk[256];
     int started = 0;
     for (int i = 0; i < nthreads; i++) {
+        wk[i] = (worker_t){&j, i};
         pthread_mutex_lock(&j.lock);
         j.running++;
         pthread_mutex_unlock(&j.lock);
-        if (pthread_create(&tids[i], NULL, render_thread, &j) != 0) {
+        if (pthread_create(&tids[i], NULL, render_thread, &wk[i]) != 0) {
             pthread_mutex_lock(&j.lock);
             j.running--;
             pthread_mutex_unlock(&j.lock);
@@ -106,12 +142,25 @@ int render_image(const scene_t *s, const accel_t *a, const render_settings_t *rs
         }
         started++;
     }
-    if (started == 0) /* no threads: render on this one */
-        render_thread(&j);
+    if (started == 0) { /* no threads: render on this one */
+        wk[0] = (worker_t){&j, 0};
+        render_thread(&wk[0]);
+    }
 
+    /* This thread waits for the bands, and hands the rows finished so far
+     * to rows() as they come, while the last bands still render. */
+    int sent = 0; /* rows handed to rows() */
     pthread_mutex_lock(&j.lock);
     while (j.running > 0) {
-        if (progress) {
+        int ready = rows && !j.failed ? rows_finished(&j, nthreads) : 0;
+        if (ready > sent) {
+            pthread_mutex_unlock(&j.lock);
+            int rc = rows(rows_ctx, sent, ready);
+            pthread_mutex_lock(&j.lock);
+            if (rc)
+                j.failed = 1;
+            sent = ready;
+        } else if (progress) {
             struct timespec ts;
             clock_gettime(CLOCK_REALTIME, &ts);
             ts.tv_nsec += 200 * 1000000L;
@@ -132,6 +181,8 @@ int render_image(const scene_t *s, const accel_t *a, const render_settings_t *rs
     pthread_mutex_unlock(&j.lock);
     for (int i = 0; i < started; i++)
         pthread_join(tids[i], NULL);
+    if (rows && !j.failed && sent < rs->height && rows(rows_ctx, sent, rs->height))
+        j.failed = 1;
     if (progress)
         progress(ctx, j.rows_done, rs->height, &j.total);
     pthread_mutex_destroy(&j.lock);

@@ -38,6 +38,20 @@ typedef void (*render_progress_fn)(void *ctx, int rows_done, int rows_total,
 int render_image(const scene_t *s, const accel_t *a, const render_settings_t *rs, int nthreads,
                  int band_rows, float *rgb, counters_t *c, render_progress_fn progress, void *ctx);
 
+/* Rows finished in order: rows [y0, y1) of rgb are final, and so is
+ * every row above; called with each row once, top to bottom. 0, or -1 to
+ * fail the render (no more bands are started). */
+typedef int (*render_rows_fn)(void *ctx, int y0, int y1);
+
+/* render_image(), and rows(rows_ctx, ...) (when not NULL) on the calling
+ * thread as the finished rows reach further down, while later bands still
+ * render: what needs the rows in order (the PNG encoder) runs beside the
+ * render instead of after it. The last call, for the rows left at the
+ * end, comes after the threads are done. -1 also when rows() failed. */
+int render_image_rows(const scene_t *s, const accel_t *a, const render_settings_t *rs,
+                      int nthreads, int band_rows, float *rgb, counters_t *c,
+                      render_progress_fn progress, void *ctx, render_rows_fn rows, void *rows_ctx);
+
 /* Number of online CPUs (>= 1). */
 int render_ncpus(void);
 
