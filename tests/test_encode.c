@@ -9,8 +9,8 @@
  * size, unknown extensions, options for another format, encoders this
  * FFmpeg lacks; `rayfarm encode` as a command (RAYFARM_BIN): the same
  * bytes, its messages and exit status, bin/rayfarm without FFmpeg and
- * without rayfarm-encode beside it. Skipped (77) in a build without
- * FFmpeg. */
+ * without rayfarm-encode beside it. In a build without FFmpeg only the
+ * command's answers (usage, VIDEO_NOT_BUILT) are tested. */
 #include <setjmp.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -728,11 +728,27 @@ static void test_cli_apart(void **state)
     assert_false(exists(in_tmp("alone.gif")));
 }
 
+/* Built without FFmpeg: rayfarm encode still reads its command line, and
+ * then says that video is not built in. */
+static void test_cli_not_built(void **state)
+{
+    (void)state;
+    const char *rayfarm = test_bin("rayfarm");
+    const char *help[] = {rayfarm, "encode", "--help", NULL};
+    expect_cli(help, 0, "usage: rayfarm encode PATTERN");
+    const char *ext[] = {rayfarm, "encode", pattern, "-o", in_tmp("x.avi"), NULL};
+    expect_cli(ext, 2, "unknown video format '.avi'");
+    const char *ok[] = {rayfarm, "encode", pattern, "-o", in_tmp("x.gif"), NULL};
+    expect_cli(ok, 1, VIDEO_NOT_BUILT);
+}
+
 int main(void)
 {
     if (!video_have()) {
-        printf("skipped: built without FFmpeg: %s\n", VIDEO_NOT_BUILT);
-        return SKIP_STATUS;
+        printf("built without FFmpeg: %s; only the command's answers are tested\n",
+               VIDEO_NOT_BUILT);
+        const struct CMUnitTest tests[] = {cmocka_unit_test(test_cli_not_built)};
+        return tests_status(cmocka_run_group_tests(tests, setup, teardown), TESTS_COUNT(tests));
     }
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_patterns),     cmocka_unit_test(test_find_frames),
