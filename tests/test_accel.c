@@ -208,6 +208,93 @@ static void test_spheres_equal_brute_force(void **state)
     scene_destroy(&s);
 }
 
+/* ---- cones: the BVH's precomputed axis terms ------------------------------ */
+
+/* A point of cone c at height fraction u and angle phi. */
+static vec3 cone_point(const cone_t *c, double u, double phi)
+{
+    vec3 ax = v3_sub(c->apex, c->base), w = v3_norm(ax), tu, tv;
+    v3_frame(w, &tu, &tv);
+    double rad = c->rb + (c->ra - c->rb) * u;
+    vec3 radial = v3_add(v3_scale(tu, cos(phi)), v3_scale(tv, sin(phi)));
+    return v3_add(v3_madd(c->base, ax, u), v3_scale(radial, rad));
+}
+
+/* The BVH tests cones on the axis terms it keeps in its leaves
+ * (geom_cone_axis(), computed at build): every hit must be geom_cone()'s
+ * on the scene's cone, bit for bit, for cones of every shape and scale
+ * (cylinders, pointed either way, axis-aligned and tilted, radii from
+ * 1e-3 to 10, centres out to 1e3) and rays aimed at them, along their
+ * axes, and leaving their surfaces (the origin-on-the-surface rule). */
+static void test_bvh_cones_equal_geom_cone(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    uint64_t seed = 61;
+    for (int i = 0; i < 400; i++) {
+        double scale = i % 4 == 0 ? 1e-3 : i % 4 == 1 ? 10 : 1;
+        double far = i % 5 == 0 ? 1e3 : 20;
+        vec3 b = v3(rng_range(&seed, -far, far), rng_range(&seed, -far, far),
+                    rng_range(&seed, -far, far));
+        vec3 d = i % 3 == 0 ? v3(0, 0, i % 2 ? 1 : -1) : rng_dir(&seed);
+        vec3 a = v3_add(b, v3_scale(d, scale * rng_range(&seed, 0.5, 4)));
+        double rb = scale * rng_range(&seed, 0, 1), ra = scale * rng_range(&seed, 0, 1);
+        if (i % 7 == 0)
+            ra = rb; /* cylinder */
+        else if (i % 7 == 1)
+            ra = 0; /* pointed */
+        else if (i % 7 == 2)
+            rb = 0; /* pointed at the base */
+        if (rb == 0 && ra == 0)
+            ra = scale;
+        assert_true(scene_add_cone(s, b, rb, a, ra, m, NULL, 0) >= 0);
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
+    accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
+    counters_t cn, cb;
+    memset(&cn, 0, sizeof cn);
+    memset(&cb, 0, sizeof cb);
+    long hits = 0, mismatches = 0, from_surface = 0;
+    for (int i = 0; i < 60000; i++) {
+        const cone_t *c = &s->cones[rng_next(&seed) % s->ncones];
+        vec3 target = cone_point(c, rng_range(&seed, -0.1, 1.1), rng_range(&seed, 0, 6.3));
+        ray_t r;
+        r.tmin = 0;
+        r.tmax = INFINITY;
+        int kind = (int)(rng_next(&seed) % 4);
+        if (kind == 0) { /* leaving the surface */
+            r.o = target;
+            r.d = rng_dir(&seed);
+            from_surface++;
+        } else if (kind == 1) { /* along the axis */
+            vec3 w = v3_norm(v3_sub(c->apex, c->base));
+            r.o = v3_madd(c->base, w, -rng_range(&seed, 0.1, 5));
+            r.o = v3_add(r.o, v3_scale(rng_dir(&seed), c->rb * rng_range(&seed, 0, 1.2)));
+            r.d = w;
+        } else { /* aimed from outside */
+            r.o = v3_madd(target, rng_dir(&seed), rng_range(&seed, 0.01, 50));
+            r.d = v3_norm(v3_sub(target, r.o));
+        }
+        hit_t hn, hb;
+        bool a = accel_closest(none, s, &r, &hn, &cn);
+        bool b = accel_closest(bvh, s, &r, &hb, &cb);
+        mismatches += a != b || !same_hit(&hn, &hb);
+        mismatches += accel_any(bvh, s, &r, NULL) != a;
+        hits += a;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 30000 && hits < 59000);
+    assert_true(from_surface > 10000);
+    /* the BVH ran its own cone tests, far fewer of them */
+    assert_true(cb.tests_cone > 0 && cb.tests_cone * 10 < cn.tests_cone);
+    accel_destroy(&none);
+    accel_destroy(&bvh);
+    scene_destroy(&s);
+}
+
 /* ---- any hit ------------------------------------------------------------ */
 
 static void test_any_agrees_with_closest(void **state)
@@ -890,6 +977,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_bvh_equals_brute_force),
         cmocka_unit_test(test_spheres_equal_brute_force),
+        cmocka_unit_test(test_bvh_cones_equal_geom_cone),
         cmocka_unit_test(test_any_agrees_with_closest),
         cmocka_unit_test(test_slab_zero_components),
         cmocka_unit_test(test_slab_faces_direct),

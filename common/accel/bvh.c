@@ -33,7 +33,8 @@ typedef struct bvh_node {
 
 /* One primitive of a leaf. */
 typedef struct bvh_slot {
-    vec3 p[3];   /* triangles: copy of the vertex positions; spheres: p[0] centre, p[1].x radius */
+    vec3 p[3];   /* triangles: copy of the vertex positions; spheres: p[0] centre, p[1].x radius;
+                    cones: geom_cone_axis()'s terms, p[0] base, p[1] w, p[2] (rb, h, k) */
     uint32_t id; /* primitive id */
     uint32_t pad;
 } bvh_slot_t;
@@ -1174,6 +1175,12 @@ static bvh_t *build_tree(const scene_t *s, const uint32_t *ids, uint64_t n64, bo
             const sphere_t *sp = &s->spheres[PRIM_INDEX(id)];
             sl->p[0] = sp->c;
             sl->p[1].x = sp->r;
+        } else if (PRIM_KIND(id) == PRIM_CONE) {
+            cone_axis_t ca;
+            geom_cone_axis(&s->cones[PRIM_INDEX(id)], &ca);
+            sl->p[0] = ca.base;
+            sl->p[1] = ca.w;
+            sl->p[2] = v3(ca.rb, ca.h, ca.k);
         }
     }
     free(b.refs);
@@ -1470,6 +1477,17 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
             if (c)
                 c->tests_sphere++;
             if (!geom_sphere(&sp, r, r->tmax, &t))
+                continue;
+            if (any)
+                return true;
+            geom_hit_update(h, id, t, 0, 0);
+        } else if (PRIM_KIND(id) == PRIM_CONE) {
+            /* geom_cone_axis()'s terms, precomputed: the same bits */
+            cone_axis_t ca = {tr->p[0], tr->p[1], tr->p[2].x, tr->p[2].y, tr->p[2].z};
+            double t;
+            if (c)
+                c->tests_cone++;
+            if (!geom_cone_hit(&ca, r, r->tmax, &t))
                 continue;
             if (any)
                 return true;

@@ -13,79 +13,9 @@
 
 #include "base/stats.h"
 
-/* The triangle, sphere and plane kernels are in geom.h (inline). */
+/* The kernels (triangle, sphere, cone, plane) are in geom.h (inline). */
 
 #define GEOM_PI 3.14159265358979323846
-
-/* ---- cones ------------------------------------------------------------ */
-
-/* Axis of a cone: unit w, length h, radius slope k = (ra - rb) / h. */
-static void cone_axis(const cone_t *c, vec3 *w, double *h, double *k)
-{
-    vec3 ax = v3_sub(c->apex, c->base);
-    *h = v3_len(ax);
-    *w = *h > 0 ? v3_scale(ax, 1.0 / *h) : v3(0, 0, 1);
-    *k = *h > 0 ? (c->ra - c->rb) / *h : 0;
-}
-
-bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t)
-{
-    vec3 w;
-    double hh, k;
-    cone_axis(c, &w, &hh, &k);
-    if (!(hh > 0))
-        return false;
-    /* Relative to the base: p(t) = f + t d, height h = dot(p, w), radial
-     * part p - h w; on the surface |p - h w| = rb + k h, 0 <= h <= hh. */
-    vec3 f = v3_sub(r->o, c->base);
-    double fh = v3_dot(f, w), dh = v3_dot(r->d, w);
-    vec3 fp = v3_madd(f, w, -fh), dp = v3_madd(r->d, w, -dh);
-    double rf = c->rb + k * fh; /* radius at the origin's height */
-    double a = v3_dot(dp, dp) - k * k * dh * dh;
-    double bh = -(v3_dot(fp, dp) - k * dh * rf);
-    double cc = v3_dot(fp, fp) - rf * rf;
-    /* cc is within err_cc of its exact value (the rounding of f, fh, fp,
-     * rf, the squares and the difference): below it the origin is on the
-     * cone and the root nearer to 0 is the surface at the origin itself. */
-    double fl1 = fabs(f.x) + fabs(f.y) + fabs(f.z);
-    double fpl1 = fabs(fp.x) + fabs(fp.y) + fabs(fp.z);
-    double err_cc = RAY_GAMMA(16) * (fl1 * (fpl1 + fabs(k * rf)) + v3_dot(fp, fp) + rf * rf);
-    bool near_ok = fabs(cc) > err_cc;
-    double roots[2];
-    int n = 0;
-    if (a == 0) {
-        /* Ray parallel to a generator line: linear, -2 bh t + cc = 0. */
-        if (bh == 0 || !near_ok)
-            return false;
-        roots[0] = cc / (2 * bh);
-        n = 1;
-    } else {
-        double disc = bh * bh - a * cc;
-        if (!(disc >= 0))
-            return false;
-        double tn, tf;
-        if (!geom_quad_roots(a, bh, cc, disc, &tn, &tf))
-            return false;
-        /* ascending; the near root only when it is not the origin */
-        if (!near_ok) {
-            roots[n++] = tf;
-        } else {
-            roots[n++] = tn < tf ? tn : tf;
-            roots[n++] = tn < tf ? tf : tn;
-        }
-    }
-    for (int i = 0; i < n; i++) {
-        double tt = roots[i];
-        if (!(tt > r->tmin && tt < tmax))
-            continue;
-        double h = fh + tt * dh;
-        if (h >= 0 && h <= hh && c->rb + k * h >= 0) {
-            *t = tt;
-            return true;
-        }
-    }
-    return false;
-}
 
 /* ---- the shared update ------------------------------------------------ */
 
@@ -225,9 +155,10 @@ static void surface_cone(const scene_t *s, const ray_t *r, const hit_t *h, surfa
                          bool want_uv)
 {
     const cone_t *c = &s->cones[PRIM_INDEX(h->prim)];
-    vec3 w;
-    double hh, k;
-    cone_axis(c, &w, &hh, &k);
+    cone_axis_t ca;
+    geom_cone_axis(c, &ca);
+    const vec3 w = ca.w;
+    const double hh = ca.h, k = ca.k;
     vec3 tu, tv;
     v3_frame(w, &tu, &tv);
     vec3 q = v3_sub(v3_madd(r->o, r->d, h->t), c->base);
@@ -313,9 +244,9 @@ void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi)
         /* Each end disc (centre C, radius R, axis w) spans
          * R sqrt(1 - w_i^2) along axis i; the cone is their hull. */
         const cone_t *c = &s->cones[i];
-        vec3 w;
-        double hh, k;
-        cone_axis(c, &w, &hh, &k);
+        cone_axis_t ca;
+        geom_cone_axis(c, &ca);
+        const vec3 w = ca.w;
         vec3 e = v3(sqrt(fmax(0, 1 - w.x * w.x)), sqrt(fmax(0, 1 - w.y * w.y)),
                     sqrt(fmax(0, 1 - w.z * w.z)));
         vec3 eb = v3_scale(e, c->rb), ea = v3_scale(e, c->ra);

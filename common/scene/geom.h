@@ -242,8 +242,101 @@ static inline bool geom_hit_update(hit_t *h, uint32_t id, double t, double b1, d
     return true;
 }
 
-/* Open truncated cone (not inline: rare). */
-bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t);
+/* What the cone test needs that does not depend on the ray: the base
+ * centre and radius, the unit axis w (from base to apex; (0, 0, 1) for a
+ * cone of no height), the height h and the radius slope k = (ra - rb) / h.
+ * Computed once per cone (geom_cone_axis()) and kept by the BVH in its
+ * leaf slots, so that its traversal runs geom_cone_hit() on them. */
+typedef struct cone_axis {
+    vec3 base;    /* centre of the base disc */
+    vec3 w;       /* unit axis */
+    double rb;    /* base radius */
+    double h;     /* height (length of apex - base) */
+    double k;     /* radius slope along w */
+} cone_axis_t;
+
+GEOM_INLINE void geom_cone_axis(const cone_t *c, cone_axis_t *a)
+{
+    vec3 ax = v3_sub(c->apex, c->base);
+    a->base = c->base;
+    a->rb = c->rb;
+    a->h = v3_len(ax);
+    a->w = a->h > 0 ? v3_scale(ax, 1.0 / a->h) : v3(0, 0, 1);
+    a->k = a->h > 0 ? (c->ra - c->rb) / a->h : 0;
+}
+
+/* The open truncated cone of axis terms ca (the one cone kernel:
+ * geom_cone() is this on geom_cone_axis()'s terms). */
+GEOM_INLINE bool geom_cone_hit(const cone_axis_t *ca, const ray_t *r, double tmax, double *t)
+{
+    const vec3 w = ca->w;
+    const double hh = ca->h, k = ca->k, rb = ca->rb;
+    if (!(hh > 0))
+        return false;
+    /* Relative to the base: p(t) = f + t d, height h = dot(p, w), radial
+     * part p - h w; on the surface |p - h w| = rb + k h, 0 <= h <= hh. */
+    vec3 f = v3_sub(r->o, ca->base);
+    double fh = v3_dot(f, w), dh = v3_dot(r->d, w);
+    vec3 fp = v3_madd(f, w, -fh), dp = v3_madd(r->d, w, -dh);
+    double rf = rb + k * fh; /* radius at the origin's height */
+    double a = v3_dot(dp, dp) - k * k * dh * dh;
+    double bh = -(v3_dot(fp, dp) - k * dh * rf);
+    double fpfp = v3_dot(fp, fp);
+    double cc = fpfp - rf * rf;
+    /* Most rays miss the cone's whole surface: the discriminant first. */
+    double disc = 0;
+    if (a != 0) {
+        disc = bh * bh - a * cc;
+        if (!(disc >= 0))
+            return false;
+    }
+    /* cc is within err_cc of its exact value (the rounding of f, fh, fp,
+     * rf, the squares and the difference): below it the origin is on the
+     * cone and the root nearer to 0 is the surface at the origin itself. */
+    double fl1 = fabs(f.x) + fabs(f.y) + fabs(f.z);
+    double fpl1 = fabs(fp.x) + fabs(fp.y) + fabs(fp.z);
+    double err_cc = RAY_GAMMA(16) * (fl1 * (fpl1 + fabs(k * rf)) + fpfp + rf * rf);
+    bool near_ok = fabs(cc) > err_cc;
+    double roots[2];
+    int n = 0;
+    if (a == 0) {
+        /* Ray parallel to a generator line: linear, -2 bh t + cc = 0. */
+        if (bh == 0 || !near_ok)
+            return false;
+        roots[0] = cc / (2 * bh);
+        n = 1;
+    } else {
+        double tn, tf;
+        if (!geom_quad_roots(a, bh, cc, disc, &tn, &tf))
+            return false;
+        /* ascending; the near root only when it is not the origin */
+        if (!near_ok) {
+            roots[n++] = tf;
+        } else {
+            roots[n++] = tn < tf ? tn : tf;
+            roots[n++] = tn < tf ? tf : tn;
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        double tt = roots[i];
+        if (!(tt > r->tmin && tt < tmax))
+            continue;
+        double h = fh + tt * dh;
+        if (h >= 0 && h <= hh && rb + k * h >= 0) {
+            *t = tt;
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Open truncated cone c: geom_cone_hit() on geom_cone_axis(c). */
+GEOM_INLINE bool geom_cone(const cone_t *c, const ray_t *r, double tmax, double *t)
+{
+    cone_axis_t ca;
+    geom_cone_axis(c, &ca);
+    return geom_cone_hit(&ca, r, tmax, t);
+}
 
 /* Tests primitive id against r, updating *h when it is nearer, or at the
  * same t with a smaller id (the tie-break every scheme shares). Counts the
