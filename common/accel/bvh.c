@@ -1548,7 +1548,9 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
                 }
             }
             if (mask) {
-                stack_entry_t e[BVH_W];
+                /* sorted in place on top of the stack (a copy from a
+                 * local array compiles to a slow rep movs) */
+                stack_entry_t *e = stack + sp;
                 int ne = 0;
                 for (int m = mask; m; m &= m - 1) {
                     int k = ctz_mask(m);
@@ -1571,8 +1573,7 @@ static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t 
                         e[j] = x;
                     }
                 }
-                for (int i = 0; i < ne - 1; i++)
-                    stack[sp++] = e[i];
+                sp += ne - 1;
                 cur = e[ne - 1];
                 continue;
             }
