@@ -709,6 +709,97 @@ static void test_bvh_spatial_splits(void **state)
 
 /* ---- info and edge cases ------------------------------------------------ */
 
+/* Spatial splits of cones: rings of thin tilted tubes (whose boxes are
+ * mostly empty) and their joints' spheres. The parts' boxes must hold
+ * every point of each cone: the same hits as the tree without splits, for
+ * rays aimed at the cones' surfaces and leaving them; the threaded build
+ * is the same tree; and the splits save cone tests. */
+static void test_bvh_cone_spatial_splits(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    uint64_t seed = 4242;
+    for (int ring = 0; ring < 500; ring++) {
+        vec3 c = v3(rng_range(&seed, -20, 20), rng_range(&seed, -20, 20), rng_range(&seed, -20, 20));
+        vec3 n = rng_dir(&seed), tu, tv;
+        v3_frame(n, &tu, &tv);
+        double R = rng_range(&seed, 0.5, 2), r = R * rng_range(&seed, 0.02, 0.1);
+        vec3 p[5];
+        for (int i = 0; i < 5; i++) {
+            double a = 2 * 3.14159265358979 * i / 5;
+            p[i] = v3_add(c, v3_add(v3_scale(tu, R * cos(a)), v3_scale(tv, R * sin(a))));
+        }
+        for (int i = 0; i < 5; i++) {
+            double ra = ring % 4 == 0 ? r * 0.5 : r; /* some tapered */
+            assert_true(scene_add_cone(s, p[i], r, p[(i + 1) % 5], ra, m, NULL, 0) >= 0);
+            assert_true(scene_add_sphere(s, p[i], r, m, NULL, 0) >= 0);
+        }
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
+    uint32_t nprims = s->ncones + s->nspheres;
+    bvh_t *plain = bvh_build_opts(s, false, false, err, sizeof err);
+    bvh_t *split = bvh_build_opts(s, false, true, err, sizeof err);
+    bvh_t *par = bvh_build_opts(s, true, true, err, sizeof err);
+    assert_non_null(plain);
+    assert_non_null(split);
+    assert_non_null(par);
+    assert_int_equal(bvh_nrefs(plain), nprims);
+    uint32_t nrefs = bvh_nrefs(split), cone_refs = 0;
+    assert_true(nrefs > nprims + nprims / 20 && nrefs <= 2 * nprims);
+    for (uint32_t i = 0; i < nrefs; i++)
+        cone_refs += PRIM_KIND(bvh_ref_id(split, i)) == PRIM_CONE;
+    assert_true(cone_refs > s->ncones + s->ncones / 10); /* cones were cut */
+    assert_int_equal(bvh_nrefs(par), nrefs);
+    for (uint32_t i = 0; i < nrefs; i++)
+        assert_int_equal(bvh_ref_id(par, i), bvh_ref_id(split, i));
+
+    long mismatches = 0, hits = 0;
+    counters_t cp, cs;
+    memset(&cp, 0, sizeof cp);
+    memset(&cs, 0, sizeof cs);
+    for (int i = 0; i < 60000; i++) {
+        const cone_t *c = &s->cones[rng_next(&seed) % s->ncones];
+        double u = rng_range(&seed, 0, 1);
+        vec3 target = cone_point(c, u, rng_range(&seed, 0, 6.3));
+        if (i % 3 == 1) { /* the cone's extreme along an axis: its box's face */
+            vec3 w = v3_norm(v3_sub(c->apex, c->base));
+            double e[3] = {0, 0, 0};
+            e[rng_next(&seed) % 3] = rng_next(&seed) & 1 ? 1 : -1;
+            vec3 a = v3(e[0], e[1], e[2]);
+            vec3 radial = v3_norm(v3_madd(a, w, -v3_dot(a, w)));
+            double rad = c->rb + (c->ra - c->rb) * u;
+            target = v3_add(v3_madd(c->base, v3_sub(c->apex, c->base), u), v3_scale(radial, rad));
+        }
+        ray_t r;
+        r.tmin = 0;
+        r.tmax = i % 5 == 0 ? rng_range(&seed, 1, 40) : INFINITY;
+        if (i % 3 == 0) { /* leaving the surface */
+            r.o = target;
+            r.d = rng_dir(&seed);
+        } else {
+            r.o = v3_madd(target, rng_dir(&seed), rng_range(&seed, 0.1, 60));
+            r.d = v3_norm(v3_sub(target, r.o));
+        }
+        hit_t hp = {r.tmax, PRIM_NONE, 0, 0, INST_NONE}, hs = hp, ht = hp;
+        bvh_closest(plain, s, &r, &hp, &cp);
+        bvh_closest(split, s, &r, &hs, &cs);
+        bvh_closest(par, s, &r, &ht, NULL);
+        mismatches += !same_hit(&hp, &hs) + !same_hit(&hs, &ht);
+        hits += hp.prim != PRIM_NONE;
+        mismatches += bvh_any(plain, s, &r, NULL) != bvh_any(split, s, &r, NULL);
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 30000);
+    assert_true(cs.tests_cone < cp.tests_cone); /* what the splits are for */
+    bvh_destroy(&plain);
+    bvh_destroy(&split);
+    bvh_destroy(&par);
+    scene_destroy(&s);
+}
+
 static void test_info(void **state)
 {
     (void)state;
@@ -984,6 +1075,7 @@ int main(void)
         cmocka_unit_test(test_bvh_order_independent),
         cmocka_unit_test(test_bvh_parallel_build_identical),
         cmocka_unit_test(test_bvh_spatial_splits),
+        cmocka_unit_test(test_bvh_cone_spatial_splits),
         cmocka_unit_test(test_info),
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),

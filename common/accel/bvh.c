@@ -94,6 +94,9 @@ typedef struct bstat {
  * threads). Every node's slots are reserved by the size of its range, so
  * the tree is the same bit for bit whatever runs in parallel. */
 #define BVH_PAR_MIN 16384
+/* ... and from this many in trees with spatial splits, whose nodes cost
+ * several times as much to build. */
+#define BVH_PAR_MIN_SPATIAL 2048
 #define BVH_PAR_DEPTH 2
 
 /* The float next to f towards +inf (up) or -inf; f finite. Bit steps
@@ -174,8 +177,11 @@ static inline double half_area(const float *lo, const float *hi)
  * it, a well-shaped tilted one a sixth or so; a long thin diagonal one,
  * as ear clipping makes of concave polygons, far less). Spatial splits
  * (below) are searched only in trees of which at least
- * 1 / BVH_SLIVER_SHARE of the primitives are slivers: elsewhere they gain
- * little and the build costs several times as much. */
+ * 1 / BVH_SLIVER_SHARE of the primitives are slivers or cones (counted
+ * as slivers: a tube fills little of its box unless it lies along an
+ * axis): elsewhere they gain little and the build costs several times as
+ * much. Spheres fill half their box whatever they do, and their parts'
+ * boxes measured no gain (the SPD shells, balls). */
 #define BVH_SLIVER 16.0
 #define BVH_SLIVER_SHARE 16
 
@@ -381,10 +387,86 @@ static void tri_verts(const scene_t *s, uint32_t id, double v[3][3])
     }
 }
 
+/* What cone_slab_box() needs of a cone, computed once per reference:
+ * base, unit axis w, height H, radii, e_j = sqrt(1 - w_j^2) (the disc's
+ * half extent per unit radius along axis j) and the padding of its
+ * parts (as geom_bounds() pads the whole cone's box). */
+typedef struct cone_ext {
+    double base[3], w[3], e[3];
+    double H, rb, ra, pad;
+} cone_ext_t;
+
+static void cone_ext(const cone_t *c, cone_ext_t *x)
+{
+    cone_axis_t ca;
+    geom_cone_axis(c, &ca);
+    x->base[0] = c->base.x;
+    x->base[1] = c->base.y;
+    x->base[2] = c->base.z;
+    x->w[0] = ca.w.x;
+    x->w[1] = ca.w.y;
+    x->w[2] = ca.w.z;
+    /* from the other two components: 1 - w_j^2 cancels when w_j is
+     * near 1 */
+    for (int j = 0; j < 3; j++) {
+        double u = x->w[(j + 1) % 3], v = x->w[(j + 2) % 3];
+        x->e[j] = sqrt(u * u + v * v);
+    }
+    x->H = ca.h;
+    x->rb = c->rb;
+    x->ra = c->ra;
+    x->pad = 0x1p-40 * (fabs(x->base[0]) + fabs(x->base[1]) + fabs(x->base[2]) + x->H + x->rb + x->ra);
+}
+
+/* The box of the part of cone x with a <= x_k <= b (lo..hi; false when
+ * the part is empty). The disc at height h (centre base + h w, radius
+ * R(h) = rb + (ra - rb) h / H) spans base_k + h w_k +- R(h) e_k on axis
+ * k: linear in h, so the heights whose disc meets the slab are an
+ * interval [h0, h1], found from the values at both ends (no division by
+ * a slope that may vanish). The part lies between the discs at h0 and
+ * h1, in the hull of their boxes. Conservative: the slab is widened by
+ * 2^-40 of the magnitudes, the interval by 2^-30 of H, and the box padded
+ * by x->pad. */
+static bool cone_slab_box(const cone_ext_t *x, int k, double a, double b, double lo[3],
+                          double hi[3])
+{
+    const double *base = x->base, *w = x->w, *e = x->e, H = x->H;
+    double m = 0x1p-40 * (fabs(base[k]) + H + fabs(a) + fabs(b) + x->rb + x->ra);
+    /* the disc meets the slab where its lower edge minus b and a minus
+     * its upper edge are both <= 0: their values at h = 0 and h = H */
+    double top = base[k] + H * w[k];
+    double fs[2][2] = {{base[k] - x->rb * e[k] - b - m, top - x->ra * e[k] - b - m},
+                       {a - m - (base[k] + x->rb * e[k]), a - m - (top + x->ra * e[k])}};
+    double t0 = 0, t1 = 1; /* the interval, as fractions of H */
+    for (int i = 0; i < 2; i++) {
+        double v0 = fs[i][0], v1 = fs[i][1];
+        if (v0 > 0 && v1 > 0)
+            return false;
+        if (v0 > 0)
+            t0 = dmax(t0, v0 / (v0 - v1));
+        else if (v1 > 0)
+            t1 = dmin(t1, v0 / (v0 - v1));
+    }
+    t0 = dmax(0, t0 - 0x1p-30);
+    t1 = dmin(1, t1 + 0x1p-30);
+    if (!(t0 <= t1))
+        return false;
+    double r0 = x->rb + (x->ra - x->rb) * t0, r1 = x->rb + (x->ra - x->rb) * t1;
+    for (int j = 0; j < 3; j++) {
+        double p0 = base[j] + t0 * H * w[j], p1 = base[j] + t1 * H * w[j];
+        lo[j] = dmin(p0 - r0 * e[j], p1 - r1 * e[j]) - x->pad;
+        hi[j] = dmax(p0 + r0 * e[j], p1 + r1 * e[j]) + x->pad;
+    }
+    lo[k] = dmax(lo[k], a);
+    hi[k] = dmin(hi[k], b);
+    return lo[k] <= hi[k];
+}
+
 /* The parts of reference in below (*l) and above (*r) the plane
  * x_k = p: a triangle is clipped by the plane (its vertices on each side
- * and the edges' crossings), any other primitive keeps its box cut at
- * the plane; each box is then intersected with in's. *hl / *hr are
+ * and the edges' crossings), a cone bounded in the two slabs the plane
+ * cuts from in's (cone_slab_box()), a sphere keeps its box cut at the
+ * plane; each box is then intersected with in's. *hl / *hr are
  * false for a side the part misses. */
 static void split_ref(const scene_t *s, const bref_t *in, int k, double p, bref_t *l, bool *hl,
                       bref_t *r, bool *hr)
@@ -431,6 +513,14 @@ static void split_ref(const scene_t *s, const bref_t *in, int k, double p, bref_
         }
         *hl = llo[0] <= lhi[0] && piece_box(in, llo, lhi, pad, l);
         *hr = rlo[0] <= rhi[0] && piece_box(in, rlo, rhi, pad, r);
+    } else if (PRIM_KIND(id) == PRIM_CONE) {
+        cone_ext_t x;
+        cone_ext(&s->cones[PRIM_INDEX(id)], &x);
+        vec3 clo, chi;
+        geom_bounds(s, id, &clo, &chi);
+        double pad = BVH_PAD * fmax(v3_maxabs(clo), v3_maxabs(chi)) + 0x1p-1000, blo[3], bhi[3];
+        *hl = cone_slab_box(&x, k, in->lo[k], p, blo, bhi) && piece_box(in, blo, bhi, pad, l);
+        *hr = cone_slab_box(&x, k, p, in->hi[k], blo, bhi) && piece_box(in, blo, bhi, pad, r);
     } else {
         /* the box cut at p, rounded outward: still holds the part */
         *l = *in;
@@ -449,8 +539,9 @@ static void split_ref(const scene_t *s, const bref_t *in, int k, double p, bref_
 
 /* Grows the bins lb..hb of axis k (node box lo..hi) with the parts of
  * reference r in each: for a triangle the box of its vertices in the bin
- * and its edges' crossings of the bin's planes, any other primitive its
- * box; each cut to the bin's slab and r's box. For the cost estimate
+ * and its edges' crossings of the bin's planes, for a cone
+ * cone_slab_box() of the bin's slab, for a sphere its box; each cut to
+ * the bin's slab and r's box. For the cost estimate
  * only (spatial_apply() cuts the references it keeps with split_ref()),
  * so nothing here is padded. */
 static void chop_ref(const scene_t *s, const bref_t *r, int k, const float *lo, double scale,
@@ -491,6 +582,15 @@ static void chop_ref(const scene_t *s, const bref_t *r, int k, const float *lo, 
                 }
             }
         }
+    } else if (PRIM_KIND(r->id) == PRIM_CONE) {
+        cone_ext_t x;
+        cone_ext(&s->cones[PRIM_INDEX(r->id)], &x);
+        for (int j = lb; j <= hb; j++)
+            if (!cone_slab_box(&x, k, plane[j], plane[j + 1], plo[j], phi[j]))
+                for (int a = 0; a < 3; a++) {
+                    plo[j][a] = INFINITY;
+                    phi[j][a] = -INFINITY;
+                }
     } else {
         for (int j = lb; j <= hb; j++)
             for (int a = 0; a < 3; a++) {
@@ -863,7 +963,8 @@ static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end
     uint32_t left_pairs = kids + 2, right_pairs = kids + 2 + 2 * (rb - begin - 1);
     build_job_t right = {b, kids + 1, rb, rb + nr, cap_end, right_pairs, depth + 1, {0, 0, 0}};
     pthread_t tid;
-    bool threaded = b->parallel && n >= BVH_PAR_MIN && depth <= BVH_PAR_DEPTH &&
+    bool threaded = b->parallel && n >= (b->spatial ? BVH_PAR_MIN_SPATIAL : BVH_PAR_MIN) &&
+                    depth <= BVH_PAR_DEPTH &&
                     pthread_create(&tid, NULL, build_thread, &right) == 0;
     bstat_t l = build_rec(b, kids, begin, begin + nl, rb, depth + 1, left_pairs);
     if (threaded)
@@ -1080,8 +1181,10 @@ static bvh_t *build_tree(const scene_t *s, const uint32_t *ids, uint64_t n64, bo
                 slivers += make_ref_tri(s, PRIM_INDEX(ids[i]), &b.refs[k++]);
             else
                 make_ref(s, ids[i], &b.refs[k++]);
+            slivers += PRIM_KIND(ids[i]) == PRIM_CONE;
         }
     } else {
+        slivers += s->ncones;
         for (uint32_t i = 0; i < s->nspheres; i++)
             make_ref(s, PRIM_ID(PRIM_SPHERE, i), &b.refs[k++]);
         for (uint32_t i = 0; i < s->ncones; i++)

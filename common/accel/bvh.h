@@ -16,14 +16,16 @@
  * split is cut at its median (centroid, then id), which bounds the depth
  * by BVH_MAX_DEPTH. Spatial splits (Stich et al. 2009) in trees of which
  * a sixteenth or more of the primitives are slivers (triangles filling
- * little of their box, as ear-clipped concave polygons make): a node
+ * little of their box, as ear-clipped concave polygons make) or cones
+ * (a tilted tube fills little of its box; a cone's part in a slab is
+ * bounded by the discs at the ends of the heights it spans): a node
  * whose best object split leaves children overlapping by more than 1e-3
  * of the root's area may be cut by a plane instead, the primitives
  * straddling it going to both sides with the boxes of their parts, up to
  * n more references in all; a primitive may then sit in several leaves
  * (never twice in one), which changes no hit: each is the same test, and
  * ties go to the same (t, id) tie-break. Subtrees of 16384 primitives or more near the root
- * build their two halves in parallel threads; each node's slots are
+ * (2048 in trees with spatial splits) build their two halves in parallel threads; each node's slots are
  * reserved by the size of its range (its share of the references'
  * capacity), so the tree does not depend on that either. Large arrays are offered to the kernel for transparent huge
  * pages (madvise), which saves most of the page faults of a big build.

@@ -247,8 +247,10 @@ void geom_bounds(const scene_t *s, uint32_t id, vec3 *lo, vec3 *hi)
         cone_axis_t ca;
         geom_cone_axis(c, &ca);
         const vec3 w = ca.w;
-        vec3 e = v3(sqrt(fmax(0, 1 - w.x * w.x)), sqrt(fmax(0, 1 - w.y * w.y)),
-                    sqrt(fmax(0, 1 - w.z * w.z)));
+        /* sqrt(1 - w_i^2) from the other two components, which does not
+         * cancel when w_i is near 1 */
+        vec3 e = v3(sqrt(w.y * w.y + w.z * w.z), sqrt(w.z * w.z + w.x * w.x),
+                    sqrt(w.x * w.x + w.y * w.y));
         vec3 eb = v3_scale(e, c->rb), ea = v3_scale(e, c->ra);
         *lo = v3_min(v3_sub(c->base, eb), v3_sub(c->apex, ea));
         *hi = v3_max(v3_add(c->base, eb), v3_add(c->apex, ea));
