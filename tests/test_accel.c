@@ -800,6 +800,46 @@ static void test_bvh_cone_spatial_splits(void **state)
     scene_destroy(&s);
 }
 
+/* The SAH counts a sphere or cone test as two triangle tests in its
+ * choice between a leaf and a split: a grid of spheres gets a leaf per
+ * sphere where triangles with the very same boxes share leaves. */
+static void test_bvh_quadric_leaf_cost(void **state)
+{
+    (void)state;
+    scene_t *sph = scene_new(), *tri = scene_new();
+    assert_non_null(sph);
+    assert_non_null(tri);
+    uint32_t ms = add_material(sph), mt = add_material(tri);
+    for (int x = 0; x < 8; x++)
+        for (int y = 0; y < 8; y++)
+            for (int z = 0; z < 8; z++) {
+                vec3 c = v3(x, y, z);
+                double r = 0.4;
+                assert_true(scene_add_sphere(sph, c, r, ms, NULL, 0) >= 0);
+                /* a triangle across the sphere's box: the same box */
+                add_tri(tri, v3(x - r, y - r, z - r), v3(x + r, y - r, z + r),
+                        v3(x - r, y + r, z + r), mt);
+            }
+    char err[256];
+    assert_int_equal(scene_commit(sph, err, sizeof err), 0);
+    assert_int_equal(scene_commit(tri, err, sizeof err), 0);
+    bvh_t *bs = bvh_build_opts(sph, false, false, err, sizeof err);
+    bvh_t *bt = bvh_build_opts(tri, false, false, err, sizeof err);
+    assert_non_null(bs);
+    assert_non_null(bt);
+    accel_info_t is, it;
+    memset(&is, 0, sizeof is);
+    memset(&it, 0, sizeof it);
+    bvh_info(bs, &is);
+    bvh_info(bt, &it);
+    assert_int_equal(is.leaves, 512);
+    assert_true(it.leaves < 400);
+    bvh_destroy(&bs);
+    bvh_destroy(&bt);
+    scene_destroy(&sph);
+    scene_destroy(&tri);
+}
+
 static void test_info(void **state)
 {
     (void)state;
@@ -1076,6 +1116,7 @@ int main(void)
         cmocka_unit_test(test_bvh_parallel_build_identical),
         cmocka_unit_test(test_bvh_spatial_splits),
         cmocka_unit_test(test_bvh_cone_spatial_splits),
+        cmocka_unit_test(test_bvh_quadric_leaf_cost),
         cmocka_unit_test(test_info),
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),

@@ -24,6 +24,17 @@
 #define BVH_GROW (1 + 0x1p-40) /* relative margin of the slab test */
 #define BVH_COST_TRAV 1.0
 #define BVH_COST_PRIM 1.0
+/* The cost of a sphere or cone test relative to a triangle's, in the
+ * choice between a leaf and a split: their kernels (a square root, a
+ * division) cost several box tests, and in scenes of them (the SPD rings,
+ * balls) single-primitive leaves test fewer of them for a few more boxes.
+ * Triangles keep cost 1, so trees of triangles are as they were. */
+#define BVH_COST_QUADRIC 2.0
+
+static inline double prim_cost(uint32_t id)
+{
+    return PRIM_KIND(id) == PRIM_TRI ? 1.0 : BVH_COST_QUADRIC;
+}
 
 typedef struct bvh_node {
     float b[6];     /* box: lo x, y, z, hi x, y, z (rounded outward) */
@@ -792,10 +803,12 @@ static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end
     float lo[4], hi[4], clo[4], chi[4];
     box_empty(lo, hi);
     box_empty(clo, chi);
+    double leaf_cost = 0; /* the primitives' tests, relative to a triangle's */
     for (uint32_t i = begin; i < end; i++) {
         const bref_t *r = &b->refs[i];
         box_grow(lo, hi, r->lo, r->hi);
         box_grow(clo, chi, r->c, r->c);
+        leaf_cost += prim_cost(r->id);
     }
     memcpy(node->b, lo, 3 * sizeof *lo);
     memcpy(node->b + 3, hi, 3 * sizeof *hi);
@@ -902,9 +915,11 @@ static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end
         }
     }
     double split_cost = (best_axis >= 0 || use_spatial) && area > 0
-                            ? BVH_COST_TRAV + BVH_COST_PRIM * best_cost / area
+                            ? BVH_COST_TRAV + BVH_COST_PRIM * (leaf_cost / n) * best_cost / area
                             : INFINITY;
-    bool leaf = n <= 1 || (n <= BVH_LEAF_MAX && (double)n * BVH_COST_PRIM <= split_cost);
+    /* the children's primitives cost the node's average (1 for a tree of
+     * triangles: the same choices as with counts alone) */
+    bool leaf = n <= 1 || (n <= BVH_LEAF_MAX && leaf_cost * BVH_COST_PRIM <= split_cost);
     if (!leaf && best_axis < 0 && !use_spatial && n <= BVH_LEAF_MAX)
         leaf = true; /* all centroids coincide: nothing to gain */
     if (depth >= BVH_MAX_DEPTH)

@@ -8,7 +8,9 @@
  * threads may traverse it at the same time.
  *
  * Build: primitive boxes are padded by 2^-32 of their magnitude and rounded
- * outward to float; nodes are split by binned SAH (16 bins, three axes).
+ * outward to float; nodes are split by binned SAH (16 bins, three axes;
+ * in the choice between a leaf and a split a sphere or cone test costs
+ * two triangle tests).
  * Every choice is a function of the set of primitives in a node (bin
  * contents are unions and counts, ties go to the lower axis and bin), and
  * leaf primitives are sorted by id, so the tree does not depend on the
