@@ -803,12 +803,10 @@ static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end
     float lo[4], hi[4], clo[4], chi[4];
     box_empty(lo, hi);
     box_empty(clo, chi);
-    double leaf_cost = 0; /* the primitives' tests, relative to a triangle's */
     for (uint32_t i = begin; i < end; i++) {
         const bref_t *r = &b->refs[i];
         box_grow(lo, hi, r->lo, r->hi);
         box_grow(clo, chi, r->c, r->c);
-        leaf_cost += prim_cost(r->id);
     }
     memcpy(node->b, lo, 3 * sizeof *lo);
     memcpy(node->b + 3, hi, 3 * sizeof *hi);
@@ -914,12 +912,19 @@ static bstat_t build_rec(builder_t *b, uint32_t ni, uint32_t begin, uint32_t end
             best_cost = sp.cost;
         }
     }
-    double split_cost = (best_axis >= 0 || use_spatial) && area > 0
-                            ? BVH_COST_TRAV + BVH_COST_PRIM * (leaf_cost / n) * best_cost / area
-                            : INFINITY;
-    /* the children's primitives cost the node's average (1 for a tree of
-     * triangles: the same choices as with counts alone) */
-    bool leaf = n <= 1 || (n <= BVH_LEAF_MAX && leaf_cost * BVH_COST_PRIM <= split_cost);
+    bool leaf = n <= 1;
+    if (!leaf && n <= BVH_LEAF_MAX) {
+        /* the primitives' tests relative to a triangle's; the children's
+         * cost the node's average (1 in a tree of triangles: the same
+         * choices as with counts alone) */
+        double leaf_cost = 0;
+        for (uint32_t i = begin; i < end; i++)
+            leaf_cost += prim_cost(b->refs[i].id);
+        double split_cost = (best_axis >= 0 || use_spatial) && area > 0
+                                ? BVH_COST_TRAV + BVH_COST_PRIM * (leaf_cost / n) * best_cost / area
+                                : INFINITY;
+        leaf = leaf_cost * BVH_COST_PRIM <= split_cost;
+    }
     if (!leaf && best_axis < 0 && !use_spatial && n <= BVH_LEAF_MAX)
         leaf = true; /* all centroids coincide: nothing to gain */
     if (depth >= BVH_MAX_DEPTH)
