@@ -611,6 +611,23 @@ static scene_t *gears_scene(int ngears, uint64_t *seed)
     return s;
 }
 
+/* Ray r through the tree without spatial splits (plain), with them
+ * (split) and with them built in threads (par): the number of
+ * disagreements (closest hits bit for bit, any-hit answers); counts the
+ * hits in *hits and the tests in *cp, *cs. */
+static long split_disagrees(const scene_t *s, const bvh_t *plain, const bvh_t *split,
+                            const bvh_t *par, const ray_t *r, counters_t *cp, counters_t *cs,
+                            long *hits)
+{
+    hit_t hp = {r->tmax, PRIM_NONE, 0, 0, INST_NONE}, hs = hp, ht = hp;
+    bvh_closest(plain, s, r, &hp, cp);
+    bvh_closest(split, s, r, &hs, cs);
+    bvh_closest(par, s, r, &ht, NULL);
+    *hits += hp.prim != PRIM_NONE;
+    return !same_hit(&hp, &hs) + !same_hit(&hs, &ht) +
+           (bvh_any(plain, s, r, NULL) != bvh_any(split, s, r, NULL));
+}
+
 /* The spatial-split build (bvh_build_opts(..., true)) of a scene of
  * slivers: more references than primitives, every primitive referenced,
  * every reference a valid id; the same closest and any hit as the object
@@ -690,13 +707,7 @@ static void test_bvh_spatial_splits(void **state)
         r.o = v3_scale(r.o, 1.5);
         if (i % 2) /* at a vertex: the fans' shared points and slivers' tips */
             r.d = v3_norm(v3_sub(s->pos[rng_next(&seed) % s->nverts], r.o));
-        hit_t hp = {r.tmax, PRIM_NONE, 0, 0, INST_NONE}, hs = hp, ht = hp;
-        bvh_closest(plain, s, &r, &hp, &cp);
-        bvh_closest(split, s, &r, &hs, &cs);
-        bvh_closest(par, s, &r, &ht, NULL);
-        mismatches += !same_hit(&hp, &hs) + !same_hit(&hs, &ht);
-        hits += hp.prim != PRIM_NONE;
-        mismatches += bvh_any(plain, s, &r, NULL) != bvh_any(split, s, &r, NULL);
+        mismatches += split_disagrees(s, plain, split, par, &r, &cp, &cs, &hits);
     }
     assert_int_equal(mismatches, 0);
     assert_true(hits > 10000);
@@ -706,8 +717,6 @@ static void test_bvh_spatial_splits(void **state)
     bvh_destroy(&par);
     scene_destroy(&s);
 }
-
-/* ---- info and edge cases ------------------------------------------------ */
 
 /* Spatial splits of cones: rings of thin tilted tubes (whose boxes are
  * mostly empty) and their joints' spheres. The parts' boxes must hold
@@ -783,13 +792,7 @@ static void test_bvh_cone_spatial_splits(void **state)
             r.o = v3_madd(target, rng_dir(&seed), rng_range(&seed, 0.1, 60));
             r.d = v3_norm(v3_sub(target, r.o));
         }
-        hit_t hp = {r.tmax, PRIM_NONE, 0, 0, INST_NONE}, hs = hp, ht = hp;
-        bvh_closest(plain, s, &r, &hp, &cp);
-        bvh_closest(split, s, &r, &hs, &cs);
-        bvh_closest(par, s, &r, &ht, NULL);
-        mismatches += !same_hit(&hp, &hs) + !same_hit(&hs, &ht);
-        hits += hp.prim != PRIM_NONE;
-        mismatches += bvh_any(plain, s, &r, NULL) != bvh_any(split, s, &r, NULL);
+        mismatches += split_disagrees(s, plain, split, par, &r, &cp, &cs, &hits);
     }
     assert_int_equal(mismatches, 0);
     assert_true(hits > 30000);
@@ -839,6 +842,8 @@ static void test_bvh_quadric_leaf_cost(void **state)
     scene_destroy(&sph);
     scene_destroy(&tri);
 }
+
+/* ---- info and edge cases ------------------------------------------------ */
 
 static void test_info(void **state)
 {
