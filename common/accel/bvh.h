@@ -38,9 +38,11 @@
  * boxes as float lanes (SoA) and the children's indices, 64-byte aligned,
  * depth first. accel_info() reports the binary tree (nodes, leaves,
  * depth, SAH cost) and the memory of the 8-wide one. Leaves refer to a
- * range of slots; each slot holds a primitive id and, for triangles, a
- * copy of the three vertex positions (the same doubles as the scene's, so
- * the kernel's results are bit for bit those of geom_prim_update()).
+ * range of slots; each slot holds a primitive id and what its kernel
+ * reads: for triangles a copy of the three vertex positions, for spheres
+ * the centre and radius, for cones geom_cone_axis()'s terms (the same
+ * doubles as the scene's or computed by the same expressions, so the
+ * kernels' results are bit for bit those of geom_prim_update()).
  *
  * Traversal: the eight boxes of a node are tested in float, four lanes
  * per operation (f4.h: SSE2 on x86-64, the same IEEE operations in plain
