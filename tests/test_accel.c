@@ -208,6 +208,93 @@ static void test_spheres_equal_brute_force(void **state)
     scene_destroy(&s);
 }
 
+/* ---- cones: the BVH's precomputed axis terms ------------------------------ */
+
+/* A point of cone c at height fraction u and angle phi. */
+static vec3 cone_point(const cone_t *c, double u, double phi)
+{
+    vec3 ax = v3_sub(c->apex, c->base), w = v3_norm(ax), tu, tv;
+    v3_frame(w, &tu, &tv);
+    double rad = c->rb + (c->ra - c->rb) * u;
+    vec3 radial = v3_add(v3_scale(tu, cos(phi)), v3_scale(tv, sin(phi)));
+    return v3_add(v3_madd(c->base, ax, u), v3_scale(radial, rad));
+}
+
+/* The BVH tests cones on the axis terms it keeps in its leaves
+ * (geom_cone_axis(), computed at build): every hit must be geom_cone()'s
+ * on the scene's cone, bit for bit, for cones of every shape and scale
+ * (cylinders, pointed either way, axis-aligned and tilted, radii from
+ * 1e-3 to 10, centres out to 1e3) and rays aimed at them, along their
+ * axes, and leaving their surfaces (the origin-on-the-surface rule). */
+static void test_bvh_cones_equal_geom_cone(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    uint64_t seed = 61;
+    for (int i = 0; i < 400; i++) {
+        double scale = i % 4 == 0 ? 1e-3 : i % 4 == 1 ? 10 : 1;
+        double far = i % 5 == 0 ? 1e3 : 20;
+        vec3 b = v3(rng_range(&seed, -far, far), rng_range(&seed, -far, far),
+                    rng_range(&seed, -far, far));
+        vec3 d = i % 3 == 0 ? v3(0, 0, i % 2 ? 1 : -1) : rng_dir(&seed);
+        vec3 a = v3_add(b, v3_scale(d, scale * rng_range(&seed, 0.5, 4)));
+        double rb = scale * rng_range(&seed, 0, 1), ra = scale * rng_range(&seed, 0, 1);
+        if (i % 7 == 0)
+            ra = rb; /* cylinder */
+        else if (i % 7 == 1)
+            ra = 0; /* pointed */
+        else if (i % 7 == 2)
+            rb = 0; /* pointed at the base */
+        if (rb == 0 && ra == 0)
+            ra = scale;
+        assert_true(scene_add_cone(s, b, rb, a, ra, m, NULL, 0) >= 0);
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
+    accel_t *none = build(s, ACCEL_NONE), *bvh = build(s, ACCEL_BVH);
+    counters_t cn, cb;
+    memset(&cn, 0, sizeof cn);
+    memset(&cb, 0, sizeof cb);
+    long hits = 0, mismatches = 0, from_surface = 0;
+    for (int i = 0; i < 60000; i++) {
+        const cone_t *c = &s->cones[rng_next(&seed) % s->ncones];
+        vec3 target = cone_point(c, rng_range(&seed, -0.1, 1.1), rng_range(&seed, 0, 6.3));
+        ray_t r;
+        r.tmin = 0;
+        r.tmax = INFINITY;
+        int kind = (int)(rng_next(&seed) % 4);
+        if (kind == 0) { /* leaving the surface */
+            r.o = target;
+            r.d = rng_dir(&seed);
+            from_surface++;
+        } else if (kind == 1) { /* along the axis */
+            vec3 w = v3_norm(v3_sub(c->apex, c->base));
+            r.o = v3_madd(c->base, w, -rng_range(&seed, 0.1, 5));
+            r.o = v3_add(r.o, v3_scale(rng_dir(&seed), c->rb * rng_range(&seed, 0, 1.2)));
+            r.d = w;
+        } else { /* aimed from outside */
+            r.o = v3_madd(target, rng_dir(&seed), rng_range(&seed, 0.01, 50));
+            r.d = v3_norm(v3_sub(target, r.o));
+        }
+        hit_t hn, hb;
+        bool a = accel_closest(none, s, &r, &hn, &cn);
+        bool b = accel_closest(bvh, s, &r, &hb, &cb);
+        mismatches += a != b || !same_hit(&hn, &hb);
+        mismatches += accel_any(bvh, s, &r, NULL) != a;
+        hits += a;
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 30000 && hits < 59000);
+    assert_true(from_surface > 10000);
+    /* the BVH ran its own cone tests, far fewer of them */
+    assert_true(cb.tests_cone > 0 && cb.tests_cone * 10 < cn.tests_cone);
+    accel_destroy(&none);
+    accel_destroy(&bvh);
+    scene_destroy(&s);
+}
+
 /* ---- any hit ------------------------------------------------------------ */
 
 static void test_any_agrees_with_closest(void **state)
@@ -524,6 +611,23 @@ static scene_t *gears_scene(int ngears, uint64_t *seed)
     return s;
 }
 
+/* Ray r through the tree without spatial splits (plain), with them
+ * (split) and with them built in threads (par): the number of
+ * disagreements (closest hits bit for bit, any-hit answers); counts the
+ * hits in *hits and the tests in *cp, *cs. */
+static long split_disagrees(const scene_t *s, const bvh_t *plain, const bvh_t *split,
+                            const bvh_t *par, const ray_t *r, counters_t *cp, counters_t *cs,
+                            long *hits)
+{
+    hit_t hp = {r->tmax, PRIM_NONE, 0, 0, INST_NONE}, hs = hp, ht = hp;
+    bvh_closest(plain, s, r, &hp, cp);
+    bvh_closest(split, s, r, &hs, cs);
+    bvh_closest(par, s, r, &ht, NULL);
+    *hits += hp.prim != PRIM_NONE;
+    return !same_hit(&hp, &hs) + !same_hit(&hs, &ht) +
+           (bvh_any(plain, s, r, NULL) != bvh_any(split, s, r, NULL));
+}
+
 /* The spatial-split build (bvh_build_opts(..., true)) of a scene of
  * slivers: more references than primitives, every primitive referenced,
  * every reference a valid id; the same closest and any hit as the object
@@ -603,13 +707,7 @@ static void test_bvh_spatial_splits(void **state)
         r.o = v3_scale(r.o, 1.5);
         if (i % 2) /* at a vertex: the fans' shared points and slivers' tips */
             r.d = v3_norm(v3_sub(s->pos[rng_next(&seed) % s->nverts], r.o));
-        hit_t hp = {r.tmax, PRIM_NONE, 0, 0, INST_NONE}, hs = hp, ht = hp;
-        bvh_closest(plain, s, &r, &hp, &cp);
-        bvh_closest(split, s, &r, &hs, &cs);
-        bvh_closest(par, s, &r, &ht, NULL);
-        mismatches += !same_hit(&hp, &hs) + !same_hit(&hs, &ht);
-        hits += hp.prim != PRIM_NONE;
-        mismatches += bvh_any(plain, s, &r, NULL) != bvh_any(split, s, &r, NULL);
+        mismatches += split_disagrees(s, plain, split, par, &r, &cp, &cs, &hits);
     }
     assert_int_equal(mismatches, 0);
     assert_true(hits > 10000);
@@ -618,6 +716,131 @@ static void test_bvh_spatial_splits(void **state)
     bvh_destroy(&split);
     bvh_destroy(&par);
     scene_destroy(&s);
+}
+
+/* Spatial splits of cones: rings of thin tilted tubes (whose boxes are
+ * mostly empty) and their joints' spheres. The parts' boxes must hold
+ * every point of each cone: the same hits as the tree without splits, for
+ * rays aimed at the cones' surfaces and leaving them; the threaded build
+ * is the same tree; and the splits save cone tests. */
+static void test_bvh_cone_spatial_splits(void **state)
+{
+    (void)state;
+    scene_t *s = scene_new();
+    assert_non_null(s);
+    uint32_t m = add_material(s);
+    uint64_t seed = 4242;
+    for (int ring = 0; ring < 500; ring++) {
+        vec3 c = v3(rng_range(&seed, -20, 20), rng_range(&seed, -20, 20), rng_range(&seed, -20, 20));
+        vec3 n = rng_dir(&seed), tu, tv;
+        v3_frame(n, &tu, &tv);
+        double R = rng_range(&seed, 0.5, 2), r = R * rng_range(&seed, 0.02, 0.1);
+        vec3 p[5];
+        for (int i = 0; i < 5; i++) {
+            double a = 2 * 3.14159265358979 * i / 5;
+            p[i] = v3_add(c, v3_add(v3_scale(tu, R * cos(a)), v3_scale(tv, R * sin(a))));
+        }
+        for (int i = 0; i < 5; i++) {
+            double ra = ring % 4 == 0 ? r * 0.5 : r; /* some tapered */
+            assert_true(scene_add_cone(s, p[i], r, p[(i + 1) % 5], ra, m, NULL, 0) >= 0);
+            assert_true(scene_add_sphere(s, p[i], r, m, NULL, 0) >= 0);
+        }
+    }
+    char err[256];
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
+    uint32_t nprims = s->ncones + s->nspheres;
+    bvh_t *plain = bvh_build_opts(s, false, false, err, sizeof err);
+    bvh_t *split = bvh_build_opts(s, false, true, err, sizeof err);
+    bvh_t *par = bvh_build_opts(s, true, true, err, sizeof err);
+    assert_non_null(plain);
+    assert_non_null(split);
+    assert_non_null(par);
+    assert_int_equal(bvh_nrefs(plain), nprims);
+    uint32_t nrefs = bvh_nrefs(split), cone_refs = 0;
+    assert_true(nrefs > nprims + nprims / 20 && nrefs <= 2 * nprims);
+    for (uint32_t i = 0; i < nrefs; i++)
+        cone_refs += PRIM_KIND(bvh_ref_id(split, i)) == PRIM_CONE;
+    assert_true(cone_refs > s->ncones + s->ncones / 10); /* cones were cut */
+    assert_int_equal(bvh_nrefs(par), nrefs);
+    for (uint32_t i = 0; i < nrefs; i++)
+        assert_int_equal(bvh_ref_id(par, i), bvh_ref_id(split, i));
+
+    long mismatches = 0, hits = 0;
+    counters_t cp, cs;
+    memset(&cp, 0, sizeof cp);
+    memset(&cs, 0, sizeof cs);
+    for (int i = 0; i < 60000; i++) {
+        const cone_t *c = &s->cones[rng_next(&seed) % s->ncones];
+        double u = rng_range(&seed, 0, 1);
+        vec3 target = cone_point(c, u, rng_range(&seed, 0, 6.3));
+        if (i % 3 == 1) { /* the cone's extreme along an axis: its box's face */
+            vec3 w = v3_norm(v3_sub(c->apex, c->base));
+            double e[3] = {0, 0, 0};
+            e[rng_next(&seed) % 3] = rng_next(&seed) & 1 ? 1 : -1;
+            vec3 a = v3(e[0], e[1], e[2]);
+            vec3 radial = v3_norm(v3_madd(a, w, -v3_dot(a, w)));
+            double rad = c->rb + (c->ra - c->rb) * u;
+            target = v3_add(v3_madd(c->base, v3_sub(c->apex, c->base), u), v3_scale(radial, rad));
+        }
+        ray_t r;
+        r.tmin = 0;
+        r.tmax = i % 5 == 0 ? rng_range(&seed, 1, 40) : INFINITY;
+        if (i % 3 == 0) { /* leaving the surface */
+            r.o = target;
+            r.d = rng_dir(&seed);
+        } else {
+            r.o = v3_madd(target, rng_dir(&seed), rng_range(&seed, 0.1, 60));
+            r.d = v3_norm(v3_sub(target, r.o));
+        }
+        mismatches += split_disagrees(s, plain, split, par, &r, &cp, &cs, &hits);
+    }
+    assert_int_equal(mismatches, 0);
+    assert_true(hits > 30000);
+    assert_true(cs.tests_cone < cp.tests_cone); /* what the splits are for */
+    bvh_destroy(&plain);
+    bvh_destroy(&split);
+    bvh_destroy(&par);
+    scene_destroy(&s);
+}
+
+/* The SAH counts a sphere or cone test as two triangle tests in its
+ * choice between a leaf and a split: a grid of spheres gets a leaf per
+ * sphere where triangles with the very same boxes share leaves. */
+static void test_bvh_quadric_leaf_cost(void **state)
+{
+    (void)state;
+    scene_t *sph = scene_new(), *tri = scene_new();
+    assert_non_null(sph);
+    assert_non_null(tri);
+    uint32_t ms = add_material(sph), mt = add_material(tri);
+    for (int x = 0; x < 8; x++)
+        for (int y = 0; y < 8; y++)
+            for (int z = 0; z < 8; z++) {
+                vec3 c = v3(x, y, z);
+                double r = 0.4;
+                assert_true(scene_add_sphere(sph, c, r, ms, NULL, 0) >= 0);
+                /* a triangle across the sphere's box: the same box */
+                add_tri(tri, v3(x - r, y - r, z - r), v3(x + r, y - r, z + r),
+                        v3(x - r, y + r, z + r), mt);
+            }
+    char err[256];
+    assert_int_equal(scene_commit(sph, err, sizeof err), 0);
+    assert_int_equal(scene_commit(tri, err, sizeof err), 0);
+    bvh_t *bs = bvh_build_opts(sph, false, false, err, sizeof err);
+    bvh_t *bt = bvh_build_opts(tri, false, false, err, sizeof err);
+    assert_non_null(bs);
+    assert_non_null(bt);
+    accel_info_t is, it;
+    memset(&is, 0, sizeof is);
+    memset(&it, 0, sizeof it);
+    bvh_info(bs, &is);
+    bvh_info(bt, &it);
+    assert_int_equal(is.leaves, 512);
+    assert_true(it.leaves < 400);
+    bvh_destroy(&bs);
+    bvh_destroy(&bt);
+    scene_destroy(&sph);
+    scene_destroy(&tri);
 }
 
 /* ---- info and edge cases ------------------------------------------------ */
@@ -890,12 +1113,15 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_bvh_equals_brute_force),
         cmocka_unit_test(test_spheres_equal_brute_force),
+        cmocka_unit_test(test_bvh_cones_equal_geom_cone),
         cmocka_unit_test(test_any_agrees_with_closest),
         cmocka_unit_test(test_slab_zero_components),
         cmocka_unit_test(test_slab_faces_direct),
         cmocka_unit_test(test_bvh_order_independent),
         cmocka_unit_test(test_bvh_parallel_build_identical),
         cmocka_unit_test(test_bvh_spatial_splits),
+        cmocka_unit_test(test_bvh_cone_spatial_splits),
+        cmocka_unit_test(test_bvh_quadric_leaf_cost),
         cmocka_unit_test(test_info),
         cmocka_unit_test(test_edge_cases),
         cmocka_unit_test(test_coincident_prims),

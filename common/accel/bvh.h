@@ -8,7 +8,9 @@
  * threads may traverse it at the same time.
  *
  * Build: primitive boxes are padded by 2^-32 of their magnitude and rounded
- * outward to float; nodes are split by binned SAH (16 bins, three axes).
+ * outward to float; nodes are split by binned SAH (16 bins, three axes;
+ * in the choice between a leaf and a split a sphere or cone test costs
+ * two triangle tests).
  * Every choice is a function of the set of primitives in a node (bin
  * contents are unions and counts, ties go to the lower axis and bin), and
  * leaf primitives are sorted by id, so the tree does not depend on the
@@ -16,14 +18,16 @@
  * split is cut at its median (centroid, then id), which bounds the depth
  * by BVH_MAX_DEPTH. Spatial splits (Stich et al. 2009) in trees of which
  * a sixteenth or more of the primitives are slivers (triangles filling
- * little of their box, as ear-clipped concave polygons make): a node
+ * little of their box, as ear-clipped concave polygons make) or cones
+ * (a tilted tube fills little of its box; a cone's part in a slab is
+ * bounded by the discs at the ends of the heights it spans): a node
  * whose best object split leaves children overlapping by more than 1e-3
  * of the root's area may be cut by a plane instead, the primitives
  * straddling it going to both sides with the boxes of their parts, up to
  * n more references in all; a primitive may then sit in several leaves
  * (never twice in one), which changes no hit: each is the same test, and
  * ties go to the same (t, id) tie-break. Subtrees of 16384 primitives or more near the root
- * build their two halves in parallel threads; each node's slots are
+ * (2048 in trees with spatial splits) build their two halves in parallel threads; each node's slots are
  * reserved by the size of its range (its share of the references'
  * capacity), so the tree does not depend on that either. Large arrays are offered to the kernel for transparent huge
  * pages (madvise), which saves most of the page faults of a big build.
@@ -34,9 +38,11 @@
  * boxes as float lanes (SoA) and the children's indices, 64-byte aligned,
  * depth first. accel_info() reports the binary tree (nodes, leaves,
  * depth, SAH cost) and the memory of the 8-wide one. Leaves refer to a
- * range of slots; each slot holds a primitive id and, for triangles, a
- * copy of the three vertex positions (the same doubles as the scene's, so
- * the kernel's results are bit for bit those of geom_prim_update()).
+ * range of slots; each slot holds a primitive id and what its kernel
+ * reads: for triangles a copy of the three vertex positions, for spheres
+ * the centre and radius, for cones geom_cone_axis()'s terms (the same
+ * doubles as the scene's or computed by the same expressions, so the
+ * kernels' results are bit for bit those of geom_prim_update()).
  *
  * Traversal: the eight boxes of a node are tested in float, four lanes
  * per operation (f4.h: SSE2 on x86-64, the same IEEE operations in plain
