@@ -240,6 +240,55 @@ static void test_any_agrees_with_closest(void **state)
     scene_destroy(&s);
 }
 
+/* The occluder cache's queries (accel.h): accel_any_occ() answers as
+ * accel_any() and names a primitive that accel_prim_hit() finds on the
+ * ray; accel_prim_hit() of the closest hit's primitive reports that hit
+ * bit for bit; and any primitive accel_prim_hit() finds on a ray (here the
+ * previous ray's occluder, as the cache tries it) means accel_any() is
+ * true. */
+static void test_occluder_queries(void **state)
+{
+    (void)state;
+    scene_t *s = random_scene(5, 100, 30, 400);
+    enum accel_kind kinds[] = {ACCEL_NONE, ACCEL_SPHERE, ACCEL_SPHERES, ACCEL_BVH};
+    for (int k = 0; k < 4; k++) {
+        accel_t *a = build(s, kinds[k]);
+        uint64_t seed = 7;
+        long cached_hits = 0;
+        hit_t prev = {0, PRIM_NONE, 0, 0, INST_NONE};
+        for (int i = 0; i < 20000; i++) {
+            ray_t r = random_ray(&seed);
+            r.tmax = rng_range(&seed, 0.5, 25);
+            hit_t occ, h, p;
+            bool any = accel_any_occ(a, s, &r, &occ, NULL);
+            assert_int_equal(any, accel_any(a, s, &r, NULL));
+            assert_int_equal(occ.prim != PRIM_NONE, any);
+            assert_int_equal(occ.inst, INST_NONE);
+            if (any)
+                assert_true(accel_prim_hit(a, s, &r, occ.prim, occ.inst, &p, NULL));
+            if (accel_closest(a, s, &r, &h, NULL)) {
+                assert_true(accel_prim_hit(a, s, &r, h.prim, h.inst, &p, NULL));
+                assert_true(p.t == h.t && p.prim == h.prim && p.inst == h.inst);
+                assert_true(p.b1 == h.b1 && p.b2 == h.b2);
+            }
+            if (accel_prim_hit(a, s, &r, prev.prim, prev.inst, &p, NULL)) {
+                assert_true(any);
+                assert_true(p.t > r.tmin && p.t < r.tmax);
+                cached_hits++;
+            }
+            if (any)
+                prev = occ;
+        }
+        assert_true(cached_hits > 100);
+        assert_false(accel_prim_hit(a, s, &(ray_t){v3(0, 0, 0), v3(0, 0, 0), 0, 1},
+                                    PRIM_ID(PRIM_SPHERE, 0), INST_NONE, &prev, NULL));
+        assert_false(accel_prim_hit(a, s, &(ray_t){v3(0, 0, 0), v3(1, 0, 0), 0, 1}, PRIM_NONE,
+                                    INST_NONE, &prev, NULL));
+        accel_destroy(&a);
+    }
+    scene_destroy(&s);
+}
+
 /* ---- slab test: zero and -0 components, rays in box faces --------------- */
 
 /* Axis-aligned unit cubes of triangles on integer coordinates, spheres
@@ -891,6 +940,7 @@ int main(void)
         cmocka_unit_test(test_bvh_equals_brute_force),
         cmocka_unit_test(test_spheres_equal_brute_force),
         cmocka_unit_test(test_any_agrees_with_closest),
+        cmocka_unit_test(test_occluder_queries),
         cmocka_unit_test(test_slab_zero_components),
         cmocka_unit_test(test_slab_faces_direct),
         cmocka_unit_test(test_bvh_order_independent),

@@ -241,6 +241,31 @@ static void assert_unit_close(vec3 a, vec3 b)
                  1 - d);
 }
 
+/* The occluder cache's queries (accel.h) on ray r of a: accel_any_occ()
+ * names an occluder (and its instance) that accel_prim_hit() finds;
+ * accel_prim_hit() of the closest hit h (NULL: none) gives h bit for bit;
+ * and the previous ray's occluder *prev, when accel_prim_hit() finds it
+ * on r, means r is blocked. *prev becomes r's occluder. */
+static void check_occluder(const accel_t *a, const scene_t *s, const ray_t *r, const hit_t *h,
+                           hit_t *prev)
+{
+    hit_t occ, p;
+    bool any = accel_any_occ(a, s, r, &occ, NULL);
+    assert_int_equal(any, h != NULL);
+    assert_int_equal(occ.prim != PRIM_NONE, any);
+    if (any)
+        assert_true(accel_prim_hit(a, s, r, occ.prim, occ.inst, &p, NULL));
+    if (h) {
+        assert_true(accel_prim_hit(a, s, r, h->prim, h->inst, &p, NULL));
+        assert_true(p.t == h->t && p.prim == h->prim && p.inst == h->inst);
+        assert_true(p.b1 == h->b1 && p.b2 == h->b2);
+    }
+    if (accel_prim_hit(a, s, r, prev->prim, prev->inst, &p, NULL))
+        assert_true(any);
+    if (any)
+        *prev = occ;
+}
+
 /* Rays against instanced scene si (frame a) and its world copy sw (aw):
  * the same hits, surfaces within the tolerances, and accel_any() agreeing
  * with accel_closest() on both. Returns the number of hits. */
@@ -250,6 +275,7 @@ static int compare_scenes(const scene_t *si, const accel_t *ai, const scene_t *s
 {
     uint64_t rng = seed;
     int hits = 0;
+    hit_t prev_i = {0, PRIM_NONE, 0, 0, INST_NONE}, prev_w = prev_i;
     for (int i = 0; i < nrays; i++) {
         ray_t r = aimed_ray(&rng, c, near, far);
         if (i % 3 == 0) /* also finite intervals (shadow-like rays) */
@@ -262,6 +288,8 @@ static int compare_scenes(const scene_t *si, const accel_t *ai, const scene_t *s
                      bw ? "hit" : "miss", hi.t, hw.t);
         assert_int_equal(accel_any(ai, si, &r, NULL), bi);
         assert_int_equal(accel_any(aw, sw, &r, NULL), bw);
+        check_occluder(ai, si, &r, bi ? &hi : NULL, &prev_i);
+        check_occluder(aw, sw, &r, bw ? &hw : NULL, &prev_w);
         if (!bi)
             continue;
         hits++;

@@ -10,7 +10,9 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "accel/accel.h"
 #include "render/render.h"
+#include "render/shade.h"
 #include "support/commit.h"
 #include "support/scenes.h"
 #include "scene/scene.h"
@@ -187,6 +189,147 @@ static void test_finite_and_depth_limited(void **state)
     scene_destroy(&s);
 }
 
+/* ---- the occluder cache -----------------------------------------------------
+ *
+ * The scene of every effect made opaque (no refraction, so shadow rays take
+ * the any-hit path and its cache), with a cone, a ring of small spheres
+ * and a mesh ball (triangles) over the floor, a third light, and, when
+ * inst is set, the ball and the ring made an instance. */
+static scene_t *opaque_scene(bool inst)
+{
+    char err[256];
+    scene_t *s = test_scene_all_effects(W, H);
+    for (uint32_t i = 0; i < s->nmaterials; i++) {
+        s->materials[i].kt = 0;
+        s->materials[i].fresnel = false;
+    }
+    assert_true(scene_add_light(s, v3(1, -5, 3), v3(0.3, 0.3, 0.3), err, sizeof err) >= 0);
+    assert_true(scene_add_cone(s, v3(-1.8, -0.6, 0), 0.4, v3(-1.8, -0.6, 1.2), 0.1, 3, err,
+                               sizeof err) >= 0);
+    uint32_t first[INST_KINDS] = {s->nspheres, s->ncones, s->ntris};
+    for (int k = 0; k < 8; k++)
+        assert_true(scene_add_sphere(s, v3(0.3 * k - 1, -1.8, 0.9 + 0.1 * (k % 3)), 0.12, 3, err,
+                                     sizeof err) >= 0);
+    /* a ball of 8 x 16 quads as polygons */
+    const int n = 8;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < 2 * n; j++) {
+            vec3 q[4];
+            for (int c = 0; c < 4; c++) {
+                double th = 3.14159265358979 * (i + (c == 1 || c == 2)) / n;
+                double ph = 3.14159265358979 * (j + (c >= 2)) / n;
+                q[c] = v3(1.6 + 0.5 * sin(th) * cos(ph), -0.2 + 0.5 * sin(th) * sin(ph),
+                          0.9 + 0.5 * cos(th));
+            }
+            assert_true(scene_add_polygon(s, q, NULL, 4, 3, err, sizeof err) >= 0);
+        }
+    if (inst) {
+        inst_t in;
+        memset(&in, 0, sizeof in);
+        snprintf(in.name, sizeof in.name, "moved");
+        uint32_t now[INST_KINDS] = {s->nspheres, s->ncones, s->ntris};
+        for (int k = 0; k < INST_KINDS; k++) {
+            in.first[k] = first[k];
+            in.count[k] = now[k] - first[k];
+        }
+        assert_true(scene_add_inst(s, &in, err, sizeof err) >= 0);
+    }
+    return s;
+}
+
+/* Rows [0, H) without the occluder cache (shade_ctx_t.occ NULL: the
+ * traversal alone), sampled as tile_render() does without anti-aliasing. */
+static float *render_uncached(const scene_t *s, const accel_t *a, const render_settings_t *rs,
+                              counters_t *c)
+{
+    float *rgb = calloc((size_t)W * H * 3, sizeof(float));
+    assert_non_null(rgb);
+    shade_ctx_t ctx = {s, a, rs, c, NULL};
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            ray_t r;
+            r.o = s->camera.eye;
+            r.d = camera_dir(&s->camera, W, H, x + 0.5, y + 0.5);
+            r.tmin = 0;
+            r.tmax = INFINITY;
+            c->primary++;
+            c->samples++;
+            media_t m = {{0}, 0};
+            vec3 l = shade_trace(&ctx, &r, 1, 1.0, &m);
+            float *px = rgb + ((size_t)y * W + x) * 3;
+            px[0] = (float)l.x;
+            px[1] = (float)l.y;
+            px[2] = (float)l.z;
+        }
+    return rgb;
+}
+
+/* The same image and ray counts as the traversal alone, fewer tests; and
+ * the test counters too do not depend on the bands or the threads. */
+static void check_cache(const scene_t *s, const accel_t *acc)
+{
+    char err[256];
+    render_settings_t rs;
+    render_settings_default(&rs);
+    assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+    assert_int_equal(rs.aa, AA_NONE);
+    counters_t cu = {0}, c1 = {0}, c7 = {0}, cH = {0}, ct = {0};
+    float *u = render_uncached(s, acc, &rs, &cu);
+    float *a = test_render_bands(s, acc, &rs, 1, &c1);
+    size_t bytes = sizeof(float) * 3 * W * H;
+    assert_memory_equal(u, a, bytes);
+    assert_int_equal(cu.primary, c1.primary);
+    assert_int_equal(cu.eye_hits, c1.eye_hits);
+    assert_int_equal(cu.shadow, c1.shadow);
+    assert_int_equal(cu.reflected, c1.reflected);
+    assert_int_equal(cu.refracted, c1.refracted);
+    /* the cache was used: it saves traversals of blocked shadow rays */
+    assert_true(counters_tests(&c1) < counters_tests(&cu));
+    float *b = test_render_bands(s, acc, &rs, 7, &c7);
+    float *c = test_render_bands(s, acc, &rs, H, &cH);
+    float *t = calloc(1, bytes);
+    assert_non_null(t);
+    assert_int_equal(render_image(s, acc, &rs, 2, 3, t, &ct, NULL, NULL), 0);
+    assert_memory_equal(a, b, bytes);
+    assert_memory_equal(a, c, bytes);
+    assert_memory_equal(a, t, bytes);
+    assert_memory_equal(&c1, &c7, sizeof c1);
+    assert_memory_equal(&c1, &cH, sizeof c1);
+    assert_memory_equal(&c1, &ct, sizeof c1);
+    free(u);
+    free(a);
+    free(b);
+    free(c);
+    free(t);
+}
+
+static void test_occluder_cache(void **state)
+{
+    (void)state;
+    char err[256];
+    for (int k = ACCEL_NONE; k <= ACCEL_BVH; k++) {
+        scene_t *s = opaque_scene(false);
+        accel_t *acc = test_commit(s, (enum accel_kind)k);
+        assert_true(s->effects.shadows && s->effects.reflection);
+        assert_false(s->effects.refraction);
+        check_cache(s, acc);
+        accel_destroy(&acc);
+        scene_destroy(&s);
+    }
+    /* instances: the cached primitive is tested in its instance's space */
+    scene_t *s = opaque_scene(true);
+    assert_int_equal(scene_commit(s, err, sizeof err), 0);
+    accel_t *shared = accel_build_shared(s, ACCEL_BVH, err, sizeof err);
+    assert_non_null(shared);
+    xform_t xf = xform_translate(v3(-0.4, 0.3, 0.2));
+    accel_t *frame = accel_build_frame(shared, &xf, err, sizeof err);
+    assert_non_null(frame);
+    check_cache(s, frame);
+    accel_destroy(&frame);
+    accel_destroy(&shared);
+    scene_destroy(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -194,6 +337,7 @@ int main(void)
         cmocka_unit_test(test_only_effects_called_for),
         cmocka_unit_test(test_schemes_identical),
         cmocka_unit_test(test_finite_and_depth_limited),
+        cmocka_unit_test(test_occluder_cache),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -336,14 +336,18 @@ static bool ray_ok(const ray_t *r)
     return z == 0 && !v3_is_zero(r->d) && r->tmin < r->tmax && !isnan(r->tmin);
 }
 
-/* One primitive: updates h, or with any set returns true on any hit. */
+/* One primitive: updates h, or with any set returns true on any hit
+ * (with id in h->prim). */
 static bool test_prim(const scene_t *s, uint32_t id, const ray_t *r, const ray_pre_t *pre,
                       hit_t *h, counters_t *c, bool any)
 {
     if (!any)
         return geom_prim_update(s, id, r, pre, h, c);
     hit_t tmp = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
-    return geom_prim_update(s, id, r, pre, &tmp, c);
+    if (!geom_prim_update(s, id, r, pre, &tmp, c))
+        return false;
+    h->prim = id;
+    return true;
 }
 
 static bool test_tris(const scene_t *s, uint32_t first, uint32_t n, const ray_t *r,
@@ -356,7 +360,8 @@ static bool test_tris(const scene_t *s, uint32_t first, uint32_t n, const ray_t 
 }
 
 /* The planes, unbounded, tested apart from the BVH and Embree: cheap, and
- * often near (a floor) so they tighten h->t first. */
+ * often near (a floor) so they tighten h->t first. With any set, true at
+ * the first hit, its id in h->prim. */
 static bool test_planes(const scene_t *s, const ray_t *r, hit_t *h, counters_t *c, bool any)
 {
     for (uint32_t i = 0; i < s->nplanes; i++) {
@@ -365,8 +370,10 @@ static bool test_planes(const scene_t *s, const ray_t *r, hit_t *h, counters_t *
             c->tests_plane++;
         if (!geom_plane(&s->planes[i], r, r->tmax, &t))
             continue;
-        if (any)
+        if (any) {
+            h->prim = PRIM_ID(PRIM_PLANE, i);
             return true;
+        }
         geom_hit_update(h, PRIM_ID(PRIM_PLANE, i), t, 0, 0);
     }
     return false;
@@ -448,15 +455,50 @@ bool accel_closest(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h,
     return true;
 }
 
-bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c)
+bool accel_any_occ(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *occ,
+                   counters_t *c)
 {
+    hit_t h = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
+    *occ = h;
     if (!ray_ok(r))
         return false;
-    if (a->info.kind == ACCEL_BVH)
-        return test_planes(s, r, NULL, c, true) || bvh_any(a->bvh, s, r, c) ||
-               (a->top && inst_any(a->top, s, r, c));
-    hit_t h = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
-    return query(a, s, r, &h, c, true);
+    if (a->info.kind == ACCEL_BVH) {
+        if (test_planes(s, r, &h, c, true) || bvh_any_prim(a->bvh, s, r, &h.prim, c) ||
+            (a->top && inst_any_occ(a->top, s, r, &h.prim, &h.inst, c))) {
+            occ->prim = h.prim;
+            occ->inst = h.inst;
+            return true;
+        }
+        return false;
+    }
+    bool hit = query(a, s, r, &h, c, true);
+    if (hit && a->info.kind != ACCEL_EMBREE) /* Embree's triangles do not say */
+        occ->prim = h.prim;
+    return hit;
+}
+
+bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c)
+{
+    hit_t occ;
+    return accel_any_occ(a, s, r, &occ, c);
+}
+
+bool accel_prim_hit(const accel_t *a, const scene_t *s, const ray_t *r, uint32_t prim,
+                    uint32_t inst, hit_t *h, counters_t *c)
+{
+    /* Embree's float kernels may answer otherwise than the double one. */
+    if (prim == PRIM_NONE || a->info.kind == ACCEL_EMBREE || !ray_ok(r))
+        return false;
+    if (inst != INST_NONE)
+        return a->top && inst_prim_hit(a->top, s, r, inst, prim, h, c);
+    ray_pre_t pre = {0, 0, 0, 0, 0, 0};
+    if (PRIM_KIND(prim) == PRIM_TRI)
+        geom_ray_pre(r, &pre);
+    hit_t l = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
+    if (!geom_prim_update(s, prim, r, &pre, &l, c))
+        return false;
+    *h = l;
+    return true;
 }
 
 void accel_surface_inst(const accel_t *a, const scene_t *s, const ray_t *r, const hit_t *h,

@@ -75,6 +75,27 @@ bool accel_closest(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *h,
 /* Any hit in (r->tmin, r->tmax), stopping at the first (shadow rays). */
 bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c);
 
+/* ---- the occluder cache's two queries (render/shade.c) ---------------------
+ *
+ * accel_any_occ(): accel_any(), and the primitive it stopped at in
+ * occ->prim, the instance in occ->inst (INST_NONE for the static world);
+ * occ->prim = PRIM_NONE on a miss, and always under ACCEL_EMBREE (its
+ * occlusion query does not name triangles).
+ *
+ * accel_prim_hit(): the one primitive prim (a primitive of s that a query
+ * of this structure reported), reached through instance inst (or
+ * INST_NONE), against r with the kernel and the (object-space) ray the
+ * traversal uses for it: true on a hit in (r->tmin, r->tmax), with *h
+ * what accel_closest() reports when that primitive is the nearest (t,
+ * prim, barycentrics, inst). So a true answer is a hit the traversal
+ * finds too: accel_any() of r is true. Always false for PRIM_NONE, a ray
+ * accel_closest() refuses, and ACCEL_EMBREE (float kernels: the double
+ * kernel's answer is not Embree's). */
+bool accel_any_occ(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *occ,
+                   counters_t *c);
+bool accel_prim_hit(const accel_t *a, const scene_t *s, const ray_t *r, uint32_t prim,
+                    uint32_t inst, hit_t *h, counters_t *c);
+
 /* Instance hits, for the two calls below (accel/instance.h). */
 void accel_surface_inst(const accel_t *a, const scene_t *s, const ray_t *r, const hit_t *h,
                         surface_t *sf, bool want_uv);

@@ -1442,7 +1442,8 @@ typedef struct stack_entry {
 } stack_entry_t;
 
 /* Tests slots [first, first + count); for any-hit returns true at the
- * first hit. The triangle shear *pre is computed at the first triangle. */
+ * first hit, with its primitive in h->prim (only the prim). The triangle
+ * shear *pre is computed at the first triangle. */
 static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
                       const ray_t *r, ray_pre_t *pre, bool *have_pre, hit_t *h, counters_t *c,
                       bool any)
@@ -1460,8 +1461,10 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
             }
             if (!geom_tri(tr->p[0], tr->p[1], tr->p[2], r, pre, r->tmax, &t, &b1, &b2))
                 continue;
-            if (any)
+            if (any) {
+                h->prim = id;
                 return true;
+            }
             geom_hit_update(h, id, t, b1, b2);
         } else if (PRIM_KIND(id) == PRIM_SPHERE) {
             /* the same centre and radius as the scene's: the same bits */
@@ -1471,13 +1474,17 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
                 c->tests_sphere++;
             if (!geom_sphere(&sp, r, r->tmax, &t))
                 continue;
-            if (any)
+            if (any) {
+                h->prim = id;
                 return true;
+            }
             geom_hit_update(h, id, t, 0, 0);
         } else if (any) {
             hit_t tmp = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
-            if (geom_prim_update(s, id, r, pre, &tmp, c))
+            if (geom_prim_update(s, id, r, pre, &tmp, c)) {
+                h->prim = id;
                 return true;
+            }
         } else {
             geom_prim_update(s, id, r, pre, h, c);
         }
@@ -1604,8 +1611,17 @@ void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, cou
     traverse(b, s, r, h, c, false);
 }
 
-bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c)
+bool bvh_any_prim(const bvh_t *b, const scene_t *s, const ray_t *r, uint32_t *prim,
+                  counters_t *c)
 {
     hit_t h = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
-    return traverse(b, s, r, &h, c, true);
+    bool hit = traverse(b, s, r, &h, c, true);
+    *prim = hit ? h.prim : PRIM_NONE;
+    return hit;
+}
+
+bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c)
+{
+    uint32_t prim;
+    return bvh_any_prim(b, s, r, &prim, c);
 }

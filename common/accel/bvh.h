@@ -109,6 +109,11 @@ void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, cou
 
 /* True at the first primitive hit in (r->tmin, r->tmax). */
 bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c);
+/* bvh_any() that also names the primitive it stopped at in *prim
+ * (PRIM_NONE on a miss): the occluder of a shadow ray, for the occluder
+ * cache of render/shade.c. */
+bool bvh_any_prim(const bvh_t *b, const scene_t *s, const ray_t *r, uint32_t *prim,
+                  counters_t *c);
 
 /* The double slab test (the traversal's fallback) on one box (lo x, y, z, hi x, y, z):
  * true when the ray's interval (r->tmin, tfar] meets the box, with *tn the

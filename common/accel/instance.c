@@ -517,8 +517,35 @@ void inst_closest(const inst_top_t *t, const scene_t *s, const ray_t *r, hit_t *
     }
 }
 
+bool inst_prim_hit(const inst_top_t *t, const scene_t *s, const ray_t *r, uint32_t i,
+                   uint32_t prim, hit_t *h, counters_t *c)
+{
+    if (i >= t->set->nobj || !t->xf[i].live)
+        return false;
+    /* the object-space ray and the kernel of test_inst()'s traversal */
+    ray_t ro = xf_ray(&t->xf[i], r);
+    ray_pre_t pre = {0, 0, 0, 0, 0, 0};
+    if (PRIM_KIND(prim) == PRIM_TRI)
+        geom_ray_pre(&ro, &pre);
+    hit_t l = {ro.tmax, PRIM_NONE, 0, 0, INST_NONE};
+    if (!geom_prim_update(s, prim, &ro, &pre, &l, c))
+        return false;
+    *h = l;
+    h->inst = i;
+    return true;
+}
+
 bool inst_any(const inst_top_t *t, const scene_t *s, const ray_t *r, counters_t *c)
 {
+    uint32_t prim, inst;
+    return inst_any_occ(t, s, r, &prim, &inst, c);
+}
+
+bool inst_any_occ(const inst_top_t *t, const scene_t *s, const ray_t *r, uint32_t *prim,
+                  uint32_t *inst, counters_t *c)
+{
+    *prim = PRIM_NONE;
+    *inst = INST_NONE;
     if (!t->nnodes)
         return false;
     top_ray_t tr;
@@ -535,8 +562,10 @@ bool inst_any(const inst_top_t *t, const scene_t *s, const ray_t *r, counters_t 
             continue;
         if (n->leaf) {
             ray_t ro = xf_ray(&t->xf[n->index], r);
-            if (bvh_any(t->set->obj[n->index].bvh, s, &ro, c))
+            if (bvh_any_prim(t->set->obj[n->index].bvh, s, &ro, prim, c)) {
+                *inst = n->index;
                 return true;
+            }
             continue;
         }
         stack[sp++] = n->index + 1;

@@ -84,6 +84,16 @@ void inst_closest(const inst_top_t *top, const scene_t *s, const ray_t *r, hit_t
                   counters_t *c);
 /* True at the first instance primitive hit in (r->tmin, r->tmax). */
 bool inst_any(const inst_top_t *top, const scene_t *s, const ray_t *r, counters_t *c);
+/* inst_any() naming the primitive and instance it stopped at (PRIM_NONE,
+ * INST_NONE on a miss). */
+bool inst_any_occ(const inst_top_t *top, const scene_t *s, const ray_t *r, uint32_t *prim,
+                  uint32_t *inst, counters_t *c);
+/* Primitive prim of instance i against world ray r, in the instance's
+ * object space with the kernel its traversal runs: true with *h the hit
+ * inst_closest() would take for it (h->inst = i); false on a miss or an
+ * instance index out of range. */
+bool inst_prim_hit(const inst_top_t *top, const scene_t *s, const ray_t *r, uint32_t i,
+                   uint32_t prim, hit_t *h, counters_t *c);
 
 /* World-space surface of instance hit h (h->inst != INST_NONE) of world
  * ray r. */

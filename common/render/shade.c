@@ -71,28 +71,72 @@ static media_t media_enter(const media_t *m, uint32_t mat)
     return r;
 }
 
-vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, vec3 lp)
+void shade_occ_reset(shade_occ_t *o)
+{
+    for (int d = 0; d < SHADE_OCC_DEPTHS; d++)
+        for (int i = 0; i < SHADE_OCC_LIGHTS; i++)
+            o->prim[d][i] = PRIM_NONE; /* (inst is read only with a prim) */
+}
+
+/* What: the cached occluder of the light against r (false when nothing
+ * is cached, or the cache is off). */
+static bool occ_test(const shade_ctx_t *ctx, int row, uint32_t slot, const ray_t *r, hit_t *h)
+{
+    const shade_occ_t *o = ctx->occ;
+    return o && o->prim[row][slot] != PRIM_NONE &&
+           accel_prim_hit(ctx->a, ctx->s, r, o->prim[row][slot], o->inst[row][slot], h, ctx->c);
+}
+
+static void occ_keep(const shade_ctx_t *ctx, int row, uint32_t slot, const hit_t *h)
+{
+    shade_occ_t *o = ctx->occ;
+    if (o) {
+        o->prim[row][slot] = h->prim;
+        o->inst[row][slot] = h->inst;
+    }
+}
+
+vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, uint32_t light, int depth)
 {
     const scene_t *s = ctx->s;
     const vec3 exact = v3(0, 0, 0); /* a point light's position has no error */
+    const vec3 lp = s->lights[light].pos;
+    const uint32_t slot = light % SHADE_OCC_LIGHTS;
+    const int row = depth < SHADE_OCC_DEPTHS ? (depth > 0 ? depth - 1 : 0) : SHADE_OCC_DEPTHS - 1;
     ctx->c->shadow++;
     ray_t r = ray_spawn_to(p, perr, ng, lp, exact);
-    if (!s->effects.refraction)
-        return accel_any(ctx->a, s, &r, ctx->c) ? v3(0, 0, 0) : v3(1, 1, 1);
+    hit_t h;
+    if (!s->effects.refraction) {
+        /* Opaque occluders only: any hit blocks. The cached primitive's
+         * hit is one the traversal would find (accel_prim_hit()), so
+         * "blocked" is its answer too. Otherwise the traversal's answer
+         * is cached: its occluder, or nothing (the next point is likely
+         * lit too, and a test that fails is a cost). */
+        if (occ_test(ctx, row, slot, &r, &h))
+            return v3(0, 0, 0);
+        bool blocked = accel_any_occ(ctx->a, s, &r, &h, ctx->c);
+        occ_keep(ctx, row, slot, &h);
+        if (!blocked)
+            return v3(1, 1, 1);
+        return v3(0, 0, 0);
+    }
 
     /* Transparent occluders: walk the hits in order, nearest first. The
      * order is the same for every acceleration scheme, so the product is
-     * too. Bounded: after 64 crossings the light counts as blocked. */
+     * too. Bounded: after 64 crossings the light counts as blocked. (No
+     * cache here: starting each search from the cached occluder's hit,
+     * which gives the same nearest hit, measured slower; the ordered
+     * search finds a near occluder early by itself.) */
     vec3 tr = v3(1, 1, 1);
     for (int crossing = 0; crossing < 64; crossing++) {
-        hit_t h;
         if (!accel_closest(ctx->a, s, &r, &h, ctx->c))
             return tr;
-        surface_t sf;
-        accel_surface(ctx->a, s, &r, &h, &sf, false);
-        const material_t *m = &s->materials[sf.material];
+        /* the material first: an opaque hit needs no surface */
+        const material_t *m = &s->materials[geom_material(s, h.prim)];
         if (m->kt <= 0)
             return v3(0, 0, 0);
+        surface_t sf;
+        accel_surface(ctx->a, s, &r, &h, &sf, false);
         if (v3_dot(r.d, sf.ng) < 0) /* entering: attenuate once per object */
             tr = v3_scale(v3_mul(tr, m->color), m->kt);
         if (v3_maxc(tr) <= 0)
@@ -140,7 +184,7 @@ static vec3 shadow_origin(const shade_ctx_t *ctx, const hit_t *h, vec3 p, vec3 *
  * (seen from outside, or from inside a transmitter under the SPD
  * procedure); shadow rays leave from ps (p, or p lifted by
  * shadow_origin), error bound ps_err. */
-static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, vec3 ps_err,
+static vec3 shade_local(const shade_ctx_t *ctx, int depth, const surface_t *sf, vec3 ps, vec3 ps_err,
                         const material_t *m, vec3 color, vec3 n, vec3 ng_face, vec3 wo)
 {
     const scene_t *s = ctx->s;
@@ -157,7 +201,7 @@ static vec3 shade_local(const shade_ctx_t *ctx, const surface_t *sf, vec3 ps, ve
         double cos_l = v3_dot(n, wi);
         if (cos_l <= 0) /* the surface faces away from the light: no shadow ray */
             continue;
-        vec3 tr = shade_shadow(ctx, ps, ps_err, ng_face, l->pos);
+        vec3 tr = shade_shadow(ctx, ps, ps_err, ng_face, i, depth);
         if (v3_is_zero(tr))
             continue;
         vec3 li = v3_mul(l->color, tr);
@@ -217,7 +261,7 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
         vec3 ps = s->effects.smooth && s->effects.shadows
                       ? shadow_origin(ctx, &h, sf.p, &ps_err, front ? 1.0 : -1.0)
                       : sf.p;
-        out = shade_local(ctx, &sf, ps, ps_err, m, color, n, ng, wo);
+        out = shade_local(ctx, depth, &sf, ps, ps_err, m, color, n, ng, wo);
     }
 
     /* What: reflection and refraction weights. Fresnel glass splits kt by

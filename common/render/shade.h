@@ -30,12 +30,36 @@ typedef struct media {
     int n;
 } media_t;
 
+/* The occluder cache of a render thread (Haines and Greenberg's shadow
+ * cache, 1986): for each light (index modulo SHADE_OCC_LIGHTS), the
+ * primitive that last blocked a shadow ray to it, and its instance; one
+ * row per depth of the ray whose hit casts the shadow ray (the last row
+ * for all deeper), so that the reflections of a pixel do not evict the
+ * occluder its neighbour's eye ray needs.
+ * shade_shadow() tests that one primitive first, with the kernel the
+ * traversal uses (accel_prim_hit()); see there for why the answer is the
+ * traversal's. A cache hit is still one shadow ray in the counters; only
+ * the intersection-test counters see the difference. tile.c empties the
+ * cache at the start of every row of a band's work (a band holds whole
+ * rows, and which rows a band holds depends on the cut and the threads),
+ * so the test counters too are the same however an image is cut. */
+#define SHADE_OCC_LIGHTS 8
+#define SHADE_OCC_DEPTHS 4
+typedef struct shade_occ {
+    uint32_t prim[SHADE_OCC_DEPTHS][SHADE_OCC_LIGHTS]; /* PRIM_NONE: nothing cached */
+    uint32_t inst[SHADE_OCC_DEPTHS][SHADE_OCC_LIGHTS]; /* INST_NONE for the static world */
+} shade_occ_t;
+
+/* Empties the cache. */
+void shade_occ_reset(shade_occ_t *o);
+
 /* Per-thread tracing context. */
 typedef struct shade_ctx {
     const scene_t *s;
     const accel_t *a; /* built over s */
     const render_settings_t *rs;
     counters_t *c;
+    shade_occ_t *occ; /* the thread's occluder cache; NULL: none (the traversal alone) */
 } shade_ctx_t;
 
 /* Radiance along ray r (an eye ray when depth == 1); weight is the ray's
@@ -45,9 +69,11 @@ vec3 shade_trace(const shade_ctx_t *ctx, const ray_t *r, int depth, double weigh
                  const media_t *media);
 
 /* Transmittance from p (error bound perr, geometric normal ng; see
- * ray_spawn_to()) to point light position lp:
+ * ray_spawn_to()) to the position of light number light of the scene,
+ * for a hit of a ray of depth depth (1: an eye ray):
  * (0,0,0) when an opaque object blocks it; transparent occluders attenuate
- * by their kt and colour, once per object crossed. Counts one shadow ray. */
-vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, vec3 lp);
+ * by their kt and colour, once per object crossed. Counts one shadow ray.
+ * The same answer with or without ctx->occ. */
+vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, uint32_t light, int depth);
 
 #endif

@@ -71,8 +71,18 @@ static vec3 adapt(const shade_ctx_t *ctx, double x, double y, double size, vec3 
     return v3_scale(v3_add(v3_add(a, b), v3_add(c, d)), 0.25);
 }
 
+/* What: the start of a row of work. The occluder cache (shade.h) begins
+ * every row empty: no state crosses rows, so the intersection-test counters
+ * do not depend on which rows a band holds. */
+static void row_start(const shade_ctx_t *ctx)
+{
+    if (ctx->occ)
+        shade_occ_reset(ctx->occ);
+}
+
 static void corner_row(const shade_ctx_t *ctx, int y, int w, vec3 *row)
 {
+    row_start(ctx);
     for (int x = 0; x <= w; x++)
         row[x] = sample_at(ctx, x, y);
 }
@@ -108,6 +118,7 @@ static int render_corners(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
             corner_row(ctx, y + 1, w, bot);
         }
         float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
+        row_start(ctx);
         for (int x = 0; x < w; x++) {
             uint64_t before = ctx->c->samples;
             vec3 c = rs->aa == AA_WHITTED && !rs->spd
@@ -292,6 +303,7 @@ static int render_adaptive(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
     if (!row)
         return -1;
     for (int y = y0; y < y1; y++) {
+        row_start(ctx);
         memset(row, 0, sizeof *row * (size_t)w);
         for (int x = 0; x < w; x++) {
             px_seed_t sd = pixel_seed(x, y);
@@ -359,6 +371,7 @@ static void render_pixels(const shade_ctx_t *ctx, int y0, int y1, float *rgb)
         int x1 = x0 + TILE_BLOCK < w ? x0 + TILE_BLOCK : w;
         for (int y = y0; y < y1; y++) {
             float *out = rgb + (size_t)(y - y0) * (size_t)w * 3;
+            row_start(ctx);
             for (int x = x0; x < x1; x++)
                 render_pixel(ctx, x, y, n, out + (size_t)x * 3);
         }
@@ -370,7 +383,11 @@ int tile_render(const scene_t *s, const accel_t *a, const render_settings_t *rs,
 {
     if (!s->committed || !a || y0 < 0 || y1 > rs->height || y0 >= y1 || rs->width < 1)
         return -1;
-    shade_ctx_t ctx = {s, a, rs, c};
+    /* the occluder cache serves opaque shadow rays only (shade_shadow()) */
+    shade_occ_t occ;
+    shade_occ_reset(&occ);
+    bool use_occ = s->effects.shadows && !s->effects.refraction;
+    shade_ctx_t ctx = {s, a, rs, c, use_occ ? &occ : NULL};
     bool corners = (rs->debug == DEBUG_NONE || rs->debug == DEBUG_SAMPLES) &&
                    (rs->spd || rs->aa == AA_WHITTED);
     if (corners)
