@@ -102,7 +102,7 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, uint32_t l
     const vec3 exact = v3(0, 0, 0); /* a point light's position has no error */
     const vec3 lp = s->lights[light].pos;
     const uint32_t slot = light % SHADE_OCC_LIGHTS;
-    const int row = depth < SHADE_OCC_DEPTHS ? (depth > 0 ? depth - 1 : 0) : SHADE_OCC_DEPTHS - 1;
+    const int row = depth < 1 ? 0 : depth > SHADE_OCC_DEPTHS ? SHADE_OCC_DEPTHS - 1 : depth - 1;
     ctx->c->shadow++;
     ray_t r = ray_spawn_to(p, perr, ng, lp, exact);
     hit_t h;
@@ -116,9 +116,7 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, uint32_t l
             return v3(0, 0, 0);
         bool blocked = accel_any_occ(ctx->a, s, &r, &h, ctx->c);
         occ_keep(ctx, row, slot, &h);
-        if (!blocked)
-            return v3(1, 1, 1);
-        return v3(0, 0, 0);
+        return blocked ? v3(0, 0, 0) : v3(1, 1, 1);
     }
 
     /* Transparent occluders: walk the hits in order, nearest first. The
@@ -183,9 +181,11 @@ static vec3 shadow_origin(const shade_ctx_t *ctx, const hit_t *h, vec3 p, vec3 *
 /* Local Phong terms at a surface, n and ng_face turned towards the ray
  * (seen from outside, or from inside a transmitter under the SPD
  * procedure); shadow rays leave from ps (p, or p lifted by
- * shadow_origin), error bound ps_err. */
-static vec3 shade_local(const shade_ctx_t *ctx, int depth, const surface_t *sf, vec3 ps, vec3 ps_err,
-                        const material_t *m, vec3 color, vec3 n, vec3 ng_face, vec3 wo)
+ * shadow_origin), error bound ps_err; depth is the depth of the ray that
+ * hit (1: an eye ray). */
+static vec3 shade_local(const shade_ctx_t *ctx, int depth, const surface_t *sf, vec3 ps,
+                        vec3 ps_err, const material_t *m, vec3 color, vec3 n, vec3 ng_face,
+                        vec3 wo)
 {
     const scene_t *s = ctx->s;
     vec3 out = v3_scale(v3_mul(color, s->ambient), m->ka);
