@@ -1617,8 +1617,10 @@ static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t 
                 c->tests_cone++;
             if (!geom_cone_hit(&ca, r, r->tmax, &t))
                 continue;
-            if (any)
+            if (any) {
+                h->prim = id;
                 return true;
+            }
             geom_hit_update(h, id, t, 0, 0);
         } else if (any) {
             hit_t tmp = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
