@@ -3,6 +3,15 @@
 #include "accel/bvh.h"
 #include "accel/f4.h" /* four float lanes: SSE2, or plain C (RF_SIMD_NONE) */
 
+/* An AVX2 copy of the traversal (bvh_walk.h) where GCC can compile one
+ * for x86-64 with SSE2 lanes; chosen at run time. */
+#if defined(RF_F4_SSE2) && defined(__GNUC__) && defined(__x86_64__)
+#define RF_BVH_AVX2 1
+#include <immintrin.h>
+#else
+#define RF_BVH_AVX2 0
+#endif
+
 #include <float.h>
 #include <pthread.h>
 #include <math.h>
@@ -59,6 +68,7 @@ struct bvh {
     int depth;         /* depth of the binary tree */
     double sah_cost;   /* SAH cost of the binary tree */
     float root[6];     /* box of the root */
+    bvh_isa_kind_t isa; /* the traversal code: bvh_isa() at the build */
 };
 
 /* ---- build -------------------------------------------------------------- */
@@ -1054,6 +1064,7 @@ static bvh_t *build_tree(const scene_t *s, const uint32_t *ids, uint64_t n64, bo
     bvh_t *t = calloc(1, sizeof *t);
     if (!t)
         goto oom;
+    t->isa = bvh_isa();
     if (n64 > 0x7fffffffu) {
         if (err && errlen)
             snprintf(err, errlen, "bvh: too many primitives (%llu)", (unsigned long long)n64);
@@ -1384,34 +1395,6 @@ static RF_ALWAYS_INLINE int box_test4(const char *bb, const size_t *pl, const tr
     return f4_le_mask(t0, t1);
 }
 
-/* Tests the child boxes of n against (tmin, best]; returns the mask of
- * lanes hit and their entry distances in tn (floats, never above the exact
- * entry distance plus the margin). */
-static RF_ALWAYS_INLINE int box_test(const bvhw_node_t *n, const trav_t *tv, bool fast, f4_t vbest,
-                                 double tbest_d, float tn[BVH_W])
-{
-    if (fast) {
-        const char *bb = (const char *)n->b;
-        int m = box_test4(bb, tv->planes, tv, vbest, tn);
-#if BVH_W == 8
-        m |= box_test4(bb + 16, tv->planes, tv, vbest, tn + 4) << 4;
-#endif
-        return m;
-    }
-    int mask = 0;
-    for (int k = 0; k < BVH_W; k++) {
-        bvh_node_t one;
-        for (int a = 0; a < 6; a++)
-            one.b[a] = n->b[a][k];
-        double t;
-        if (slab(&one, &tv->sr, tbest_d, &t)) {
-            mask |= 1 << k;
-            tn[k] = round_down(t);
-        }
-    }
-    return mask;
-}
-
 #if defined(__GNUC__)
 #define PREFETCH_NODE(p)                                                                    \
     do {                                                                                    \
@@ -1441,151 +1424,55 @@ typedef struct stack_entry {
     float tn;       /* entry distance */
 } stack_entry_t;
 
-/* Tests slots [first, first + count); for any-hit returns true at the
- * first hit. The triangle shear *pre is computed at the first triangle. */
-static RF_ALWAYS_INLINE bool leaf_test(const bvh_t *b, uint32_t first, uint32_t count, const scene_t *s,
-                      const ray_t *r, ray_pre_t *pre, bool *have_pre, hit_t *h, counters_t *c,
-                      bool any)
+/* The traversal loop, once for the SSE2 baseline and, where GCC can target
+ * it, once for AVX2 (bvh_walk.h); bvh_isa() picks one per BVH. */
+#define WALK_ISA sse2
+#define WALK_AVX2 0
+#include "accel/bvh_walk.h"
+#undef WALK_ISA
+#undef WALK_AVX2
+
+#if RF_BVH_AVX2
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#define WALK_ISA avx2
+#define WALK_AVX2 1
+#include "accel/bvh_walk.h"
+#undef WALK_ISA
+#undef WALK_AVX2
+#pragma GCC pop_options
+
+static __attribute__((target("avx2"))) bool walk_avx2_any(const bvh_t *b, const scene_t *s,
+                                                          const ray_t *r, hit_t *h,
+                                                          counters_t *c, const trav_t *tv)
 {
-    for (uint32_t i = first, e = first + count; i < e; i++) {
-        const bvh_slot_t *tr = &b->slots[i];
-        uint32_t id = tr->id;
-        if (PRIM_KIND(id) == PRIM_TRI) {
-            double t, b1, b2;
-            if (c)
-                c->tests_tri++;
-            if (!*have_pre) {
-                geom_ray_pre(r, pre);
-                *have_pre = true;
-            }
-            if (!geom_tri(tr->p[0], tr->p[1], tr->p[2], r, pre, r->tmax, &t, &b1, &b2))
-                continue;
-            if (any)
-                return true;
-            geom_hit_update(h, id, t, b1, b2);
-        } else if (PRIM_KIND(id) == PRIM_SPHERE) {
-            /* the same centre and radius as the scene's: the same bits */
-            sphere_t sp = {tr->p[0], tr->p[1].x, 0};
-            double t;
-            if (c)
-                c->tests_sphere++;
-            if (!geom_sphere(&sp, r, r->tmax, &t))
-                continue;
-            if (any)
-                return true;
-            geom_hit_update(h, id, t, 0, 0);
-        } else if (any) {
-            hit_t tmp = {r->tmax, PRIM_NONE, 0, 0, INST_NONE};
-            if (geom_prim_update(s, id, r, pre, &tmp, c))
-                return true;
-        } else {
-            geom_prim_update(s, id, r, pre, h, c);
-        }
-    }
-    return false;
+    return tv->fast ? walk_avx2(b, s, r, h, c, true, tv, true)
+                    : walk_avx2(b, s, r, h, c, true, tv, false);
 }
 
-/* Ordered for closest hit (the nearest hit child next, the others pushed
- * farthest first); in the order of the lanes for any hit. */
-static RF_ALWAYS_INLINE bool walk(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
-                                 counters_t *c, bool any, const trav_t *tvp, bool fast)
+static __attribute__((target("avx2"))) bool walk_avx2_closest(const bvh_t *b, const scene_t *s,
+                                                              const ray_t *r, hit_t *h,
+                                                              counters_t *c, const trav_t *tv)
 {
-    ray_pre_t pre;
-    bool have_pre = false;
-    const trav_t *tv = tvp;
-    stack_entry_t stack[(BVH_W - 1) * BVH_MAX_DEPTH + BVH_W];
-    int sp = 0;
-    uint64_t bound_tests = 0;
-    bool found = false;
-    float tbest = round_up(h->t), tlim = trav_limit(tbest);
-    f4_t vbest = f4_set1(tbest);
-    stack_entry_t cur = {0, 0, 0};
-    for (;;) {
-        if (cur.count == 0) {
-            const bvhw_node_t *n = &b->nw[cur.child];
-            float tn[BVH_W];
-            int mask = box_test(n, tv, fast, vbest, h->t, tn);
-            bound_tests += BVH_W;
-            if (mask) {
-                int k0 = ctz_mask(mask), m1 = mask & (mask - 1);
-                if (!m1) { /* one child hit: no stack */
-                    cur.child = n->child[k0];
-                    cur.count = n->count[k0];
-                    continue;
-                }
-                if (!(m1 & (m1 - 1))) { /* two: the farther waits */
-                    int k1 = ctz_mask(m1);
-                    if (!any && tn[k1] < tn[k0]) {
-                        int t = k0;
-                        k0 = k1;
-                        k1 = t;
-                    }
-                    stack_entry_t far = {n->child[k1], n->count[k1], tn[k1]};
-                    if (!far.count)
-                        PREFETCH_NODE(&b->nw[far.child]);
-                    stack[sp++] = far;
-                    cur.child = n->child[k0];
-                    cur.count = n->count[k0];
-                    continue;
-                }
-            }
-            if (mask) {
-                stack_entry_t e[BVH_W];
-                int ne = 0;
-                for (int m = mask; m; m &= m - 1) {
-                    int k = ctz_mask(m);
-                    e[ne].child = n->child[k];
-                    e[ne].count = n->count[k];
-                    e[ne].tn = tn[k];
-                    if (!e[ne].count)
-                        PREFETCH_NODE(&b->nw[e[ne].child]);
-                    ne++;
-                }
-                if (!any) {
-                    /* farthest first */
-                    for (int i = 1; i < ne; i++) {
-                        stack_entry_t x = e[i];
-                        int j = i;
-                        while (j > 0 && e[j - 1].tn < x.tn) {
-                            e[j] = e[j - 1];
-                            j--;
-                        }
-                        e[j] = x;
-                    }
-                }
-                for (int i = 0; i < ne - 1; i++)
-                    stack[sp++] = e[i];
-                cur = e[ne - 1];
-                continue;
-            }
-        } else {
-            double before = h->t;
-            if (leaf_test(b, cur.child, cur.count, s, r, &pre, &have_pre, h, c, any)) {
-                found = true;
-                goto done;
-            }
-            if (h->t != before) {
-                tbest = round_up(h->t);
-                tlim = trav_limit(tbest);
-                vbest = f4_set1(tbest);
-            }
-        }
-        /* Pop the nearest pending entry still in reach. */
-        for (;;) {
-            if (sp == 0)
-                goto done;
-            sp--;
-            if (stack[sp].tn <= tlim) {
-                cur = stack[sp];
-                break;
-            }
-        }
-    }
-done:
-    if (c)
-        c->tests_bound += bound_tests;
-    return found;
+    return tv->fast ? walk_avx2(b, s, r, h, c, false, tv, true)
+                    : walk_avx2(b, s, r, h, c, false, tv, false);
 }
+#endif
+
+bvh_isa_kind_t bvh_isa(void)
+{
+#if RF_BVH_AVX2
+    const char *v = getenv("RAYFARM_SIMD");
+    if (v && strcmp(v, "sse2") == 0)
+        return BVH_ISA_SSE2;
+    /* GCC's check includes the OS's support of the AVX registers (XCR0) */
+    if (__builtin_cpu_supports("avx2"))
+        return BVH_ISA_AVX2;
+#endif
+    return BVH_ISA_SSE2;
+}
+
+bvh_isa_kind_t bvh_isa_of(const bvh_t *b) { return b->isa; }
 
 static RF_ALWAYS_INLINE bool traverse(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h,
                                      counters_t *c, bool any)
@@ -1594,9 +1481,15 @@ static RF_ALWAYS_INLINE bool traverse(const bvh_t *b, const scene_t *s, const ra
         return false;
     trav_t tv;
     trav_setup(r, &tv);
+#if RF_BVH_AVX2
+    if (b->isa == BVH_ISA_AVX2)
+        return any ? walk_avx2_any(b, s, r, h, c, &tv) : walk_avx2_closest(b, s, r, h, c, &tv);
+#endif
     if (tv.fast)
-        return any ? walk(b, s, r, h, c, true, &tv, true) : walk(b, s, r, h, c, false, &tv, true);
-    return any ? walk(b, s, r, h, c, true, &tv, false) : walk(b, s, r, h, c, false, &tv, false);
+        return any ? walk_sse2(b, s, r, h, c, true, &tv, true)
+                   : walk_sse2(b, s, r, h, c, false, &tv, true);
+    return any ? walk_sse2(b, s, r, h, c, true, &tv, false)
+               : walk_sse2(b, s, r, h, c, false, &tv, false);
 }
 
 void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c)

@@ -110,6 +110,17 @@ void bvh_closest(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, cou
 /* True at the first primitive hit in (r->tmin, r->tmax). */
 bool bvh_any(const bvh_t *b, const scene_t *s, const ray_t *r, counters_t *c);
 
+/* The traversal code of a BVH: the SSE2 baseline of x86-64 (and plain C
+ * elsewhere), or a copy compiled for AVX2, taken on a CPU that has it.
+ * Both give the same hits and counters bit for bit (bvh_walk.h). */
+typedef enum bvh_isa_kind { BVH_ISA_SSE2 = 0, BVH_ISA_AVX2 = 1 } bvh_isa_kind_t;
+/* What a build picks: AVX2 where the CPU (and its OS) has it, unless the
+ * environment has RAYFARM_SIMD=sse2, which forces the baseline (for tests
+ * and comparisons; read at each build). */
+bvh_isa_kind_t bvh_isa(void);
+/* What b traverses with. */
+bvh_isa_kind_t bvh_isa_of(const bvh_t *b);
+
 /* The double slab test (the traversal's fallback) on one box (lo x, y, z, hi x, y, z):
  * true when the ray's interval (r->tmin, tfar] meets the box, with *tn the
  * entry distance. Exposed for tests. */
