@@ -2,6 +2,7 @@
 #define _DEFAULT_SOURCE /* madvise(MADV_HUGEPAGE) */
 #include "accel/bvh.h"
 #include "accel/f4.h" /* four float lanes: SSE2, or plain C (RF_SIMD_NONE) */
+#include "scene/geom_tri4.h" /* geom_tri() on 2 or 4 triangles (x86-64) */
 
 /* An AVX2 copy of the traversal (bvh_walk.h) where GCC can compile one
  * for x86-64 with SSE2 lanes; chosen at run time. */
@@ -47,6 +48,22 @@ typedef struct bvh_slot {
     uint32_t pad;
 } bvh_slot_t;
 
+/* The triangles of a leaf of triangles only, two by two in the SIMD order
+ * of geom_tri2() / geom_tri4() (geom_tri4.h), in slot order: slots 2j and
+ * 2j + 1 of the leaf in pair j, lane 1 of the last pair a copy of lane 0
+ * when the count is odd. The leaf's lane in its wide node then has
+ * BVH_LEAF_PAIRS in count (with the number of triangles) and the index of
+ * its first pair as child; the traversal reads only the pairs. Made by
+ * pairs_build() after the tree (GEOM_HAVE_TRI4 only; leaves with other
+ * primitives keep their slots). */
+typedef struct bvh_pair {
+#if GEOM_HAVE_TRI4
+    geom_tri_pair_t q;
+#endif
+    uint32_t id[2]; /* primitive ids of the lanes */
+} bvh_pair_t;
+#define BVH_LEAF_PAIRS 0x80000000u
+
 /* A node of the BVH_W-wide tree that traversal uses: the boxes of its (up
  * to) BVH_W children as float lanes, b[axis][child] lower bounds and
  * b[3 + axis][child] upper bounds, so that one f4 operation (f4.h: SSE2,
@@ -65,6 +82,8 @@ struct bvh {
     uint32_t nleaves;
     bvh_slot_t *slots; /* in tree order */
     uint32_t nslots;
+    bvh_pair_t *pairs; /* the triangles of the slots in pairs (GEOM_HAVE_TRI4; else none) */
+    uint32_t npairs;
     int depth;         /* depth of the binary tree */
     double sah_cost;   /* SAH cost of the binary tree */
     float root[6];     /* box of the root */
@@ -1056,6 +1075,64 @@ bool bvh_bounds(const bvh_t *b, float box[6])
     return true;
 }
 
+/* Puts the leaf in lane j of wide node *o (slots [first, first + count))
+ * into pairs from *np on when it holds triangles only (pairs NULL:
+ * counts). */
+static void pairs_leaf(bvhw_node_t *o, int j, const bvh_slot_t *slots, bvh_pair_t *pairs,
+                       uint32_t *np)
+{
+    uint32_t first = o->child[j], count = o->count[j];
+    if (count == 0 || (count & BVH_LEAF_PAIRS))
+        return;
+    for (uint32_t i = first; i < first + count; i++)
+        if (PRIM_KIND(slots[i].id) != PRIM_TRI)
+            return;
+    uint32_t npairs = (count + 1) / 2;
+    if (pairs) {
+        for (uint32_t k = 0; k < npairs; k++) {
+            bvh_pair_t *pr = &pairs[*np + k];
+            memset(pr, 0, sizeof *pr);
+            for (uint32_t l = 0; l < 2; l++) {
+                uint32_t i = first + 2 * k + l < first + count ? first + 2 * k + l : first + 2 * k;
+                const bvh_slot_t *sl = &slots[i];
+                pr->id[l] = sl->id;
+#if GEOM_HAVE_TRI4
+                geom_tri_pair_set(&pr->q, (int)l, sl->p[0], sl->p[1], sl->p[2]);
+#endif
+            }
+        }
+        o->child[j] = *np;
+        o->count[j] = count | BVH_LEAF_PAIRS;
+    }
+    *np += npairs;
+}
+
+/* Makes b->pairs for every leaf of triangles only (a leaf is one lane of
+ * one wide node). False on OOM. */
+static bool pairs_build(bvh_t *b)
+{
+#if GEOM_HAVE_TRI4
+    uint32_t np = 0;
+    for (uint32_t k = 0; k < b->nnw; k++)
+        for (int j = 0; j < BVH_W; j++)
+            pairs_leaf(&b->nw[k], j, b->slots, NULL, &np);
+    if (np == 0)
+        return true;
+    b->pairs = nodes_alloc(np, sizeof *b->pairs);
+    if (!b->pairs)
+        return false;
+    b->npairs = np;
+    np = 0;
+    for (uint32_t k = 0; k < b->nnw; k++)
+        for (int j = 0; j < BVH_W; j++)
+            pairs_leaf(&b->nw[k], j, b->slots, b->pairs, &np);
+#else
+    (void)b;
+    (void)pairs_leaf;
+#endif
+    return true;
+}
+
 /* The tree over the n primitives ids[0..n) or, with ids NULL, over every
  * sphere, cone and triangle of s (n of them). */
 static bvh_t *build_tree(const scene_t *s, const uint32_t *ids, uint64_t n64, bool parallel,
@@ -1189,6 +1266,8 @@ static bvh_t *build_tree(const scene_t *s, const uint32_t *ids, uint64_t n64, bo
     }
     free(b.refs);
     free(order);
+    if (!pairs_build(t))
+        goto oom;
     return t;
 
 oom_build:
@@ -1208,6 +1287,7 @@ void bvh_destroy(bvh_t **b)
         return;
     free((*b)->nw);
     free((*b)->slots);
+    free((*b)->pairs);
     free(*b);
     *b = NULL;
 }
@@ -1220,7 +1300,7 @@ void bvh_info(const bvh_t *b, accel_info_t *info)
         info->depth = b->depth;
     info->sah_cost += b->sah_cost;
     info->bytes += sizeof *b + (size_t)b->nnw * sizeof *b->nw +
-                   (size_t)b->nslots * sizeof *b->slots;
+                   (size_t)b->nslots * sizeof *b->slots + (size_t)b->npairs * sizeof *b->pairs;
 }
 
 /* ---- traversal ---------------------------------------------------------- */

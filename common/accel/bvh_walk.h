@@ -23,6 +23,13 @@
 #define WALK_CAT(a, b) WALK_CAT_(a, b)
 #define WALK(name) WALK_CAT(name, WALK_ISA)
 
+/* Triangles per call of the leaf's SIMD kernel (geom_tri4.h). */
+#if WALK_AVX2
+#define WALK_TRIS 4
+#else
+#define WALK_TRIS 2
+#endif
+
 #if WALK_AVX2
 /* The per-ray values of the float box test in all eight lanes. */
 typedef struct walk8 {
@@ -98,6 +105,47 @@ static RF_ALWAYS_INLINE bool WALK(leaf_test)(const bvh_t *b, uint32_t first, uin
                                              const scene_t *s, const ray_t *r, ray_pre_t *pre,
                                              bool *have_pre, hit_t *h, counters_t *c, bool any)
 {
+#if GEOM_HAVE_TRI4
+    if (count & BVH_LEAF_PAIRS) {
+        /* A leaf of triangles only, in pairs (bvh_pair_t): two (SSE2)
+         * or four (AVX2) at a time in the lanes of geom_tri2() /
+         * geom_tri4(); the hits then go through the tie-break in slot
+         * order and the counter counts what the scalar loop below would
+         * have tested. */
+        const bvh_pair_t *pr = &b->pairs[first];
+        if (!*have_pre) {
+            geom_ray_pre(r, pre);
+            *have_pre = true;
+        }
+        for (uint32_t k = 0, ntri = count & ~BVH_LEAF_PAIRS; k < ntri;) {
+            uint32_t n = ntri - k < WALK_TRIS ? ntri - k : WALK_TRIS;
+            const geom_tri_pair_t *q[2] = {&pr[0].q, &pr[n > 2].q};
+            uint32_t ids[4] = {pr[0].id[0], pr[0].id[1], pr[n > 2].id[0], pr[n > 2].id[1]};
+            double t[4], b1[4], b2[4];
+#if WALK_TRIS == 4
+            int m = n > 2 ? geom_tri4_tri(q, r, pre, r->tmax, t, b1, b2)
+                          : geom_tri2_tri(q, r, pre, r->tmax, t, b1, b2);
+#else
+            int m = geom_tri2_tri(q, r, pre, r->tmax, t, b1, b2);
+#endif
+            m &= (1 << n) - 1;
+            if (any && m) {
+                if (c)
+                    c->tests_tri += (uint64_t)ctz_mask(m) + 1;
+                return true;
+            }
+            if (c)
+                c->tests_tri += n;
+            for (; m; m &= m - 1) {
+                int j = ctz_mask(m);
+                geom_hit_update(h, ids[j], t[j], b1[j], b2[j]);
+            }
+            pr += (n + 1) / 2;
+            k += n;
+        }
+        return false;
+    }
+#endif
     for (uint32_t i = first, e = first + count; i < e; i++) {
         const bvh_slot_t *tr = &b->slots[i];
         uint32_t id = tr->id;
@@ -247,6 +295,7 @@ done:
     return found;
 }
 
+#undef WALK_TRIS
 #undef WALK_BEST_T
 #undef WALK_BEST_SET
 #undef WALK
