@@ -434,6 +434,100 @@ static void test_bvh_order_independent(void **state)
 /* A build large enough to run its top subtrees in threads (>= 16384
  * primitives) gives the same tree as the serial build: the same info, and
  * for every ray the same hit after the same number of box tests. */
+/* ---- the traversal's SSE2 and AVX2 copies: the same bits -------------- */
+
+/* Closest and any hit of b on r from scratch, with counters. */
+static bool bvh_trace(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h, counters_t *c,
+                      bool *any)
+{
+    h->t = r->tmax;
+    h->prim = PRIM_NONE;
+    h->b1 = h->b2 = 0;
+    h->inst = INST_NONE;
+    bvh_closest(b, s, r, h, c);
+    *any = bvh_any(b, s, r, c);
+    return h->prim != PRIM_NONE;
+}
+
+/* The BVH built with RAYFARM_SIMD=sse2 (the baseline copy of the
+ * traversal) and without (AVX2 where the CPU has it) gives the same hits,
+ * bit for bit, and the same counters, on scenes whose leaves are
+ * triangles only (traced in SIMD pairs), mixed, or many coincident
+ * triangles (ties at the same t); and both agree with brute force. */
+static void test_bvh_isa_paths_identical(void **state)
+{
+    (void)state;
+    char err[256];
+    for (int sc = 0; sc < 3; sc++) {
+        scene_t *s;
+        if (sc == 0) {
+            s = random_scene(21, 150, 60, 600);
+        } else if (sc == 1) {
+            s = random_scene(22, 0, 0, 3000);
+        } else {
+            s = scene_new();
+            assert_non_null(s);
+            uint32_t m = add_material(s);
+            uint64_t seed = 23;
+            for (int i = 0; i < 300; i++) {
+                /* clusters of the same triangle, some slightly moved */
+                vec3 c = v3(rng_range(&seed, -5, 5), rng_range(&seed, -5, 5), rng_range(&seed, -5, 5));
+                vec3 a = v3_add(c, v3(1, 0, 0)), b = v3_add(c, v3(0, 1, 0)), d = v3_add(c, v3(0, 0, 1));
+                for (int k = 0; k < 1 + (int)(rng_next(&seed) % 9); k++)
+                    add_tri(s, a, b, k % 3 == 2 ? v3_add(d, v3(0x1p-30, 0, 0)) : d, m);
+            }
+            assert_int_equal(scene_commit(s, err, sizeof err), 0);
+        }
+        bvh_t *def = bvh_build(s, err, sizeof err);
+        assert_non_null(def);
+        assert_int_equal(setenv("RAYFARM_SIMD", "sse2", 1), 0);
+        bvh_t *sse = bvh_build(s, err, sizeof err);
+        accel_t *sse_accel = build(s, ACCEL_BVH); /* planes too: against brute force */
+        assert_int_equal(unsetenv("RAYFARM_SIMD"), 0);
+        assert_non_null(sse);
+        assert_int_equal(bvh_isa_of(sse), BVH_ISA_SSE2);
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(RF_SIMD_NONE)
+        assert_int_equal(bvh_isa_of(def),
+                         __builtin_cpu_supports("avx2") ? BVH_ISA_AVX2 : BVH_ISA_SSE2);
+#endif
+        accel_t *none = build(s, ACCEL_NONE);
+        counters_t cd, cs;
+        memset(&cd, 0, sizeof cd);
+        memset(&cs, 0, sizeof cs);
+        uint64_t seed = 24 + (uint64_t)sc;
+        long hits = 0, mismatches = 0;
+        for (int i = 0; i < 60000; i++) {
+            ray_t r = random_ray(&seed);
+            if (i % 2 && s->ntris) { /* at a vertex or an edge point of a triangle */
+                const tri_t *t = &s->tris[rng_next(&seed) % s->ntris];
+                vec3 p0 = s->pos[t->v[0]], p1 = s->pos[t->v[1]];
+                vec3 target = i % 4 == 1 ? p0 : v3_add(p0, v3_scale(v3_sub(p1, p0), rng_unit(&seed)));
+                r.d = v3_sub(target, r.o);
+            }
+            hit_t hd, hs, hn;
+            bool ad, as;
+            bool d = bvh_trace(def, s, &r, &hd, &cd, &ad);
+            bool e = bvh_trace(sse, s, &r, &hs, &cs, &as);
+            hit_t ha;
+            bool n = accel_closest(none, s, &r, &hn, NULL);
+            bool a = accel_closest(sse_accel, s, &r, &ha, NULL);
+            mismatches += d != e || ad != as || ad != d || !same_hit(&hd, &hs) || n != a ||
+                          !same_hit(&ha, &hn);
+                print_message("sc %d i %d: d %d e %d ad %d as %d ds %d dn %d  %u %u %u  %.17g %.17g %.17g\n", sc, i, d, e, ad, as, same_hit(&hd, &hs), same_hit(&hd, &hn), hd.prim, hs.prim, hn.prim, hd.t, hs.t, hn.t);
+            hits += d;
+        }
+        assert_int_equal(mismatches, 0);
+        assert_true(hits > 10000);
+        assert_memory_equal(&cd, &cs, sizeof cd);
+        assert_true(cd.tests_tri > 0);
+        accel_destroy(&none);
+        accel_destroy(&sse_accel);
+        bvh_destroy(&def);
+        bvh_destroy(&sse);
+        scene_destroy(&s);
+    }
+}
+
 static void test_bvh_parallel_build_identical(void **state)
 {
     (void)state;
@@ -895,6 +989,7 @@ int main(void)
         cmocka_unit_test(test_slab_faces_direct),
         cmocka_unit_test(test_bvh_order_independent),
         cmocka_unit_test(test_bvh_parallel_build_identical),
+        cmocka_unit_test(test_bvh_isa_paths_identical),
         cmocka_unit_test(test_bvh_spatial_splits),
         cmocka_unit_test(test_info),
         cmocka_unit_test(test_edge_cases),

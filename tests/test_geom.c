@@ -10,6 +10,7 @@
 
 #include "base/stats.h"
 #include "scene/geom.h"
+#include "scene/geom_tri4.h"
 #include "scene/scene.h"
 #include "support/rng.h"
 
@@ -225,6 +226,155 @@ static void test_tri_degenerate(void **state)
     }
     assert_true(hits > 0);
 }
+
+
+/* ---- the SIMD triangle kernels (geom_tri4.h) ------------------------------ */
+
+#if GEOM_HAVE_TRI4
+/* geom_tri4() needs a caller compiled for AVX2 (called only where the CPU
+ * has it). */
+static __attribute__((target("avx2"))) int tri4_call(const geom_tri_pair_t *const q[2],
+                                                     const ray_t *r, const ray_pre_t *pre,
+                                                     double tmax, double *t, double *b1,
+                                                     double *b2)
+{
+    return geom_tri4_tri(q, r, pre, tmax, t, b1, b2);
+}
+
+static bool same_bits(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+/* A point on or near triangle (a, b, c) that a case aims at: a vertex, an
+ * edge point, an inside point, or somewhere around it. */
+static vec3 aim(uint64_t *seed, vec3 a, vec3 b, vec3 c, int kind)
+{
+    double u = rng_unit(seed), v = rng_unit(seed);
+    switch (kind) {
+    case 0:
+        return a;
+    case 1:
+        return v3_add(a, v3_scale(v3_sub(b, a), 0.5)); /* edge midpoint */
+    case 2:
+        return v3_add(b, v3_scale(v3_sub(c, b), u)); /* on an edge */
+    case 3:
+        if (u + v > 1)
+            u = 1 - u, v = 1 - v;
+        return v3_add(a, v3_add(v3_scale(v3_sub(b, a), u), v3_scale(v3_sub(c, a), v)));
+    default:
+        return v3_add(a, v3_scale(rng_dir(seed), 2 * u)); /* around */
+    }
+}
+
+/* Random triangles and rays for the SIMD kernels: general positions,
+ * rays through vertices and edges (and shared edges), zero-area
+ * triangles, the origin on the triangle (t within rounding of 0), huge
+ * and tiny coordinates (infinities and NaN inside the kernel), axis
+ * directions and bounded intervals. Each lane must give geom_tri()'s
+ * answer and, for a hit, the same bits of t, b1 and b2. */
+static void test_tri_simd_lanes(void **state)
+{
+    (void)state;
+    const bool avx2 = __builtin_cpu_supports("avx2");
+    uint64_t seed = 31;
+    long hits = 0, edge_hits = 0, flat = 0, nonfinite = 0, at_origin = 0;
+    for (int it = 0; it < 200000; it++) {
+        double scale = 1;
+        uint64_t sk = rng_next(&seed) % 16;
+        if (sk == 0)
+            scale = 0x1p-500;
+        else if (sk == 1)
+            scale = 0x1p+500; /* the products overflow */
+        else if (sk == 2)
+            scale = 1e-8;
+        vec3 base = v3_scale(v3(rng_range(&seed, -4, 4), rng_range(&seed, -4, 4),
+                                rng_range(&seed, -4, 4)), scale);
+        vec3 p[4][3];
+        for (int j = 0; j < 4; j++) {
+            for (int k = 0; k < 3; k++)
+                p[j][k] = v3_add(base, v3_scale(rng_dir(&seed), scale * rng_range(&seed, 0.1, 2)));
+            uint64_t m = rng_next(&seed) % 8;
+            if (m == 0) { /* collinear */
+                p[j][2] = v3_add(p[j][0], v3_scale(v3_sub(p[j][1], p[j][0]), rng_range(&seed, -2, 2)));
+                flat++;
+            } else if (m == 1) { /* a repeated vertex */
+                p[j][1] = p[j][0];
+                flat++;
+            } else if (m == 2 && j > 0) { /* shares an edge with the previous lane */
+                p[j][0] = p[j - 1][1];
+                p[j][1] = p[j - 1][0];
+            }
+        }
+        /* The ray aims at a point of one of the triangles. */
+        int jt = (int)(rng_next(&seed) % 4), kind = (int)(rng_next(&seed) % 5);
+        vec3 target = aim(&seed, p[jt][0], p[jt][1], p[jt][2], kind);
+        ray_t r;
+        uint64_t ok = rng_next(&seed) % 8;
+        if (ok == 0) { /* origin on the triangle: t within rounding of 0 */
+            r.o = target;
+            r.d = rng_dir(&seed);
+            at_origin++;
+        } else {
+            r.o = v3_add(target, v3_scale(rng_dir(&seed), scale * rng_range(&seed, 0.5, 20)));
+            r.d = v3_sub(target, r.o);
+            if (ok == 1) /* unnormalised, or with zero components */
+                r.d = v3_scale(r.d, 1e3);
+            else if (ok == 2)
+                r.d = v3(0, 0, r.d.z < 0 ? -1 : 1);
+            else if (ok == 3)
+                r.d = v3(r.d.x, -0.0, r.d.z);
+        }
+        r.tmin = rng_next(&seed) % 4 == 0 ? rng_range(&seed, 0, 0.5) : 0;
+        r.tmax = rng_next(&seed) % 4 == 0 ? rng_range(&seed, 0, 1.5) : INFINITY;
+        ray_pre_t pre;
+        geom_ray_pre(&r, &pre);
+
+        geom_tri_pair_t q2[2];
+        for (int j = 0; j < 4; j++)
+            geom_tri_pair_set(&q2[j / 2], j % 2, p[j][0], p[j][1], p[j][2]);
+        bool want[4];
+        double wt[4], wb1[4], wb2[4];
+        for (int j = 0; j < 4; j++) {
+            want[j] = geom_tri(p[j][0], p[j][1], p[j][2], &r, &pre, r.tmax, &wt[j], &wb1[j], &wb2[j]);
+            hits += want[j];
+            edge_hits += want[j] && j == jt && kind < 3;
+            nonfinite += sk == 1;
+        }
+        for (int half = 0; half < 2; half++) {
+            const geom_tri_pair_t *q[2] = {&q2[half], &q2[half]};
+            double t[2], b1[2], b2[2];
+            int m = geom_tri2_tri(q, &r, &pre, r.tmax, t, b1, b2);
+            for (int l = 0; l < 2; l++) {
+                int j = 2 * half + l;
+                assert_int_equal((m >> l) & 1, want[j]);
+                if (want[j]) {
+                    assert_true(same_bits(t[l], wt[j]));
+                    assert_true(same_bits(b1[l], wb1[j]));
+                    assert_true(same_bits(b2[l], wb2[j]));
+                }
+            }
+        }
+        if (avx2) {
+            const geom_tri_pair_t *q[2] = {&q2[0], &q2[1]};
+            double t[4], b1[4], b2[4];
+            int m = tri4_call(q, &r, &pre, r.tmax, t, b1, b2);
+            for (int j = 0; j < 4; j++) {
+                assert_int_equal((m >> j) & 1, want[j]);
+                if (want[j]) {
+                    assert_true(same_bits(t[j], wt[j]));
+                    assert_true(same_bits(b1[j], wb1[j]));
+                    assert_true(same_bits(b2[j], wb2[j]));
+                }
+            }
+        }
+    }
+    /* The cases are there: hits, hits on vertices and edges, flat
+     * triangles, overflowing coordinates, origins on a triangle. */
+    assert_true(hits > 50000);
+    assert_true(edge_hits > 10000);
+    assert_true(flat > 10000 && nonfinite > 10000 && at_origin > 10000);
+    if (!avx2)
+        print_message("test_tri_simd_lanes: no AVX2 on this CPU, geom_tri4() not tested\n");
+}
+#endif
 
 /* ---- spheres ------------------------------------------------------------ */
 
@@ -618,6 +768,9 @@ int main(void)
         cmocka_unit_test(test_tri_watertight_diagonal),
         cmocka_unit_test(test_tri_watertight_fan),
         cmocka_unit_test(test_tri_degenerate),
+#if GEOM_HAVE_TRI4
+        cmocka_unit_test(test_tri_simd_lanes),
+#endif
         cmocka_unit_test(test_sphere_basic),
         cmocka_unit_test(test_sphere_grazing),
         cmocka_unit_test(test_plane),
