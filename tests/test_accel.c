@@ -6,6 +6,7 @@
 
 #include <cmocka.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -458,6 +459,12 @@ static void test_bvh_isa_paths_identical(void **state)
 {
     (void)state;
     char err[256];
+    /* the default copy needs RAYFARM_SIMD unset (it is put back after) */
+    const char *was = getenv("RAYFARM_SIMD");
+    char saved[64] = "";
+    if (was)
+        snprintf(saved, sizeof saved, "%s", was);
+    assert_int_equal(unsetenv("RAYFARM_SIMD"), 0);
     for (int sc = 0; sc < 3; sc++) {
         scene_t *s;
         if (sc == 0) {
@@ -526,6 +533,8 @@ static void test_bvh_isa_paths_identical(void **state)
         bvh_destroy(&sse);
         scene_destroy(&s);
     }
+    if (was)
+        assert_int_equal(setenv("RAYFARM_SIMD", saved, 1), 0);
 }
 
 static void test_bvh_parallel_build_identical(void **state)

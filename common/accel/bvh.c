@@ -1075,9 +1075,9 @@ bool bvh_bounds(const bvh_t *b, float box[6])
     return true;
 }
 
+#if GEOM_HAVE_TRI4
 /* Puts the leaf in lane j of wide node *o (slots [first, first + count))
- * into pairs from *np on when it holds triangles only (pairs NULL:
- * counts). */
+ * into pairs from *np on when it holds triangles only. */
 static void pairs_leaf(bvhw_node_t *o, int j, const bvh_slot_t *slots, bvh_pair_t *pairs,
                        uint32_t *np)
 {
@@ -1088,47 +1088,78 @@ static void pairs_leaf(bvhw_node_t *o, int j, const bvh_slot_t *slots, bvh_pair_
         if (PRIM_KIND(slots[i].id) != PRIM_TRI)
             return;
     uint32_t npairs = (count + 1) / 2;
-    if (pairs) {
-        for (uint32_t k = 0; k < npairs; k++) {
-            bvh_pair_t *pr = &pairs[*np + k];
-            memset(pr, 0, sizeof *pr);
-            for (uint32_t l = 0; l < 2; l++) {
-                uint32_t i = first + 2 * k + l < first + count ? first + 2 * k + l : first + 2 * k;
-                const bvh_slot_t *sl = &slots[i];
-                pr->id[l] = sl->id;
-#if GEOM_HAVE_TRI4
-                geom_tri_pair_set(&pr->q, (int)l, sl->p[0], sl->p[1], sl->p[2]);
-#endif
-            }
+    for (uint32_t k = 0; k < npairs; k++) {
+        bvh_pair_t *pr = &pairs[*np + k];
+        for (uint32_t l = 0; l < 2; l++) {
+            uint32_t i = first + 2 * k + l < first + count ? first + 2 * k + l : first + 2 * k;
+            const bvh_slot_t *sl = &slots[i];
+            pr->id[l] = sl->id;
+            geom_tri_pair_set(&pr->q, (int)l, sl->p[0], sl->p[1], sl->p[2]);
         }
-        o->child[j] = *np;
-        o->count[j] = count | BVH_LEAF_PAIRS;
     }
+    o->child[j] = *np;
+    o->count[j] = count | BVH_LEAF_PAIRS;
     *np += npairs;
 }
 
+/* The pairs of wide nodes [k0, k1), from pair np on. */
+typedef struct pairs_job {
+    bvh_t *b;
+    uint32_t k0, k1, np;
+} pairs_job_t;
+
+static void *pairs_run(void *arg)
+{
+    pairs_job_t *j = arg;
+    for (uint32_t k = j->k0; k < j->k1; k++)
+        for (int l = 0; l < BVH_W; l++)
+            pairs_leaf(&j->b->nw[k], l, j->b->slots, j->b->pairs, &j->np);
+    return NULL;
+}
+
+/* The bound of the pairs the leaves of wide nodes [k0, k1) can take: a
+ * leaf of c slots takes at most (c + 1) / 2. */
+static uint32_t pairs_bound(const bvh_t *b, uint32_t k0, uint32_t k1)
+{
+    uint32_t m = 0;
+    for (uint32_t k = k0; k < k1; k++)
+        for (int l = 0; l < BVH_W; l++)
+            m += (b->nw[k].count[l] + 1) / 2;
+    return m;
+}
+
+#endif
+
 /* Makes b->pairs for every leaf of triangles only (a leaf is one lane of
- * one wide node). False on OOM. */
-static bool pairs_build(bvh_t *b)
+ * one wide node). Large trees do the second half of the wide nodes in a
+ * thread of its own, its pairs from the bound of the first half's on (a
+ * gap of unused pairs where the first half needs fewer), so the layout
+ * does not depend on the thread. False on OOM. */
+static bool pairs_build(bvh_t *b, bool parallel)
 {
 #if GEOM_HAVE_TRI4
-    uint32_t np = 0;
-    for (uint32_t k = 0; k < b->nnw; k++)
-        for (int j = 0; j < BVH_W; j++)
-            pairs_leaf(&b->nw[k], j, b->slots, NULL, &np);
-    if (np == 0)
+    if (b->nnw == 0)
         return true;
-    b->pairs = nodes_alloc(np, sizeof *b->pairs);
+    uint32_t half = b->nnw / 2, first = pairs_bound(b, 0, half);
+    uint32_t cap = first + pairs_bound(b, half, b->nnw);
+    if (cap == 0)
+        return true;
+    b->pairs = nodes_alloc(cap, sizeof *b->pairs);
     if (!b->pairs)
         return false;
-    b->npairs = np;
-    np = 0;
-    for (uint32_t k = 0; k < b->nnw; k++)
-        for (int j = 0; j < BVH_W; j++)
-            pairs_leaf(&b->nw[k], j, b->slots, b->pairs, &np);
+    pairs_job_t lo = {b, 0, half, 0}, hi = {b, half, b->nnw, first};
+    pthread_t tid;
+    bool threaded = parallel && b->nslots >= BVH_PAR_MIN &&
+                    pthread_create(&tid, NULL, pairs_run, &hi) == 0;
+    pairs_run(&lo);
+    if (threaded)
+        pthread_join(tid, NULL);
+    else
+        pairs_run(&hi);
+    b->npairs = cap;
 #else
     (void)b;
-    (void)pairs_leaf;
+    (void)parallel;
 #endif
     return true;
 }
@@ -1266,7 +1297,7 @@ static bvh_t *build_tree(const scene_t *s, const uint32_t *ids, uint64_t n64, bo
     }
     free(b.refs);
     free(order);
-    if (!pairs_build(t))
+    if (!pairs_build(t, parallel))
         goto oom;
     return t;
 
