@@ -478,8 +478,10 @@ static void test_bvh_isa_paths_identical(void **state)
             uint64_t seed = 23;
             for (int i = 0; i < 300; i++) {
                 /* clusters of the same triangle, some slightly moved */
-                vec3 c = v3(rng_range(&seed, -5, 5), rng_range(&seed, -5, 5), rng_range(&seed, -5, 5));
-                vec3 a = v3_add(c, v3(1, 0, 0)), b = v3_add(c, v3(0, 1, 0)), d = v3_add(c, v3(0, 0, 1));
+                vec3 c = v3(rng_range(&seed, -5, 5), rng_range(&seed, -5, 5),
+                            rng_range(&seed, -5, 5));
+                vec3 a = v3_add(c, v3(1, 0, 0)), b = v3_add(c, v3(0, 1, 0));
+                vec3 d = v3_add(c, v3(0, 0, 1));
                 for (int k = 0; k < 1 + (int)(rng_next(&seed) % 9); k++)
                     add_tri(s, a, b, k % 3 == 2 ? v3_add(d, v3(0x1p-30, 0, 0)) : d, m);
             }
@@ -508,7 +510,8 @@ static void test_bvh_isa_paths_identical(void **state)
             if (i % 2 && s->ntris) { /* at a vertex or an edge point of a triangle */
                 const tri_t *t = &s->tris[rng_next(&seed) % s->ntris];
                 vec3 p0 = s->pos[t->v[0]], p1 = s->pos[t->v[1]];
-                vec3 target = i % 4 == 1 ? p0 : v3_add(p0, v3_scale(v3_sub(p1, p0), rng_unit(&seed)));
+                vec3 target =
+                    i % 4 == 1 ? p0 : v3_add(p0, v3_scale(v3_sub(p1, p0), rng_unit(&seed)));
                 r.d = v3_sub(target, r.o);
             }
             hit_t hd, hs, hn;
@@ -520,7 +523,6 @@ static void test_bvh_isa_paths_identical(void **state)
             bool a = accel_closest(sse_accel, s, &r, &ha, NULL);
             mismatches += d != e || ad != as || ad != d || !same_hit(&hd, &hs) || n != a ||
                           !same_hit(&ha, &hn);
-                print_message("sc %d i %d: d %d e %d ad %d as %d ds %d dn %d  %u %u %u  %.17g %.17g %.17g\n", sc, i, d, e, ad, as, same_hit(&hd, &hs), same_hit(&hd, &hn), hd.prim, hs.prim, hn.prim, hd.t, hs.t, hn.t);
             hits += d;
         }
         assert_int_equal(mismatches, 0);

@@ -293,7 +293,8 @@ static void test_tri_simd_lanes(void **state)
                 p[j][k] = v3_add(base, v3_scale(rng_dir(&seed), scale * rng_range(&seed, 0.1, 2)));
             uint64_t m = rng_next(&seed) % 8;
             if (m == 0) { /* collinear */
-                p[j][2] = v3_add(p[j][0], v3_scale(v3_sub(p[j][1], p[j][0]), rng_range(&seed, -2, 2)));
+                vec3 e = v3_sub(p[j][1], p[j][0]);
+                p[j][2] = v3_add(p[j][0], v3_scale(e, rng_range(&seed, -2, 2)));
                 flat++;
             } else if (m == 1) { /* a repeated vertex */
                 p[j][1] = p[j][0];
@@ -333,7 +334,8 @@ static void test_tri_simd_lanes(void **state)
         bool want[4];
         double wt[4], wb1[4], wb2[4];
         for (int j = 0; j < 4; j++) {
-            want[j] = geom_tri(p[j][0], p[j][1], p[j][2], &r, &pre, r.tmax, &wt[j], &wb1[j], &wb2[j]);
+            want[j] = geom_tri(p[j][0], p[j][1], p[j][2], &r, &pre, r.tmax, &wt[j], &wb1[j],
+                               &wb2[j]);
             hits += want[j];
             edge_hits += want[j] && j == jt && kind < 3;
             nonfinite += sk == 1;

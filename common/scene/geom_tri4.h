@@ -70,27 +70,7 @@ static inline void geom_tri_pair_set(geom_tri_pair_t *q, int j, vec3 p0, vec3 p1
 #define TRIN_CMPGT _mm_cmpgt_pd
 #define TRIN_CMPNEQ _mm_cmpneq_pd
 #define TRIN_CMPEQ _mm_cmpeq_pd
-#include "scene/geom_trin.h"
-#undef TRIN_N
-#undef TRIN
-#undef TRIN_FN
-#undef TRIN_V
-#undef TRIN_SET1
-#undef TRIN_ZERO
-#undef TRIN_SUB
-#undef TRIN_MUL
-#undef TRIN_ADD
-#undef TRIN_DIV
-#undef TRIN_ANDNOT
-#undef TRIN_AND
-#undef TRIN_OR
-#undef TRIN_MAX
-#undef TRIN_MASK
-#undef TRIN_STORE
-#undef TRIN_CMPLT
-#undef TRIN_CMPGT
-#undef TRIN_CMPNEQ
-#undef TRIN_CMPEQ
+#include "scene/geom_trin.h" /* which undefines the TRIN macros */
 
 /* ---- four lanes: AVX ---- */
 #define TRIN_N 4
@@ -113,27 +93,7 @@ static inline void geom_tri_pair_set(geom_tri_pair_t *q, int j, vec3 p0, vec3 p1
 #define TRIN_CMPGT(a, b) _mm256_cmp_pd((a), (b), _CMP_GT_OQ)
 #define TRIN_CMPNEQ(a, b) _mm256_cmp_pd((a), (b), _CMP_NEQ_UQ)
 #define TRIN_CMPEQ(a, b) _mm256_cmp_pd((a), (b), _CMP_EQ_OQ)
-#include "scene/geom_trin.h"
-#undef TRIN_N
-#undef TRIN
-#undef TRIN_FN
-#undef TRIN_V
-#undef TRIN_SET1
-#undef TRIN_ZERO
-#undef TRIN_SUB
-#undef TRIN_MUL
-#undef TRIN_ADD
-#undef TRIN_DIV
-#undef TRIN_ANDNOT
-#undef TRIN_AND
-#undef TRIN_OR
-#undef TRIN_MAX
-#undef TRIN_MASK
-#undef TRIN_STORE
-#undef TRIN_CMPLT
-#undef TRIN_CMPGT
-#undef TRIN_CMPNEQ
-#undef TRIN_CMPEQ
+#include "scene/geom_trin.h" /* which undefines the TRIN macros */
 
 #else
 #define GEOM_HAVE_TRI4 0

@@ -2,8 +2,9 @@
  * geom_trin.h - the body of geom_tri2() and geom_tri4() (geom_tri4.h),
  * included by geom_tri4.h once per lane count with TRIN_N (2 or 4), TRIN()
  * (the names), TRIN_FN (the function attributes), TRIN_V (the vector of
- * TRIN_N doubles) and one macro per lane operation defined. No include
- * guard: it is a template, not a header of its own.
+ * TRIN_N doubles) and one macro per lane operation defined; it
+ * undefines them at its end. No include guard: it is a template, not a
+ * header of its own.
  */
 
 /* Coordinate k (0 x, 1 y, 2 z) of vertex v of each triangle: q[0]'s two
@@ -135,3 +136,23 @@ TRIN_FN int TRIN(tri)(const geom_tri_pair_t *const q[2], const ray_t *r, const r
     return m;
 }
 
+#undef TRIN_N
+#undef TRIN
+#undef TRIN_FN
+#undef TRIN_V
+#undef TRIN_SET1
+#undef TRIN_ZERO
+#undef TRIN_SUB
+#undef TRIN_MUL
+#undef TRIN_ADD
+#undef TRIN_DIV
+#undef TRIN_ANDNOT
+#undef TRIN_AND
+#undef TRIN_OR
+#undef TRIN_MAX
+#undef TRIN_MASK
+#undef TRIN_STORE
+#undef TRIN_CMPLT
+#undef TRIN_CMPGT
+#undef TRIN_CMPNEQ
+#undef TRIN_CMPEQ
