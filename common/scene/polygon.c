@@ -22,6 +22,7 @@
 #include "scene/polygon.h"
 
 #include <stdlib.h>
+#include <string.h>
 
 /* 2D point in the projection plane. */
 typedef struct pt2 {
@@ -39,12 +40,27 @@ static double orient(pt2 a, pt2 b, pt2 c)
 
 static int same(pt2 a, pt2 b) { return a.x == b.x && a.y == b.y; }
 
-/* Working state: the remaining vertices as a circular list. */
+/* Working state: the remaining vertices as a circular list, with what
+ * each step would otherwise recompute for every vertex. A vertex's turn,
+ * its "useless" test and whether its ear is free depend only on it, its
+ * two neighbours and (for the ear) the set of other vertices; clipping a
+ * vertex changes the neighbours of two vertices only, and only shrinks
+ * the set. So the turn and the useless test are cached per vertex and
+ * recomputed for those two; an ear found free stays free while its
+ * neighbours stay; an ear found blocked stays blocked while its blocker
+ * remains. The steps take exactly the vertices that recomputing
+ * everything would. */
 typedef struct ring {
-    const pt2 *q; /* projected points, indexed like the input */
+    const pt2 *q;     /* projected points, indexed like the input */
     int *next, *prev;
-    int count;    /* vertices still in the ring */
+    double *t;        /* turn() of each vertex in the ring */
+    int *blocker;     /* ear cache: EAR_UNKNOWN, EAR_FREE or the vertex in its ear */
+    unsigned char *useless, *gone;
+    int count;        /* vertices still in the ring */
+    int nuseless;     /* vertices in the ring with useless[i] set */
 } ring_t;
+
+enum { EAR_UNKNOWN = -1, EAR_FREE = -2 };
 
 /* Turn at ring vertex i: > 0 convex, < 0 reflex, 0 straight (collinear
  * or duplicate). Turns below 1e-12 of the edge lengths' product (angles
@@ -60,54 +76,90 @@ static double turn(const ring_t *r, int i)
 }
 
 /* A vertex that adds nothing but confusion: equal to its successor, or the
- * tip of a zero-area spike (the boundary runs out and straight back). */
-static int useless(const ring_t *r, int i)
+ * tip of a zero-area spike (the boundary runs out and straight back).
+ * t is turn(r, i). */
+static int useless(const ring_t *r, int i, double t)
 {
     pt2 a = r->q[r->prev[i]], b = r->q[i], c = r->q[r->next[i]];
     if (same(b, c))
         return 1;
-    return turn(r, i) == 0 && (b.x - a.x) * (c.x - b.x) + (b.y - a.y) * (c.y - b.y) <= 0;
+    return t == 0 && (b.x - a.x) * (c.x - b.x) + (b.y - a.y) * (c.y - b.y) <= 0;
 }
 
-/* Does any other ring vertex lie in triangle (prev(i), i, next(i))?
+/* (Re)computes the cached terms of ring vertex i (its neighbours are
+ * new, or it is new). */
+static void vertex_update(ring_t *r, int i)
+{
+    r->t[i] = turn(r, i);
+    int u = useless(r, i, r->t[i]);
+    r->nuseless += u - r->useless[i];
+    r->useless[i] = (unsigned char)u;
+    r->blocker[i] = EAR_UNKNOWN;
+}
+
+/* Is a point on the inner side of an edge: d > 0, or d >= 0 unless strict? */
+static int side_ok(double d, int strict) { return strict ? d > 0 : d >= 0; }
+
+/* The first other ring vertex in triangle (prev(i), i, next(i)), or -1.
  * strict: only points strictly inside count; otherwise the closed triangle.
  * Points equal to a corner never count. Every vertex is checked, not only
  * reflex ones: with duplicate points a convex vertex can hide in an ear. */
-static int ear_blocked(const ring_t *r, int i, int strict)
+static int ear_blocker(const ring_t *r, int i, int strict)
 {
     int a = r->prev[i], b = r->next[i];
     pt2 pa = r->q[a], pi = r->q[i], pb = r->q[b];
     for (int k = r->next[b]; k != a; k = r->next[k]) {
+        /* the side tests first, one at a time: most points fail one */
         pt2 p = r->q[k];
-        if (same(p, pa) || same(p, pi) || same(p, pb))
+        if (!side_ok(orient(pa, pi, p), strict) || !side_ok(orient(pi, pb, p), strict) ||
+            !side_ok(orient(pb, pa, p), strict))
             continue;
-        double d0 = orient(pa, pi, p), d1 = orient(pi, pb, p), d2 = orient(pb, pa, p);
-        if (strict ? (d0 > 0 && d1 > 0 && d2 > 0) : (d0 >= 0 && d1 >= 0 && d2 >= 0))
-            return 1;
+        if (!same(p, pa) && !same(p, pi) && !same(p, pb))
+            return k;
     }
-    return 0;
+    return -1;
+}
+
+/* ear_blocker(r, i, 0) >= 0, through the cache. */
+static int ear_blocked(ring_t *r, int i)
+{
+    int k = r->blocker[i];
+    if (k == EAR_FREE)
+        return 0;
+    if (k >= 0 && !r->gone[k])
+        return 1;
+    k = ear_blocker(r, i, 0);
+    r->blocker[i] = k >= 0 ? k : EAR_FREE;
+    return k >= 0;
 }
 
 static void ring_remove(ring_t *r, int i)
 {
-    r->next[r->prev[i]] = r->next[i];
-    r->prev[r->next[i]] = r->prev[i];
+    int a = r->prev[i], b = r->next[i];
+    r->next[a] = b;
+    r->prev[b] = a;
     r->count--;
+    r->gone[i] = 1;
+    r->nuseless -= r->useless[i];
+    vertex_update(r, a);
+    vertex_update(r, b);
 }
 
 /* First vertex from start on that the given tier accepts; -1 if none. */
-static int find_vertex(const ring_t *r, int start, int tier)
+static int find_vertex(ring_t *r, int start, int tier)
 {
+    if (tier == 0 && r->nuseless == 0)
+        return -1;
     int i = start;
     for (int k = 0; k < r->count; k++, i = r->next[i]) {
-        double t = turn(r, i);
+        double t = r->t[i];
         switch (tier) {
         case 0:
-            if (useless(r, i))
+            if (r->useless[i])
                 return i;
             break;
         case 1:
-            if (t > 0 && !ear_blocked(r, i, 0))
+            if (t > 0 && !ear_blocked(r, i))
                 return i;
             break;
         case 2:
@@ -115,7 +167,7 @@ static int find_vertex(const ring_t *r, int start, int tier)
                 return i;
             break;
         case 3:
-            if (t > 0 && !ear_blocked(r, i, 1))
+            if (t > 0 && ear_blocker(r, i, 1) < 0)
                 return i;
             break;
         default:
@@ -159,21 +211,19 @@ int polygon_triangulate(const vec3 *p, int n, int (*tris)[3])
         w = t;
     }
 
-    pt2 sq[POLY_STACK];
-    int snext[POLY_STACK], sprev[POLY_STACK];
-    pt2 *q = sq;
-    int *next = snext, *prev = sprev;
+    /* one block: points, turns, links, ear cache, flags */
+    size_t per = sizeof(pt2) + sizeof(double) + 3 * sizeof(int) + 2;
+    _Alignas(pt2) unsigned char stack[POLY_STACK * (sizeof(pt2) + sizeof(double) + 3 * sizeof(int) + 2)];
+    unsigned char *mem = stack;
     if (n > POLY_STACK) {
-        q = malloc(sizeof *q * (size_t)n);
-        next = malloc(sizeof *next * (size_t)n);
-        prev = malloc(sizeof *prev * (size_t)n);
-        if (!q || !next || !prev) {
-            free(q);
-            free(next);
-            free(prev);
+        mem = malloc(per * (size_t)n);
+        if (!mem)
             return -1;
-        }
     }
+    pt2 *q = (pt2 *)(void *)mem;
+    double *tv = (double *)(void *)(q + n);
+    int *next = (int *)(void *)(tv + n), *prev = next + n, *blocker = prev + n;
+    unsigned char *flags = (unsigned char *)(blocker + n);
     /* coordinates relative to p[0]: smaller magnitudes, exact differences
      * more often */
     for (int i = 0; i < n; i++) {
@@ -183,8 +233,11 @@ int polygon_triangulate(const vec3 *p, int n, int (*tris)[3])
         next[i] = (i + 1) % n;
         prev[i] = (i + n - 1) % n;
     }
+    memset(flags, 0, 2 * (size_t)n);
 
-    ring_t r = {q, next, prev, n};
+    ring_t r = {q, next, prev, tv, blocker, flags, flags + n, n, 0};
+    for (int i = 0; i < n; i++)
+        vertex_update(&r, i);
     int nt = 0, cur = 0;
     while (r.count > 3) {
         int i = -1, tier;
@@ -200,17 +253,14 @@ int polygon_triangulate(const vec3 *p, int n, int (*tris)[3])
         cur = prev[i]; /* the neighbours are the likeliest next ears */
         ring_remove(&r, i);
     }
-    if (turn(&r, cur) > 0) {
+    if (tv[cur] > 0) {
         tris[nt][0] = prev[cur];
         tris[nt][1] = cur;
         tris[nt][2] = next[cur];
         nt++;
     }
 
-    if (q != sq) {
-        free(q);
-        free(next);
-        free(prev);
-    }
+    if (mem != stack)
+        free(mem);
     return nt;
 }

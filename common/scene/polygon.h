@@ -14,8 +14,8 @@
 /* Writes up to n - 2 triangles as index triples into tris (room for n - 2)
  * and returns their number (0 for a degenerate polygon), or -1 on OOM or
  * n < 3. The union of the triangles is the polygon: their areas sum to the
- * polygon's area. Cost: O(n^2) time for most polygons, O(n^3) at worst;
- * callers that read untrusted input should bound n (the OBJ reader allows
+ * polygon's area. Cost: O(n^2) time for most polygons (turns and ear
+ * tests are cached per vertex), O(n^3) at worst; callers that read untrusted input should bound n (the OBJ reader allows
  * 8192). */
 int polygon_triangulate(const vec3 *p, int n, int (*tris)[3]);
 
