@@ -579,17 +579,20 @@ static void chop_ref(const scene_t *s, const bref_t *r, int k, const float *lo, 
             if (!(e0 < e1))
                 continue;
             double inv = 1 / (q[k] - p[k]);
+            double d[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]};
             for (int m = lb + 1; m <= hb; m++) {
                 double x = plane[m];
                 if (!(e0 < x && x < e1))
                     continue;
-                double f = (x - p[k]) * inv;
+                double f = (x - p[k]) * inv, y[3];
+                for (int a = 0; a < 3; a++)
+                    y[a] = p[a] + d[a] * f;
+                y[k] = x;
                 for (int a = 0; a < 3; a++) {
-                    double y = a == k ? x : p[a] + (q[a] - p[a]) * f;
-                    plo[m - 1][a] = dmin(plo[m - 1][a], y);
-                    phi[m - 1][a] = dmax(phi[m - 1][a], y);
-                    plo[m][a] = dmin(plo[m][a], y);
-                    phi[m][a] = dmax(phi[m][a], y);
+                    plo[m - 1][a] = dmin(plo[m - 1][a], y[a]);
+                    phi[m - 1][a] = dmax(phi[m - 1][a], y[a]);
+                    plo[m][a] = dmin(plo[m][a], y[a]);
+                    phi[m][a] = dmax(phi[m][a], y[a]);
                 }
             }
         }
@@ -610,21 +613,14 @@ static void chop_ref(const scene_t *s, const bref_t *r, int k, const float *lo, 
             }
     }
     for (int j = lb; j <= hb; j++) {
-        double l[3], h[3];
-        bool empty = false;
+        double l[3] = {plo[j][0], plo[j][1], plo[j][2]}, h[3] = {phi[j][0], phi[j][1], phi[j][2]};
+        l[k] = dmax(l[k], plane[j]);
+        h[k] = dmin(h[k], plane[j + 1]);
         for (int a = 0; a < 3; a++) {
-            l[a] = plo[j][a];
-            h[a] = phi[j][a];
-            if (a == k) {
-                l[a] = dmax(l[a], plane[j]);
-                h[a] = dmin(h[a], plane[j + 1]);
-            }
             l[a] = dmax(l[a], r->lo[a]);
             h[a] = dmin(h[a], r->hi[a]);
-            if (!(l[a] <= h[a]))
-                empty = true;
         }
-        if (empty)
+        if (!(l[0] <= h[0]) || !(l[1] <= h[1]) || !(l[2] <= h[2]))
             continue;
         /* straight to f4 lanes (no float array to reload) */
         f4_store(bins[j].lo, f4_min(f4_from3d(l[0], l[1], l[2]), f4_load(bins[j].lo)));

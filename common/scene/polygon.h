@@ -15,8 +15,8 @@
  * and returns their number (0 for a degenerate polygon), or -1 on OOM or
  * n < 3. The union of the triangles is the polygon: their areas sum to the
  * polygon's area. Cost: O(n^2) time for most polygons (turns and ear
- * tests are cached per vertex), O(n^3) at worst; callers that read untrusted input should bound n (the OBJ reader allows
- * 8192). */
+ * tests are cached per vertex), O(n^3) at worst; callers that read
+ * untrusted input should bound n (the OBJ reader allows 8192). */
 int polygon_triangulate(const vec3 *p, int n, int (*tris)[3]);
 
 /* Vector area (Newell's method): its length is the polygon's area, its
