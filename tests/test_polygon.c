@@ -382,6 +382,22 @@ static void test_random_simple(void **state)
     assert_true(with_collinear > 100);
 }
 
+/* The exact triangles, in order, of a small self-intersecting polygon,
+ * as the ear clipper gave them before its turns and ear tests were
+ * cached per vertex: here an ear found blocked must be tested again once
+ * its blocker is clipped (a cache that kept it blocked fails here). */
+static void test_cached_ears_exact(void **state)
+{
+    (void)state;
+    const vec3 p[] = {{5, 1, 0}, {3, 1, 0}, {2, 0, 0}, {4, 1, 0}, {4, 0, 0}, {1, 3, 0}};
+    int t[4][3];
+    assert_int_equal(polygon_triangulate(p, 6, t), 2);
+    const int want[2][3] = {{2, 3, 4}, {5, 0, 1}};
+    for (int i = 0; i < 2; i++)
+        for (int k = 0; k < 3; k++)
+            assert_int_equal(t[i][k], want[i][k]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -393,6 +409,7 @@ int main(void)
         cmocka_unit_test(test_hole_bridge), cmocka_unit_test(test_tilted_far),
         cmocka_unit_test(test_random_star_shaped),
         cmocka_unit_test(test_random_simple),
+        cmocka_unit_test(test_cached_ears_exact),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
