@@ -395,6 +395,113 @@ static void test_occluder_cache(void **state)
     scene_destroy(&s);
 }
 
+/* A scene with refraction for the shadow rays' fast path (shade_shadow():
+ * a ray that meets no transmitter is an any-hit query): the scene of
+ * test_scene_all_effects() (a glass sphere, material 1) with a glass pane
+ * of two triangles, a glass cone, a vertical glass plane at x = 3 (the
+ * rays to the first light from most of the scene cross it, those to the
+ * second do not), and opaque occluders (a ring of small red spheres, a
+ * red cone, a third light). */
+static scene_t *glass_scene(void)
+{
+    char err[256];
+    scene_t *s = test_scene_all_effects(W, H);
+    assert_true(scene_add_light(s, v3(1, -5, 3), v3(0.3, 0.3, 0.3), err, sizeof err) >= 0);
+    assert_true(scene_add_plane(s, v3(3, 0, 0), v3(-1, 0, 0.2), 1, err, sizeof err) >= 0);
+    assert_true(scene_add_cone(s, v3(-1.8, -0.6, 0), 0.4, v3(-1.8, -0.6, 1.2), 0.1, 3, err,
+                               sizeof err) >= 0);
+    assert_true(scene_add_cone(s, v3(0.2, -1.2, 0), 0.3, v3(0.4, -1.0, 1.0), 0.2, 1, err,
+                               sizeof err) >= 0);
+    for (int k = 0; k < 8; k++)
+        assert_true(scene_add_sphere(s, v3(0.3 * k - 1, -1.8, 0.9 + 0.1 * (k % 3)), 0.12, 3, err,
+                                     sizeof err) >= 0);
+    vec3 q[4] = {v3(-0.2, -2.2, 0.3), v3(1.6, -2.0, 0.3), v3(1.6, -2.0, 1.6),
+                 v3(-0.2, -2.2, 1.6)};
+    assert_true(scene_add_polygon(s, q, NULL, 4, 1, err, sizeof err) >= 0);
+    /* a glass roof over part of the scene and, in its plane, a larger
+     * opaque one (added after: ties go to the glass): a shadow ray
+     * through both meets the glass first and passes (the walk goes on
+     * from beyond the plane), although the opaque roof, cached by a
+     * neighbour whose ray meets it alone, is hit at the same t */
+    vec3 gr[4] = {v3(-2.5, -1.5, 2.5), v3(-0.5, -1.5, 2.5), v3(-0.5, 1, 2.5), v3(-2.5, 1, 2.5)};
+    vec3 orf[4] = {v3(-3.5, -2.5, 2.5), v3(0.5, -2.5, 2.5), v3(0.5, 2, 2.5), v3(-3.5, 2, 2.5)};
+    assert_true(scene_add_polygon(s, gr, NULL, 4, 1, err, sizeof err) >= 0);
+    assert_true(scene_add_polygon(s, orf, NULL, 4, 3, err, sizeof err) >= 0);
+    return s;
+}
+
+/* Shadow rays in a scene with refraction: under the BVH a ray that meets
+ * no transmitter takes the any-hit query (and the occluder cache), the
+ * others the walk; the schemes without the transmitters' BVH walk every
+ * ray. Pixels and ray counts must agree, in either mode, and the BVH's
+ * test counters must not depend on the bands or threads. */
+static void test_glass_shadows(void **state)
+{
+    (void)state;
+    char err[256];
+    scene_t *s = glass_scene();
+    accel_t *bvh = test_commit(s, ACCEL_BVH);
+    assert_true(s->effects.refraction && s->effects.shadows);
+    accel_t *walk[2];
+    walk[0] = accel_build(s, ACCEL_NONE, err, sizeof err);
+    walk[1] = accel_build(s, ACCEL_SPHERES, err, sizeof err);
+    assert_non_null(walk[0]);
+    assert_non_null(walk[1]);
+
+    /* the probes, on (0, 10) from y = -3 or x = 2: through the ring of
+     * red spheres (hit at t = 1.08) and then the glass sphere (entered
+     * at t = 2.2); through the glass plane (t = 1.6); along a line that
+     * meets opaque primitives only (the red sphere at t = 0.5) */
+    ray_t ring = {v3(-0.7, -3, 1.0), v3(0, 1, 0), 0, 10};
+    ray_t plane = {v3(2, 0, 3), v3(1, 0, 0), 0, 10};
+    ray_t red = {v3(0.9, -1.5, 0.4), v3(0, 1, 0), 0, 10};
+    assert_true(accel_transmitters(bvh));
+    assert_false(accel_transmitters(walk[0]));
+    assert_true(accel_opaque_to(bvh, s, &ring, 1.5, NULL));
+    assert_false(accel_opaque_to(bvh, s, &ring, 2.5, NULL));
+    assert_true(accel_opaque_to(bvh, s, &plane, 1.5, NULL));
+    assert_false(accel_opaque_to(bvh, s, &plane, 1.7, NULL));
+    assert_true(accel_opaque_to(bvh, s, &red, 9.9, NULL));
+    assert_false(accel_opaque_to(bvh, s, &red, 10, NULL)); /* t in (tmin, tmax) only */
+    assert_false(accel_opaque_to(walk[0], s, &red, 0.5, NULL)); /* no such BVH */
+
+    size_t bytes = sizeof(float) * 3 * W * H;
+    for (int spd = 0; spd < 2; spd++) {
+        render_settings_t rs;
+        render_settings_default(&rs);
+        rs.spd = spd;
+        assert_int_equal(render_settings_resolve(&rs, s, err, sizeof err), 0);
+        counters_t c1 = {0}, c7 = {0}, ct = {0};
+        float *a = test_render_bands(s, bvh, &rs, 1, &c1);
+        for (int k = 0; k < 2; k++) {
+            counters_t cw = {0};
+            float *w = test_render_bands(s, walk[k], &rs, 1, &cw);
+            assert_memory_equal(a, w, bytes);
+            assert_int_equal(cw.primary, c1.primary);
+            assert_int_equal(cw.eye_hits, c1.eye_hits);
+            assert_int_equal(cw.shadow, c1.shadow);
+            assert_int_equal(cw.reflected, c1.reflected);
+            assert_int_equal(cw.refracted, c1.refracted);
+            free(w);
+        }
+        float *b = test_render_bands(s, bvh, &rs, 7, &c7);
+        float *t = calloc(1, bytes);
+        assert_non_null(t);
+        assert_int_equal(render_image(s, bvh, &rs, 2, 3, t, &ct, NULL, NULL), 0);
+        assert_memory_equal(a, b, bytes);
+        assert_memory_equal(a, t, bytes);
+        assert_memory_equal(&c1, &c7, sizeof c1);
+        assert_memory_equal(&c1, &ct, sizeof c1);
+        free(a);
+        free(b);
+        free(t);
+    }
+    accel_destroy(&walk[0]);
+    accel_destroy(&walk[1]);
+    accel_destroy(&bvh);
+    scene_destroy(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -404,6 +511,7 @@ int main(void)
         cmocka_unit_test(test_schemes_identical),
         cmocka_unit_test(test_finite_and_depth_limited),
         cmocka_unit_test(test_occluder_cache),
+        cmocka_unit_test(test_glass_shadows),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -45,6 +45,9 @@ struct accel {
     uint32_t ngroups;
     uint32_t *loose; /* ACCEL_SPHERE(S): ids tested directly (not planes) */
     uint32_t nloose;
+    bvh_t *tbvh;      /* ACCEL_BVH with refraction: the transmitters' BVH (accel_opaque_only()) */
+    uint32_t *tplanes; /* and their planes (ids) */
+    uint32_t ntplanes;
 };
 
 static void seterr(char *err, size_t errlen, const char *msg)
@@ -161,6 +164,52 @@ oom:
     return -1;
 }
 
+/* ---- the transmitters (accel_opaque_only()) ------------------------------ */
+
+static bool transmits(const scene_t *s, uint32_t id)
+{
+    return s->materials[geom_material(s, id)].kt > 0;
+}
+
+/* The BVH over the bounded primitives whose material transmits, and the
+ * list of such planes, in a scene with refraction (else nothing). */
+static int build_transmitters(accel_t *a, const scene_t *s, char *err, size_t errlen)
+{
+    if (!s->effects.refraction)
+        return 0;
+    uint64_t nb = (uint64_t)s->nspheres + s->ncones + s->ntris;
+    uint32_t *ids = malloc((size_t)(nb ? nb : 1) * sizeof *ids);
+    a->tplanes = malloc((s->nplanes ? s->nplanes : 1) * sizeof *a->tplanes);
+    if (!ids || !a->tplanes) {
+        free(ids);
+        seterr(err, errlen, "accel: out of memory");
+        return -1;
+    }
+    uint32_t n = 0;
+    for (uint32_t i = 0; i < s->nspheres; i++)
+        if (transmits(s, PRIM_ID(PRIM_SPHERE, i)))
+            ids[n++] = PRIM_ID(PRIM_SPHERE, i);
+    for (uint32_t i = 0; i < s->ncones; i++)
+        if (transmits(s, PRIM_ID(PRIM_CONE, i)))
+            ids[n++] = PRIM_ID(PRIM_CONE, i);
+    for (uint32_t i = 0; i < s->ntris; i++)
+        if (transmits(s, PRIM_ID(PRIM_TRI, i)))
+            ids[n++] = PRIM_ID(PRIM_TRI, i);
+    for (uint32_t i = 0; i < s->nplanes; i++)
+        if (transmits(s, PRIM_ID(PRIM_PLANE, i)))
+            a->tplanes[a->ntplanes++] = PRIM_ID(PRIM_PLANE, i);
+    /* object splits only: the tree answers short any-hit queries, where
+     * spatial splits save less than they cost to build */
+    a->tbvh = bvh_build_ids_opts(s, ids, n, true, false, err, errlen);
+    free(ids);
+    if (!a->tbvh)
+        return -1;
+    accel_info_t ti = {0}; /* the tree of the scene is what info reports; this adds memory */
+    bvh_info(a->tbvh, &ti);
+    a->info.bytes += ti.bytes + s->nplanes * sizeof *a->tplanes;
+    return 0;
+}
+
 /* ---- kinds -------------------------------------------------------------- */
 
 static const char *const accel_names[ACCEL_NKINDS] = {"none", "sphere", "spheres", "bvh",
@@ -219,6 +268,8 @@ accel_t *accel_build(const scene_t *s, enum accel_kind kind, char *err, size_t e
             bvh_info(a->bvh, &a->info);
         else
             rc = -1;
+        if (!rc)
+            rc = build_transmitters(a, s, err, errlen);
     } else if (kind == ACCEL_EMBREE) {
         a->emb = embree_build(s, err, errlen);
         if (a->emb)
@@ -250,6 +301,8 @@ void accel_destroy(accel_t **a)
     free((*a)->objs);
     free((*a)->groups);
     free((*a)->loose);
+    bvh_destroy(&(*a)->tbvh);
+    free((*a)->tplanes);
     free(*a);
     *a = NULL;
 }
@@ -481,6 +534,25 @@ bool accel_any(const accel_t *a, const scene_t *s, const ray_t *r, counters_t *c
 {
     hit_t occ;
     return accel_any_occ(a, s, r, &occ, c);
+}
+
+bool accel_transmitters(const accel_t *a) { return a->tbvh != NULL; }
+
+bool accel_opaque_to(const accel_t *a, const scene_t *s, const ray_t *r, double t,
+                     counters_t *c)
+{
+    if (!a->tbvh || !(t > r->tmin && t < r->tmax) || !ray_ok(r))
+        return false;
+    ray_t q = *r;
+    q.tmax = nextafter(t, INFINITY); /* hits at t too */
+    for (uint32_t i = 0; i < a->ntplanes; i++) {
+        double tp;
+        if (c)
+            c->tests_plane++;
+        if (geom_plane(&s->planes[PRIM_INDEX(a->tplanes[i])], &q, q.tmax, &tp))
+            return false;
+    }
+    return !bvh_any(a->tbvh, s, &q, c);
 }
 
 bool accel_prim_hit(const accel_t *a, const scene_t *s, const ray_t *r, uint32_t prim,

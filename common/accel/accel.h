@@ -96,6 +96,23 @@ bool accel_any_occ(const accel_t *a, const scene_t *s, const ray_t *r, hit_t *oc
 bool accel_prim_hit(const accel_t *a, const scene_t *s, const ray_t *r, uint32_t prim,
                     uint32_t inst, hit_t *h, counters_t *c);
 
+/* ---- the transmitters' own structure (render/shade.c) ----------------------
+ *
+ * accel_opaque_to(): true when r hits no primitive whose material
+ * transmits (kt > 0) at a distance in (r->tmin, t], for a t in (r->tmin,
+ * r->tmax): then, when some primitive is hit at t, the nearest hit of r is
+ * opaque (it is at t or nearer). Answered by an any-hit query on a BVH
+ * over those primitives only (and a test of the transmitting planes), on
+ * r with tmax just above t, with the kernels of the main structure: the
+ * answer of testing each of them. That BVH is built by accel_build()
+ * under ACCEL_BVH in a scene with refraction; elsewhere (the other kinds,
+ * instances) always false. A frame of the scene (anim_frame()) must keep
+ * which materials transmit (animations change colours only). */
+bool accel_opaque_to(const accel_t *a, const scene_t *s, const ray_t *r, double t,
+                     counters_t *c);
+/* Whether a has that BVH (accel_opaque_to() can answer true). */
+bool accel_transmitters(const accel_t *a);
+
 /* Instance hits, for the two calls below (accel/instance.h). */
 void accel_surface_inst(const accel_t *a, const scene_t *s, const ray_t *r, const hit_t *h,
                         surface_t *sf, bool want_uv);

@@ -1160,6 +1160,12 @@ bvh_t *bvh_build_ids(const scene_t *s, const uint32_t *ids, uint32_t n, bool par
     return build_tree(s, ids, n, parallel, true, err, errlen);
 }
 
+bvh_t *bvh_build_ids_opts(const scene_t *s, const uint32_t *ids, uint32_t n, bool parallel,
+                          bool spatial, char *err, size_t errlen)
+{
+    return build_tree(s, ids, n, parallel, spatial, err, errlen);
+}
+
 bool bvh_bounds(const bvh_t *b, float box[6])
 {
     if (b->nnw == 0)

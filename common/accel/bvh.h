@@ -101,6 +101,11 @@ uint32_t bvh_ref_id(const bvh_t *b, uint32_t i);
 bvh_t *bvh_build_ids(const scene_t *s, const uint32_t *ids, uint32_t n, bool parallel, char *err,
                      size_t errlen);
 
+/* bvh_build_ids() with spatial splits allowed or not (object splits
+ * only: the same hits, a quicker build). */
+bvh_t *bvh_build_ids_opts(const scene_t *s, const uint32_t *ids, uint32_t n, bool parallel,
+                          bool spatial, char *err, size_t errlen);
+
 /* The box of the root (lo x, y, z, hi x, y, z: every primitive's box,
  * padded and rounded outward to float); false for an empty tree. */
 bool bvh_bounds(const bvh_t *b, float box[6]);

@@ -119,18 +119,29 @@ vec3 shade_shadow(const shade_ctx_t *ctx, vec3 p, vec3 perr, vec3 ng, uint32_t l
         return blocked ? v3(0, 0, 0) : v3(1, 1, 1);
     }
 
+    /* With refraction, the walk below answers "blocked" at once when r's
+     * nearest hit is opaque. The cached occluder (the opaque nearest hit
+     * of an earlier walk) hit at t, with no transmitter hit in (tmin, t]
+     * (accel_opaque_to(): the transmitters' own BVH), proves it: the
+     * nearest hit is at t or nearer, and not a transmitter. */
+    if (occ_test(ctx, row, slot, &r, &h) && accel_opaque_to(ctx->a, s, &r, h.t, ctx->c))
+        return v3(0, 0, 0);
     /* Transparent occluders: walk the hits in order, nearest first. The
      * order is the same for every acceleration scheme, so the product is
-     * too. Bounded: after 64 crossings the light counts as blocked. (No
-     * cache here: starting each search from the cached occluder's hit,
-     * which gives the same nearest hit, measured slower; the ordered
-     * search finds a near occluder early by itself.) */
+     * too. Bounded: after 64 crossings the light counts as blocked. Its
+     * first step keeps r's nearest hit for the test above when that one
+     * is opaque, or nothing when r meets nothing. (Starting each search
+     * from the cached occluder's hit instead, which gives the same
+     * nearest hit, measured slower.) */
     vec3 tr = v3(1, 1, 1);
     for (int crossing = 0; crossing < 64; crossing++) {
-        if (!accel_closest(ctx->a, s, &r, &h, ctx->c))
-            return tr;
+        bool hit = accel_closest(ctx->a, s, &r, &h, ctx->c);
         /* the material first: an opaque hit needs no surface */
-        const material_t *m = &s->materials[geom_material(s, h.prim)];
+        const material_t *m = hit ? &s->materials[geom_material(s, h.prim)] : NULL;
+        if (crossing == 0 && (!hit || m->kt <= 0))
+            occ_keep(ctx, row, slot, &h); /* r's opaque nearest hit, or none */
+        if (!hit)
+            return tr;
         if (m->kt <= 0)
             return v3(0, 0, 0);
         surface_t sf;

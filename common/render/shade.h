@@ -38,7 +38,9 @@ typedef struct media {
  * occluder its neighbour's eye ray needs.
  * shade_shadow() tests that one primitive first, with the kernel the
  * traversal uses (accel_prim_hit()); see there for why the answer is the
- * traversal's. A cache hit is still one shadow ray in the counters; only
+ * traversal's. In a scene with refraction the cache is used only where
+ * the structure has the transmitters' BVH (accel_transmitters()), and
+ * holds the opaque nearest hit of the last walk. A cache hit is still one shadow ray in the counters; only
  * the intersection-test counters see the difference. tile.c empties the
  * cache at the start of every row of a band's work (a band holds whole
  * rows, and which rows a band holds depends on the cut and the threads),

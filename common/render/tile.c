@@ -383,10 +383,10 @@ int tile_render(const scene_t *s, const accel_t *a, const render_settings_t *rs,
 {
     if (!s->committed || !a || y0 < 0 || y1 > rs->height || y0 >= y1 || rs->width < 1)
         return -1;
-    /* the occluder cache serves opaque shadow rays only (shade_shadow()) */
+    /* the occluder cache serves shadow rays that meet no transmitter (shade_shadow()) */
     shade_occ_t occ;
     shade_occ_reset(&occ);
-    bool use_occ = s->effects.shadows && !s->effects.refraction;
+    bool use_occ = s->effects.shadows && (!s->effects.refraction || accel_transmitters(a));
     shade_ctx_t ctx = {s, a, rs, c, use_occ ? &occ : NULL};
     bool corners = (rs->debug == DEBUG_NONE || rs->debug == DEBUG_SAMPLES) &&
                    (rs->spd || rs->aa == AA_WHITTED);
