@@ -329,6 +329,16 @@ static float *render_uncached(const scene_t *s, const accel_t *a, const render_s
     return rgb;
 }
 
+/* The ray counters of a and b agree (the test counters may not). */
+static void assert_rays_equal(const counters_t *a, const counters_t *b)
+{
+    assert_int_equal(a->primary, b->primary);
+    assert_int_equal(a->eye_hits, b->eye_hits);
+    assert_int_equal(a->shadow, b->shadow);
+    assert_int_equal(a->reflected, b->reflected);
+    assert_int_equal(a->refracted, b->refracted);
+}
+
 /* The same image and ray counts as the traversal alone, fewer tests; and
  * the test counters too do not depend on the bands or the threads. */
 static void check_cache(const scene_t *s, const accel_t *acc)
@@ -343,11 +353,7 @@ static void check_cache(const scene_t *s, const accel_t *acc)
     float *a = test_render_bands(s, acc, &rs, 1, &c1);
     size_t bytes = sizeof(float) * 3 * W * H;
     assert_memory_equal(u, a, bytes);
-    assert_int_equal(cu.primary, c1.primary);
-    assert_int_equal(cu.eye_hits, c1.eye_hits);
-    assert_int_equal(cu.shadow, c1.shadow);
-    assert_int_equal(cu.reflected, c1.reflected);
-    assert_int_equal(cu.refracted, c1.refracted);
+    assert_rays_equal(&cu, &c1);
     /* the cache was used: it saves traversals of blocked shadow rays */
     assert_true(counters_tests(&c1) < counters_tests(&cu));
     float *b = test_render_bands(s, acc, &rs, 7, &c7);
@@ -477,11 +483,7 @@ static void test_glass_shadows(void **state)
             counters_t cw = {0};
             float *w = test_render_bands(s, walk[k], &rs, 1, &cw);
             assert_memory_equal(a, w, bytes);
-            assert_int_equal(cw.primary, c1.primary);
-            assert_int_equal(cw.eye_hits, c1.eye_hits);
-            assert_int_equal(cw.shadow, c1.shadow);
-            assert_int_equal(cw.reflected, c1.reflected);
-            assert_int_equal(cw.refracted, c1.refracted);
+            assert_rays_equal(&cw, &c1);
             free(w);
         }
         float *b = test_render_bands(s, bvh, &rs, 7, &c7);
