@@ -76,6 +76,20 @@ typedef struct bvh_pair {
 } bvh_pair_t;
 #define BVH_LEAF_PAIRS 0x80000000u
 
+/* The spheres of a leaf of spheres only, the same way: two by two in the
+ * SIMD order of geom_sph2() / geom_sph4() (geom_tri4.h), in slot order,
+ * lane 1 of the last pair a copy of lane 0 when the count is odd; the
+ * leaf's lane has BVH_LEAF_SPHS in count and the index of its first
+ * sphere pair as child. */
+typedef struct bvh_sph_pair {
+#if GEOM_HAVE_TRI4
+    geom_sph_pair_t q;
+#endif
+    uint32_t id[2]; /* primitive ids of the lanes */
+} bvh_sph_pair_t;
+#define BVH_LEAF_SPHS 0x40000000u
+#define BVH_LEAF_COUNT(count) ((count) & ~(BVH_LEAF_PAIRS | BVH_LEAF_SPHS))
+
 /* A node of the BVH_W-wide tree that traversal uses: the boxes of its (up
  * to) BVH_W children as float lanes, b[axis][child] lower bounds and
  * b[3 + axis][child] upper bounds, so that one f4 operation (f4.h: SSE2,
@@ -96,6 +110,8 @@ struct bvh {
     uint32_t nslots;
     bvh_pair_t *pairs; /* the triangles of the slots in pairs (GEOM_HAVE_TRI4; else none) */
     uint32_t npairs;
+    bvh_sph_pair_t *sphs; /* the spheres of the slots in pairs (GEOM_HAVE_TRI4; else none) */
+    uint32_t nsphs;
     int depth;         /* depth of the binary tree */
     double sah_cost;   /* SAH cost of the binary tree */
     float root[6];     /* box of the root */
@@ -1194,78 +1210,107 @@ bool bvh_bounds(const bvh_t *b, float box[6])
 }
 
 #if GEOM_HAVE_TRI4
-/* Puts the leaf in lane j of wide node *o (slots [first, first + count))
- * into pairs from *np on when it holds triangles only. */
-static void pairs_leaf(bvhw_node_t *o, int j, const bvh_slot_t *slots, bvh_pair_t *pairs,
-                       uint32_t *np)
+/* The kind (PRIM_KIND) of every primitive of the leaf in lane j of wide
+ * node *o, or 4 when it holds several kinds or is no leaf (an interior
+ * lane, an empty one, one already in pairs). */
+static uint32_t leaf_kind(const bvhw_node_t *o, int j, const bvh_slot_t *slots)
 {
     uint32_t first = o->child[j], count = o->count[j];
-    if (count == 0 || (count & BVH_LEAF_PAIRS))
+    if (count == 0 || count != BVH_LEAF_COUNT(count))
+        return 4;
+    uint32_t kind = PRIM_KIND(slots[first].id);
+    for (uint32_t i = first + 1; i < first + count; i++)
+        if (PRIM_KIND(slots[i].id) != kind)
+            return 4;
+    return kind;
+}
+
+/* The pairs of wide nodes [k0, k1): triangle pairs from np on, sphere
+ * pairs from ns on. */
+typedef struct pairs_job {
+    bvh_t *b;
+    uint32_t k0, k1, np, ns;
+} pairs_job_t;
+
+/* Puts the leaf in lane j of wide node *o (slots [first, first + count))
+ * into the job's pairs when it holds triangles only or spheres only. */
+static void pairs_leaf(pairs_job_t *jb, bvhw_node_t *o, int j)
+{
+    const bvh_slot_t *slots = jb->b->slots;
+    uint32_t kind = leaf_kind(o, j, slots);
+    if (kind != PRIM_TRI && kind != PRIM_SPHERE)
         return;
-    for (uint32_t i = first; i < first + count; i++)
-        if (PRIM_KIND(slots[i].id) != PRIM_TRI)
-            return;
+    uint32_t first = o->child[j], count = o->count[j];
     uint32_t npairs = (count + 1) / 2;
     for (uint32_t k = 0; k < npairs; k++) {
-        bvh_pair_t *pr = &pairs[*np + k];
         for (uint32_t l = 0; l < 2; l++) {
             uint32_t i = first + 2 * k + l < first + count ? first + 2 * k + l : first + 2 * k;
             const bvh_slot_t *sl = &slots[i];
-            pr->id[l] = sl->id;
-            geom_tri_pair_set(&pr->q, (int)l, sl->p[0], sl->p[1], sl->p[2]);
+            if (kind == PRIM_TRI) {
+                bvh_pair_t *pr = &jb->b->pairs[jb->np + k];
+                pr->id[l] = sl->id;
+                geom_tri_pair_set(&pr->q, (int)l, sl->p[0], sl->p[1], sl->p[2]);
+            } else {
+                /* the same centre and radius as the scene's: the same bits */
+                bvh_sph_pair_t *pr = &jb->b->sphs[jb->ns + k];
+                sphere_t sp = {sl->p[0], sl->p[1].x, 0};
+                pr->id[l] = sl->id;
+                geom_sph_pair_set(&pr->q, (int)l, &sp);
+            }
         }
     }
-    o->child[j] = *np;
-    o->count[j] = count | BVH_LEAF_PAIRS;
-    *np += npairs;
+    uint32_t *n = kind == PRIM_TRI ? &jb->np : &jb->ns;
+    o->child[j] = *n;
+    o->count[j] = count | (kind == PRIM_TRI ? BVH_LEAF_PAIRS : BVH_LEAF_SPHS);
+    *n += npairs;
 }
-
-/* The pairs of wide nodes [k0, k1), from pair np on. */
-typedef struct pairs_job {
-    bvh_t *b;
-    uint32_t k0, k1, np;
-} pairs_job_t;
 
 static void *pairs_run(void *arg)
 {
     pairs_job_t *j = arg;
     for (uint32_t k = j->k0; k < j->k1; k++)
         for (int l = 0; l < BVH_W; l++)
-            pairs_leaf(&j->b->nw[k], l, j->b->slots, j->b->pairs, &j->np);
+            pairs_leaf(j, &j->b->nw[k], l);
     return NULL;
 }
 
-/* The bound of the pairs the leaves of wide nodes [k0, k1) can take: a
- * leaf of c slots takes at most (c + 1) / 2. */
-static uint32_t pairs_bound(const bvh_t *b, uint32_t k0, uint32_t k1)
+/* The pairs the leaves of wide nodes [k0, k1) take: a leaf of c slots
+ * takes (c + 1) / 2, triangle pairs into *np, sphere pairs into *ns. */
+static void pairs_bound(const bvh_t *b, uint32_t k0, uint32_t k1, uint32_t *np, uint32_t *ns)
 {
-    uint32_t m = 0;
+    *np = *ns = 0;
     for (uint32_t k = k0; k < k1; k++)
-        for (int l = 0; l < BVH_W; l++)
-            m += (b->nw[k].count[l] + 1) / 2;
-    return m;
+        for (int l = 0; l < BVH_W; l++) {
+            uint32_t kind = leaf_kind(&b->nw[k], l, b->slots);
+            if (kind == PRIM_TRI)
+                *np += (b->nw[k].count[l] + 1) / 2;
+            else if (kind == PRIM_SPHERE)
+                *ns += (b->nw[k].count[l] + 1) / 2;
+        }
 }
 
 #endif
 
-/* Makes b->pairs for every leaf of triangles only (a leaf is one lane of
- * one wide node). Large trees do the second half of the wide nodes in a
- * thread of its own, its pairs from the bound of the first half's on (a
- * gap of unused pairs where the first half needs fewer), so the layout
- * does not depend on the thread. False on OOM. */
+/* Makes b->pairs for every leaf of triangles only and b->sphs for every
+ * leaf of spheres only (a leaf is one lane of one wide node). Large trees
+ * do the second half of the wide nodes in a thread of its own, its pairs
+ * after those of the first half, so the layout does not depend on the
+ * thread. False on OOM. */
 static bool pairs_build(bvh_t *b, bool parallel)
 {
 #if GEOM_HAVE_TRI4
     if (b->nnw == 0)
         return true;
-    uint32_t half = b->nnw / 2, first = pairs_bound(b, 0, half);
-    uint32_t cap = first + pairs_bound(b, half, b->nnw);
-    if (cap == 0)
-        return true;
-    b->pairs = nodes_alloc(cap, sizeof *b->pairs);
-    if (!b->pairs)
+    uint32_t half = b->nnw / 2, p0, s0, p1, s1;
+    pairs_bound(b, 0, half, &p0, &s0);
+    pairs_bound(b, half, b->nnw, &p1, &s1);
+    if (p0 + p1 > 0 && !(b->pairs = nodes_alloc(p0 + p1, sizeof *b->pairs)))
         return false;
-    pairs_job_t lo = {b, 0, half, 0}, hi = {b, half, b->nnw, first};
+    if (s0 + s1 > 0 && !(b->sphs = nodes_alloc(s0 + s1, sizeof *b->sphs)))
+        return false;
+    if (p0 + p1 + s0 + s1 == 0)
+        return true;
+    pairs_job_t lo = {b, 0, half, 0, 0}, hi = {b, half, b->nnw, p0, s0};
     pthread_t tid;
     bool threaded = parallel && b->nslots >= BVH_PAR_MIN &&
                     pthread_create(&tid, NULL, pairs_run, &hi) == 0;
@@ -1274,7 +1319,8 @@ static bool pairs_build(bvh_t *b, bool parallel)
         pthread_join(tid, NULL);
     else
         pairs_run(&hi);
-    b->npairs = cap;
+    b->npairs = p0 + p1;
+    b->nsphs = s0 + s1;
 #else
     (void)b;
     (void)parallel;
@@ -1445,6 +1491,7 @@ void bvh_destroy(bvh_t **b)
     free((*b)->nw);
     free((*b)->slots);
     free((*b)->pairs);
+    free((*b)->sphs);
     free(*b);
     *b = NULL;
 }
@@ -1457,7 +1504,8 @@ void bvh_info(const bvh_t *b, accel_info_t *info)
         info->depth = b->depth;
     info->sah_cost += b->sah_cost;
     info->bytes += sizeof *b + (size_t)b->nnw * sizeof *b->nw +
-                   (size_t)b->nslots * sizeof *b->slots + (size_t)b->npairs * sizeof *b->pairs;
+                   (size_t)b->nslots * sizeof *b->slots + (size_t)b->npairs * sizeof *b->pairs +
+                   (size_t)b->nsphs * sizeof *b->sphs;
 }
 
 /* ---- traversal ---------------------------------------------------------- */

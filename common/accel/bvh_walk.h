@@ -10,8 +10,9 @@
  * Both copies make the same decisions bit for bit, on any x86-64 CPU:
  * the AVX2 copy tests the eight children of a node with one 8-lane
  * operation where the SSE2 copy uses two 4-lane ones, and its triangle
- * kernel (geom_tri4(), geom.h) tests up to four triangles of a leaf at
- * once in double lanes; each lane is the same IEEE operation in the same
+ * kernel (geom_tri4(), geom_tri4.h) tests up to four triangles of a leaf
+ * at once in double lanes, and its sphere kernel (geom_sph4()) four
+ * spheres; each lane is the same IEEE operation in the same
  * order as the scalar code (add, sub, mul, div, min, max, compare; never a
  * fused multiply-add: AVX2 does not include FMA, and the build has
  * -ffp-contract=off), so every mask, entry distance, t and barycentric is
@@ -23,7 +24,7 @@
 #define WALK_CAT(a, b) WALK_CAT_(a, b)
 #define WALK(name) WALK_CAT(name, WALK_ISA)
 
-/* Triangles per call of the leaf's SIMD kernel (geom_tri4.h). */
+/* Triangles (or spheres) per call of the leaf's SIMD kernels (geom_tri4.h). */
 #if WALK_AVX2
 #define WALK_TRIS 4
 #else
@@ -118,7 +119,7 @@ static RF_ALWAYS_INLINE bool WALK(leaf_test)(const bvh_t *b, uint32_t first, uin
             geom_ray_pre(r, pre);
             *have_pre = true;
         }
-        for (uint32_t k = 0, ntri = count & ~BVH_LEAF_PAIRS; k < ntri;) {
+        for (uint32_t k = 0, ntri = BVH_LEAF_COUNT(count); k < ntri;) {
             uint32_t n = ntri - k < WALK_TRIS ? ntri - k : WALK_TRIS;
             const geom_tri_pair_t *q[2] = {&pr[0].q, &pr[n > 2].q};
             uint32_t ids[4] = {pr[0].id[0], pr[0].id[1], pr[n > 2].id[0], pr[n > 2].id[1]};
@@ -141,6 +142,39 @@ static RF_ALWAYS_INLINE bool WALK(leaf_test)(const bvh_t *b, uint32_t first, uin
             for (; m; m &= m - 1) {
                 int j = ctz_mask(m);
                 geom_hit_update(h, ids[j], t[j], b1[j], b2[j]);
+            }
+            pr += (n + 1) / 2;
+            k += n;
+        }
+        return false;
+    }
+    if (count & BVH_LEAF_SPHS) {
+        /* A leaf of spheres only, in pairs (bvh_sph_pair_t), the same
+         * way: geom_sph2() / geom_sph4(), the tie-break in slot order,
+         * the counter as the scalar loop's. */
+        const bvh_sph_pair_t *pr = &b->sphs[first];
+        for (uint32_t k = 0, nsph = BVH_LEAF_COUNT(count); k < nsph;) {
+            uint32_t n = nsph - k < WALK_TRIS ? nsph - k : WALK_TRIS;
+            const geom_sph_pair_t *q[2] = {&pr[0].q, &pr[n > 2].q};
+            uint32_t ids[4] = {pr[0].id[0], pr[0].id[1], pr[n > 2].id[0], pr[n > 2].id[1]};
+            double t[4];
+#if WALK_TRIS == 4
+            int m = n > 2 ? geom_sph4_hit(q, r, r->tmax, t) : geom_sph2_hit(q, r, r->tmax, t);
+#else
+            int m = geom_sph2_hit(q, r, r->tmax, t);
+#endif
+            m &= (1 << n) - 1;
+            if (any && m) {
+                if (c)
+                    c->tests_sphere += (uint64_t)ctz_mask(m) + 1;
+                h->prim = ids[ctz_mask(m)];
+                return true;
+            }
+            if (c)
+                c->tests_sphere += n;
+            for (; m; m &= m - 1) {
+                int j = ctz_mask(m);
+                geom_hit_update(h, ids[j], t[j], 0, 0);
             }
             pr += (n + 1) / 2;
             k += n;

@@ -1,7 +1,10 @@
 /*
  * geom_tri4.h - geom_tri() (geom.h) on two or four triangles at once, in
  * the double lanes of SSE2 (geom_tri2()) or AVX (geom_tri4()): the BVH's
- * traversal (accel/bvh_walk.h) tests the triangles of a leaf with them.
+ * traversal (accel/bvh_walk.h) tests the triangles of a leaf with them;
+ * and geom_sphere() on two or four spheres (geom_sph2(), geom_sph4()),
+ * for the leaves of spheres, under the same rules (each lane is
+ * geom_sphere() to the bit; sqrt and division are exact per lane).
  *
  * Each lane is geom_tri() for its triangle, bit for bit: the same IEEE
  * double operations in the same order (sub, mul, add, div, compares, and
@@ -49,6 +52,22 @@ static inline void geom_tri_pair_set(geom_tri_pair_t *q, int j, vec3 p0, vec3 p1
     }
 }
 
+/* Two spheres in SIMD order: p[k][j] is row k of sphere j: 0-2 the
+ * centre's x, y, z, 3 the squared radius r * r (the value geom_sphere()
+ * computes, so the same bits). */
+typedef struct geom_sph_pair {
+    _Alignas(16) double p[4][2];
+} geom_sph_pair_t;
+
+/* Lane j of *q: sphere sp. */
+static inline void geom_sph_pair_set(geom_sph_pair_t *q, int j, const sphere_t *sp)
+{
+    q->p[0][j] = sp->c.x;
+    q->p[1][j] = sp->c.y;
+    q->p[2][j] = sp->c.z;
+    q->p[3][j] = sp->r * sp->r;
+}
+
 /* ---- two lanes: SSE2 ---- */
 #define TRIN_N 2
 #define TRIN(name) geom_tri2_##name
@@ -70,6 +89,11 @@ static inline void geom_tri_pair_set(geom_tri_pair_t *q, int j, vec3 p0, vec3 p1
 #define TRIN_CMPGT _mm_cmpgt_pd
 #define TRIN_CMPNEQ _mm_cmpneq_pd
 #define TRIN_CMPEQ _mm_cmpeq_pd
+#define TRIN_CMPGE _mm_cmpge_pd
+#define TRIN_CMPLE _mm_cmple_pd
+#define TRIN_XOR _mm_xor_pd
+#define TRIN_SQRT _mm_sqrt_pd
+#define SPHN(name) geom_sph2_##name
 #include "scene/geom_trin.h" /* which undefines the TRIN macros */
 
 /* ---- four lanes: AVX ---- */
@@ -93,6 +117,11 @@ static inline void geom_tri_pair_set(geom_tri_pair_t *q, int j, vec3 p0, vec3 p1
 #define TRIN_CMPGT(a, b) _mm256_cmp_pd((a), (b), _CMP_GT_OQ)
 #define TRIN_CMPNEQ(a, b) _mm256_cmp_pd((a), (b), _CMP_NEQ_UQ)
 #define TRIN_CMPEQ(a, b) _mm256_cmp_pd((a), (b), _CMP_EQ_OQ)
+#define TRIN_CMPGE(a, b) _mm256_cmp_pd((a), (b), _CMP_GE_OQ)
+#define TRIN_CMPLE(a, b) _mm256_cmp_pd((a), (b), _CMP_LE_OQ)
+#define TRIN_XOR _mm256_xor_pd
+#define TRIN_SQRT _mm256_sqrt_pd
+#define SPHN(name) geom_sph4_##name
 #include "scene/geom_trin.h" /* which undefines the TRIN macros */
 
 #else

@@ -1,6 +1,7 @@
 /*
- * geom_trin.h - the body of geom_tri2() and geom_tri4() (geom_tri4.h),
- * included by geom_tri4.h once per lane count with TRIN_N (2 or 4), TRIN()
+ * geom_trin.h - the body of geom_tri2() and geom_tri4() and of the
+ * sphere kernels geom_sph2() and geom_sph4() (geom_tri4.h), included by
+ * geom_tri4.h once per lane count with TRIN_N (2 or 4), TRIN() and SPHN()
  * (the names), TRIN_FN (the function attributes), TRIN_V (the vector of
  * TRIN_N doubles) and one macro per lane operation defined; it
  * undefines them at its end. No include guard: it is a template, not a
@@ -136,6 +137,80 @@ TRIN_FN int TRIN(tri)(const geom_tri_pair_t *const q[2], const ray_t *r, const r
     return m;
 }
 
+
+/* ---- spheres: geom_sphere() per lane (SPHN() names) ---- */
+
+/* Row k (0-2 the centre's x, y, z, 3 the squared radius) of each sphere:
+ * q[0]'s two lanes (and, with four lanes, q[1]'s two). */
+TRIN_FN TRIN_V SPHN(row)(const geom_sph_pair_t *const q[2], int k)
+{
+#if TRIN_N == 4
+    return _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_load_pd(q[0]->p[k])),
+                                _mm_load_pd(q[1]->p[k]), 1);
+#else
+    return _mm_load_pd(q[0]->p[k]);
+#endif
+}
+
+/* lanes of m: a; the others: b */
+TRIN_FN TRIN_V SPHN(select)(TRIN_V m, TRIN_V a, TRIN_V b)
+{
+    return TRIN_OR(TRIN_AND(m, a), TRIN_ANDNOT(m, b));
+}
+
+/* Tests the TRIN_N spheres of q[0] (and q[1] with four lanes) against r
+ * with geom_sphere()'s operations, in its order: returns the mask of the
+ * lanes that hit (bit j for lane j: q[0]'s lanes 0 and 1, then q[1]'s),
+ * with their t. The negation of bh flips the sign bit, as C's unary minus
+ * does; "bh >= 0 ? bh + sq : bh - sq" is a select on the ordered compare
+ * (false for NaN, as in C); lanes that fail a test compute on (sqrt of a
+ * negative disc, division by a zero q: NaN or infinities, no traps) and
+ * are masked out. */
+TRIN_FN int SPHN(hit)(const geom_sph_pair_t *const q[2], const ray_t *r, double tmax,
+                      double t[TRIN_N])
+{
+    const TRIN_V dx = TRIN_SET1(r->d.x), dy = TRIN_SET1(r->d.y), dz = TRIN_SET1(r->d.z);
+    const TRIN_V sign = TRIN_SET1(-0.0), zero = TRIN_ZERO();
+    TRIN_V fx = TRIN_SUB(TRIN_SET1(r->o.x), SPHN(row)(q, 0));
+    TRIN_V fy = TRIN_SUB(TRIN_SET1(r->o.y), SPHN(row)(q, 1));
+    TRIN_V fz = TRIN_SUB(TRIN_SET1(r->o.z), SPHN(row)(q, 2));
+    TRIN_V r2 = SPHN(row)(q, 3);
+    const TRIN_V a = TRIN_SET1(r->d.x * r->d.x + r->d.y * r->d.y + r->d.z * r->d.z);
+    TRIN_V bh = TRIN_XOR(sign, TRIN_ADD(TRIN_ADD(TRIN_MUL(fx, dx), TRIN_MUL(fy, dy)),
+                                        TRIN_MUL(fz, dz)));
+    TRIN_V s = TRIN_DIV(bh, a);
+    TRIN_V lx = TRIN_ADD(fx, TRIN_MUL(dx, s)), ly = TRIN_ADD(fy, TRIN_MUL(dy, s)),
+           lz = TRIN_ADD(fz, TRIN_MUL(dz, s));
+    TRIN_V ll = TRIN_ADD(TRIN_ADD(TRIN_MUL(lx, lx), TRIN_MUL(ly, ly)), TRIN_MUL(lz, lz));
+    TRIN_V disc = TRIN_MUL(a, TRIN_SUB(r2, ll));
+    TRIN_V ok = TRIN_CMPGE(disc, zero);
+    int m = TRIN_MASK(ok);
+    if (!m)
+        return 0;
+
+    TRIN_V ff = TRIN_ADD(TRIN_ADD(TRIN_MUL(fx, fx), TRIN_MUL(fy, fy)), TRIN_MUL(fz, fz));
+    TRIN_V c = TRIN_SUB(ff, r2);
+    /* geom_quad_roots() */
+    TRIN_V sq = TRIN_SQRT(disc);
+    TRIN_V qq = SPHN(select)(TRIN_CMPGE(bh, zero), TRIN_ADD(bh, sq), TRIN_SUB(bh, sq));
+    ok = TRIN_ANDNOT(TRIN_CMPEQ(qq, zero), ok);
+    TRIN_V tn = TRIN_DIV(c, qq), tf = TRIN_DIV(qq, a);
+    /* near_ok, then geom_pick_root() */
+    TRIN_V near_ok = TRIN_CMPGT(TRIN_ANDNOT(sign, c),
+                                TRIN_MUL(TRIN_SET1(RAY_GAMMA(7)), TRIN_ADD(ff, r2)));
+    const TRIN_V tmin_v = TRIN_SET1(r->tmin), tmax_v = TRIN_SET1(tmax);
+    TRIN_V n_in = TRIN_AND(near_ok, TRIN_AND(TRIN_CMPGT(tn, tmin_v), TRIN_CMPLT(tn, tmax_v)));
+    TRIN_V f_in = TRIN_AND(TRIN_CMPGT(tf, tmin_v), TRIN_CMPLT(tf, tmax_v));
+    /* n_in && (!f_in || tn <= tf): the near root; else f_in: the far one */
+    TRIN_V take_n = TRIN_OR(TRIN_ANDNOT(f_in, n_in), TRIN_AND(n_in, TRIN_CMPLE(tn, tf)));
+    ok = TRIN_AND(ok, TRIN_OR(take_n, f_in));
+    m = TRIN_MASK(ok);
+    if (!m)
+        return 0;
+    TRIN_STORE(t, SPHN(select)(take_n, tn, tf));
+    return m;
+}
+
 #undef TRIN_N
 #undef TRIN
 #undef TRIN_FN
@@ -156,3 +231,8 @@ TRIN_FN int TRIN(tri)(const geom_tri_pair_t *const q[2], const ray_t *r, const r
 #undef TRIN_CMPGT
 #undef TRIN_CMPNEQ
 #undef TRIN_CMPEQ
+#undef TRIN_CMPGE
+#undef TRIN_CMPLE
+#undef TRIN_XOR
+#undef TRIN_SQRT
+#undef SPHN
