@@ -589,8 +589,9 @@ static bool bvh_trace(const bvh_t *b, const scene_t *s, const ray_t *r, hit_t *h
 /* The BVH built with RAYFARM_SIMD=sse2 (the baseline copy of the
  * traversal) and without (AVX2 where the CPU has it) gives the same hits,
  * bit for bit, and the same counters, on scenes whose leaves are
- * triangles only (traced in SIMD pairs), mixed, or many coincident
- * triangles (ties at the same t); and both agree with brute force. */
+ * triangles only or spheres only (traced in SIMD pairs), mixed, or many
+ * coincident triangles or spheres (ties at the same t); both agree with
+ * brute force, and their any hits name the same primitive, one that hits. */
 static void test_bvh_isa_paths_identical(void **state)
 {
     (void)state;
@@ -601,12 +602,31 @@ static void test_bvh_isa_paths_identical(void **state)
     if (was)
         snprintf(saved, sizeof saved, "%s", was);
     assert_int_equal(unsetenv("RAYFARM_SIMD"), 0);
-    for (int sc = 0; sc < 3; sc++) {
+    for (int sc = 0; sc < 6; sc++) {
         scene_t *s;
         if (sc == 0) {
             s = random_scene(21, 150, 60, 600);
         } else if (sc == 1) {
             s = random_scene(22, 0, 0, 3000);
+        } else if (sc == 3) {
+            s = random_scene(25, 3000, 0, 0);
+        } else if (sc == 4) {
+            s = random_scene(26, 400, 400, 0); /* leaves of spheres, of cones, mixed */
+        } else if (sc == 5) {
+            /* shells-like: overlapping spheres (leaves of several), some
+             * the same sphere two to four times (ties at the same t) */
+            s = scene_new();
+            assert_non_null(s);
+            uint32_t m = add_material(s);
+            uint64_t seed = 27;
+            for (int i = 0; i < 500; i++) {
+                vec3 c = v3(rng_range(&seed, -2, 2), rng_range(&seed, -2, 2),
+                            rng_range(&seed, -2, 2));
+                double rad = rng_range(&seed, 0.2, 1.5);
+                for (int k = 0; k < (i % 5 == 0 ? 2 + (int)(rng_next(&seed) % 3) : 1); k++)
+                    assert_true(scene_add_sphere(s, c, rad, m, NULL, 0) >= 0);
+            }
+            assert_int_equal(scene_commit(s, err, sizeof err), 0);
         } else {
             s = scene_new();
             assert_non_null(s);
@@ -649,6 +669,10 @@ static void test_bvh_isa_paths_identical(void **state)
                 vec3 target =
                     i % 4 == 1 ? p0 : v3_add(p0, v3_scale(v3_sub(p1, p0), rng_unit(&seed)));
                 r.d = v3_sub(target, r.o);
+            } else if (i % 2 && s->nspheres) { /* at a centre, or a point of the surface */
+                const sphere_t *sp = &s->spheres[rng_next(&seed) % s->nspheres];
+                vec3 target = i % 4 == 1 ? sp->c : v3_add(sp->c, v3_scale(rng_dir(&seed), sp->r));
+                r.d = v3_sub(target, r.o);
             }
             hit_t hd, hs, hn;
             bool ad, as;
@@ -659,12 +683,21 @@ static void test_bvh_isa_paths_identical(void **state)
             bool a = accel_closest(sse_accel, s, &r, &ha, NULL);
             mismatches += d != e || ad != as || ad != d || !same_hit(&hd, &hs) || n != a ||
                           !same_hit(&ha, &hn);
+            /* any hit names the same primitive (the first hit in lane
+             * order), one that does hit */
+            uint32_t pd, ps;
+            bool xd = bvh_any_prim(def, s, &r, &pd, NULL), xs = bvh_any_prim(sse, s, &r, &ps, NULL);
+            hit_t one = {r.tmax, PRIM_NONE, 0, 0, INST_NONE};
+            ray_pre_t pre;
+            geom_ray_pre(&r, &pre);
+            mismatches += xd != ad || xs != as || pd != ps ||
+                          (xd && !geom_prim_update(s, pd, &r, &pre, &one, NULL));
             hits += d;
         }
         assert_int_equal(mismatches, 0);
         assert_true(hits > 10000);
         assert_memory_equal(&cd, &cs, sizeof cd);
-        assert_true(cd.tests_tri > 0);
+        assert_true(s->ntris ? cd.tests_tri > 0 : cd.tests_sphere > 0);
         accel_destroy(&none);
         accel_destroy(&sse_accel);
         bvh_destroy(&def);

@@ -376,6 +376,128 @@ static void test_tri_simd_lanes(void **state)
     if (!avx2)
         print_message("test_tri_simd_lanes: no AVX2 on this CPU, geom_tri4() not tested\n");
 }
+
+/* geom_sph4() needs a caller compiled for AVX2, as geom_tri4(). */
+static __attribute__((target("avx2"))) int sph4_call(const geom_sph_pair_t *const q[2],
+                                                     const ray_t *r, double tmax, double *t)
+{
+    return geom_sph4_hit(q, r, tmax, t);
+}
+
+/* Random spheres and rays for the SIMD sphere kernels: rays at the
+ * centre, at a random point of the sphere, tangent (at distance r from
+ * the centre, both sides of it by an ulp), missing; origins on the
+ * sphere (the near root within rounding of 0), inside, far away; huge,
+ * tiny and zero radii, far spheres, coordinates whose squares overflow
+ * (infinities inside the kernel), unnormalised and axis directions,
+ * bounded intervals. Each lane must give geom_sphere()'s answer and, for
+ * a hit, the same bits of t. */
+static void test_sph_simd_lanes(void **state)
+{
+    (void)state;
+    const bool avx2 = __builtin_cpu_supports("avx2");
+    uint64_t seed = 41;
+    long hits = 0, near_hits = 0, on_surface = 0, inside = 0, tangent = 0, big = 0;
+    for (int it = 0; it < 200000; it++) {
+        double scale = 1;
+        uint64_t sk = rng_next(&seed) % 16;
+        if (sk == 0)
+            scale = 0x1p-500;
+        else if (sk == 1)
+            scale = 0x1p+500; /* the squares overflow */
+        else if (sk == 2)
+            scale = 1e-8;
+        else if (sk == 3)
+            scale = 1e8;
+        big += sk == 1;
+        sphere_t sp[4];
+        for (int j = 0; j < 4; j++) {
+            sp[j].c = v3_scale(v3(rng_range(&seed, -4, 4), rng_range(&seed, -4, 4),
+                                  rng_range(&seed, -4, 4)), scale);
+            uint64_t rk = rng_next(&seed) % 10;
+            sp[j].r = scale * (rk == 0 ? 0 : rk == 1 ? 1e-9 : rk == 2 ? 1e6 : rng_range(&seed, 0.1, 3));
+            sp[j].material = 0;
+            if (rk == 3 && j > 0) /* the same sphere as the previous lane */
+                sp[j] = sp[j - 1];
+            if (rk == 4) /* a far sphere */
+                sp[j].c = v3_add(sp[j].c, v3_scale(rng_dir(&seed), 1e7 * scale));
+        }
+        /* The ray is aimed at one of the spheres. */
+        int jt = (int)(rng_next(&seed) % 4);
+        const sphere_t *st = &sp[jt];
+        ray_t r;
+        uint64_t kind = rng_next(&seed) % 8;
+        vec3 n = rng_dir(&seed);
+        vec3 surf = v3_add(st->c, v3_scale(n, st->r));
+        if (kind == 0) { /* origin on the sphere */
+            r.o = surf;
+            r.d = rng_dir(&seed);
+            on_surface++;
+        } else if (kind == 1) { /* inside */
+            r.o = v3_add(st->c, v3_scale(rng_dir(&seed), st->r * rng_unit(&seed)));
+            r.d = rng_dir(&seed);
+            inside++;
+        } else if (kind == 2) { /* tangent: along a direction normal to n at surf */
+            vec3 tdir, b;
+            v3_frame(n, &tdir, &b);
+            double ulp = nextafter(1.0, 2.0) - 1.0;
+            double e = rng_next(&seed) % 3 == 0 ? 0 : (rng_next(&seed) % 2 ? ulp : -ulp);
+            vec3 p = v3_add(st->c, v3_scale(n, st->r * (1 + e)));
+            r.o = v3_add(p, v3_scale(tdir, -(st->r + scale) * rng_range(&seed, 0.5, 4)));
+            r.d = tdir;
+            tangent++;
+        } else {
+            vec3 target = kind == 3 ? st->c : surf;
+            if (kind == 4)
+                target = v3_add(surf, v3_scale(rng_dir(&seed), st->r * 0.01));
+            r.o = v3_add(target, v3_scale(rng_dir(&seed), (st->r + scale) * rng_range(&seed, 1, 30)));
+            r.d = v3_sub(target, r.o);
+            if (kind == 5)
+                r.d = v3_scale(r.d, 1e3);
+            else if (kind == 6)
+                r.d = v3(0, 0, r.d.z < 0 ? -1 : 1);
+        }
+        r.tmin = rng_next(&seed) % 4 == 0 ? rng_range(&seed, 0, 0.5) : 0;
+        r.tmax = rng_next(&seed) % 4 == 0 ? rng_range(&seed, 0, 1.5) : INFINITY;
+
+        geom_sph_pair_t q2[2];
+        bool want[4];
+        double wt[4];
+        for (int j = 0; j < 4; j++) {
+            geom_sph_pair_set(&q2[j / 2], j % 2, &sp[j]);
+            want[j] = geom_sphere(&sp[j], &r, r.tmax, &wt[j]);
+            hits += want[j];
+            /* a hit at the near root: the ray's origin is outside */
+            near_hits += want[j] && v3_len2(v3_sub(r.o, sp[j].c)) > sp[j].r * sp[j].r;
+        }
+        for (int half = 0; half < 2; half++) {
+            const geom_sph_pair_t *q[2] = {&q2[half], &q2[half]};
+            double t[2];
+            int m = geom_sph2_hit(q, &r, r.tmax, t);
+            for (int l = 0; l < 2; l++) {
+                int j = 2 * half + l;
+                assert_int_equal((m >> l) & 1, want[j]);
+                if (want[j])
+                    assert_true(same_bits(t[l], wt[j]));
+            }
+        }
+        if (avx2) {
+            const geom_sph_pair_t *q[2] = {&q2[0], &q2[1]};
+            double t[4];
+            int m = sph4_call(q, &r, r.tmax, t);
+            for (int j = 0; j < 4; j++) {
+                assert_int_equal((m >> j) & 1, want[j]);
+                if (want[j])
+                    assert_true(same_bits(t[j], wt[j]));
+            }
+        }
+    }
+    /* The cases are there. */
+    assert_true(hits > 50000 && near_hits > 20000);
+    assert_true(on_surface > 20000 && inside > 20000 && tangent > 20000 && big > 10000);
+    if (!avx2)
+        print_message("test_sph_simd_lanes: no AVX2 on this CPU, geom_sph4() not tested\n");
+}
 #endif
 
 /* ---- spheres ------------------------------------------------------------ */
@@ -772,6 +894,7 @@ int main(void)
         cmocka_unit_test(test_tri_degenerate),
 #if GEOM_HAVE_TRI4
         cmocka_unit_test(test_tri_simd_lanes),
+        cmocka_unit_test(test_sph_simd_lanes),
 #endif
         cmocka_unit_test(test_sphere_basic),
         cmocka_unit_test(test_sphere_grazing),
