@@ -1211,12 +1211,17 @@ bool bvh_bounds(const bvh_t *b, float box[6])
 
 #if GEOM_HAVE_TRI4
 /* The kind (PRIM_KIND) of every primitive of the leaf in lane j of wide
- * node *o, or 4 when it holds several kinds or is no leaf (an interior
- * lane, an empty one, one already in pairs). */
+ * node *o when it goes into pairs, or 4: when it holds several kinds, is
+ * no leaf (an interior lane, an empty one, one already in pairs), or is
+ * a single sphere (whose scalar test, in its slot, is cheaper than a
+ * lane of the SIMD one: the SPD balls, whose leaves are mostly single
+ * spheres, ran 3% more instructions with them in pairs). */
 static uint32_t leaf_kind(const bvhw_node_t *o, int j, const bvh_slot_t *slots)
 {
     uint32_t first = o->child[j], count = o->count[j];
     if (count == 0 || count != BVH_LEAF_COUNT(count))
+        return 4;
+    if (count == 1 && PRIM_KIND(slots[first].id) != PRIM_TRI)
         return 4;
     uint32_t kind = PRIM_KIND(slots[first].id);
     for (uint32_t i = first + 1; i < first + count; i++)
