@@ -243,6 +243,15 @@ static __attribute__((target("avx2"))) int tri4_call(const geom_tri_pair_t *cons
 
 static bool same_bits(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
 
+/* The scale of a case of the SIMD kernels' tests, its kind in *kind: 1
+ * mostly, 2^-500, 2^500 (products and squares overflow), 1e-8 or 1e8. */
+static double lane_scale(uint64_t *seed, uint64_t *kind)
+{
+    static const double scales[4] = {0x1p-500, 0x1p+500, 1e-8, 1e8};
+    *kind = rng_next(seed) % 16;
+    return *kind < 4 ? scales[*kind] : 1;
+}
+
 /* A point on or near triangle (a, b, c) that a case aims at: a vertex, an
  * edge point, an inside point, or somewhere around it. */
 static vec3 aim(uint64_t *seed, vec3 a, vec3 b, vec3 c, int kind)
@@ -277,14 +286,8 @@ static void test_tri_simd_lanes(void **state)
     uint64_t seed = 31;
     long hits = 0, edge_hits = 0, flat = 0, nonfinite = 0, at_origin = 0;
     for (int it = 0; it < 200000; it++) {
-        double scale = 1;
-        uint64_t sk = rng_next(&seed) % 16;
-        if (sk == 0)
-            scale = 0x1p-500;
-        else if (sk == 1)
-            scale = 0x1p+500; /* the products overflow */
-        else if (sk == 2)
-            scale = 1e-8;
+        uint64_t sk;
+        double scale = lane_scale(&seed, &sk);
         vec3 base = v3_scale(v3(rng_range(&seed, -4, 4), rng_range(&seed, -4, 4),
                                 rng_range(&seed, -4, 4)), scale);
         vec3 p[4][3];
@@ -399,16 +402,8 @@ static void test_sph_simd_lanes(void **state)
     uint64_t seed = 41;
     long hits = 0, near_hits = 0, on_surface = 0, inside = 0, tangent = 0, big = 0;
     for (int it = 0; it < 200000; it++) {
-        double scale = 1;
-        uint64_t sk = rng_next(&seed) % 16;
-        if (sk == 0)
-            scale = 0x1p-500;
-        else if (sk == 1)
-            scale = 0x1p+500; /* the squares overflow */
-        else if (sk == 2)
-            scale = 1e-8;
-        else if (sk == 3)
-            scale = 1e8;
+        uint64_t sk;
+        double scale = lane_scale(&seed, &sk);
         big += sk == 1;
         sphere_t sp[4];
         for (int j = 0; j < 4; j++) {
