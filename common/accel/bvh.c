@@ -76,11 +76,11 @@ typedef struct bvh_pair {
 } bvh_pair_t;
 #define BVH_LEAF_PAIRS 0x80000000u
 
-/* The spheres of a leaf of spheres only, the same way: two by two in the
- * SIMD order of geom_sph2() / geom_sph4() (geom_tri4.h), in slot order,
- * lane 1 of the last pair a copy of lane 0 when the count is odd; the
- * leaf's lane has BVH_LEAF_SPHS in count and the index of its first
- * sphere pair as child. */
+/* The spheres of a leaf of two or more spheres only, the same way: two
+ * by two in the SIMD order of geom_sph2() / geom_sph4() (geom_tri4.h),
+ * in slot order, lane 1 of the last pair a copy of lane 0 when the count
+ * is odd; the leaf's lane has BVH_LEAF_SPHS in count and the index of
+ * its first sphere pair as child. */
 typedef struct bvh_sph_pair {
 #if GEOM_HAVE_TRI4
     geom_sph_pair_t q;
