@@ -206,7 +206,7 @@ static int build_transmitters(accel_t *a, const scene_t *s, char *err, size_t er
         return -1;
     accel_info_t ti = {0}; /* the tree of the scene is what info reports; this adds memory */
     bvh_info(a->tbvh, &ti);
-    a->info.bytes += ti.bytes + s->nplanes * sizeof *a->tplanes;
+    a->info.bytes += ti.bytes + a->ntplanes * sizeof *a->tplanes;
     return 0;
 }
 

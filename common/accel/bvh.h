@@ -26,11 +26,13 @@
  * straddling it going to both sides with the boxes of their parts, up to
  * n more references in all; a primitive may then sit in several leaves
  * (never twice in one), which changes no hit: each is the same test, and
- * ties go to the same (t, id) tie-break. Subtrees of 16384 primitives or more near the root
- * (2048 in trees with spatial splits) build their two halves in parallel threads; each node's slots are
- * reserved by the size of its range (its share of the references'
- * capacity), so the tree does not depend on that either. Large arrays are offered to the kernel for transparent huge
- * pages (madvise), which saves most of the page faults of a big build.
+ * ties go to the same (t, id) tie-break. Subtrees of 16384 primitives or
+ * more near the root (2048 in trees with spatial splits) build their two
+ * halves in parallel threads; each node's slots are reserved by the size
+ * of its range (its share of the references' capacity), so the tree does
+ * not depend on that either. Large arrays are offered to the kernel for
+ * transparent huge pages (madvise), which saves most of the page faults
+ * of a big build.
  *
  * Layout: the binary SAH tree is collapsed into an 8-wide tree (each
  * node takes the children of its binary node and opens the largest
@@ -42,11 +44,14 @@
  * reads: for triangles a copy of the three vertex positions, for spheres
  * the centre and radius, for cones geom_cone_axis()'s terms (the same
  * doubles as the scene's or computed by the same expressions, so the
- * kernels' results are bit for bit those of geom_prim_update()).
+ * kernels' results are bit for bit those of geom_prim_update()). After
+ * the build, leaves of triangles only, and of two or more spheres only,
+ * are copied into SoA pairs that the SIMD kernels read (geom_tri4.h).
  *
- * Traversal: the eight boxes of a node are tested in float, four lanes
- * per operation (f4.h: SSE2 on x86-64, the same IEEE operations in plain
- * C elsewhere or with RF_SIMD_NONE: the same bits either way),
+ * Traversal (bvh_walk.h, compiled for SSE2 and for AVX2: bvh_isa()): the
+ * eight boxes of a node are tested in float, four lanes per operation
+ * (f4.h: SSE2 on x86-64, the same IEEE operations in plain C elsewhere or
+ * with RF_SIMD_NONE) or eight (AVX2): the same bits either way,
  * conservatively (directed rounding of the origin, a relative margin of
  * 2^-20 and an absolute FLT_MIN; the proof is in bvh.c); rays
  * the float test cannot bound (tmin < 0, |o| > 2^64, a direction

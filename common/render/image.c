@@ -215,7 +215,7 @@ static image_png_stream_t *stream_new(int w, int h, int bits, enum image_transfe
      * filtered by Sub (unfiltered, the noisy low bytes double the file).
      * A fifth to a quarter of the time of libpng's default (level 6, each
      * row's filter chosen among all five) for files a fifth or a quarter
-     * larger on rendered images (docs/performance.md, "The PNG encode").
+     * larger on rendered images (docs/geometry.md, Numbers, the third round).
      * Every PNG rayfarm writes, local or farm, is encoded here, so files
      * made the same way stay byte for byte the same. */
     png_set_compression_level(s->png, bits == 16 ? 2 : 3);

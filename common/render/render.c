@@ -19,6 +19,9 @@ int render_ncpus(void)
 
 /* ---- threaded render ----------------------------------------------------- */
 
+/* The most render threads one image takes. */
+#define RENDER_MAX_THREADS 256
+
 typedef struct job {
     const scene_t *s;
     const accel_t *a;
@@ -33,7 +36,7 @@ typedef struct job {
     int running;    /* threads still working */
     int failed;     /* a band or the rows callback failed: no more bands */
     counters_t total; /* counters of finished bands */
-    int band_y0[256]; /* first row of each thread's band in progress, INT_MAX: none */
+    int band_y0[RENDER_MAX_THREADS]; /* first row of each thread's band in progress, INT_MAX: none */
 } job_t;
 
 /* A render thread's job and its index in job_t.band_y0. */
@@ -105,8 +108,8 @@ int render_image_rows(const scene_t *s, const accel_t *a, const render_settings_
 {
     if (nthreads < 1)
         nthreads = render_ncpus();
-    if (nthreads > 256)
-        nthreads = 256;
+    if (nthreads > RENDER_MAX_THREADS)
+        nthreads = RENDER_MAX_THREADS;
     if (band_rows < 1) {
         /* about 16 bands per thread, at least 1 row */
         band_rows = rs->height / (nthreads * 16);
@@ -121,13 +124,13 @@ int render_image_rows(const scene_t *s, const accel_t *a, const render_settings_
     j.rgb = rgb;
     j.band_rows = band_rows;
     j.nthreads = nthreads;
-    for (int i = 0; i < 256; i++)
+    for (int i = 0; i < RENDER_MAX_THREADS; i++)
         j.band_y0[i] = INT_MAX;
     pthread_mutex_init(&j.lock, NULL);
     pthread_cond_init(&j.progressed, NULL);
 
-    pthread_t tids[256];
-    worker_t wk[256];
+    pthread_t tids[RENDER_MAX_THREADS];
+    worker_t wk[RENDER_MAX_THREADS];
     int started = 0;
     for (int i = 0; i < nthreads; i++) {
         wk[i] = (worker_t){&j, i};
