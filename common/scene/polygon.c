@@ -212,11 +212,11 @@ int polygon_triangulate(const vec3 *p, int n, int (*tris)[3])
     }
 
     /* one block: points, turns, links, ear cache, flags */
-    size_t per = sizeof(pt2) + sizeof(double) + 3 * sizeof(int) + 2;
-    _Alignas(pt2) unsigned char stack[POLY_STACK * (sizeof(pt2) + sizeof(double) + 3 * sizeof(int) + 2)];
+#define POLY_VERTEX_BYTES (sizeof(pt2) + sizeof(double) + 3 * sizeof(int) + 2)
+    _Alignas(pt2) unsigned char stack[POLY_STACK * POLY_VERTEX_BYTES];
     unsigned char *mem = stack;
     if (n > POLY_STACK) {
-        mem = malloc(per * (size_t)n);
+        mem = malloc(POLY_VERTEX_BYTES * (size_t)n);
         if (!mem)
             return -1;
     }
